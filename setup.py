@@ -1,0 +1,15 @@
+from setuptools import find_packages, setup
+
+setup(
+    name="torchlie",
+    version="0.1.0",
+    description="Batched Lie-group maths (SO(2), SO(3), SE(2), SE(3)) for PyTorch with closed-form autograd",
+    long_description=open("README.md", encoding="utf-8").read(),
+    long_description_content_type="text/markdown",
+    packages=find_packages(include=["torchlie", "torchlie.*"]),
+    package_data={"torchlie": ["py.typed"]},
+    python_requires=">=3.9",
+    install_requires=["torch>=2.1"],
+    extras_require={"test": ["pytest>=7", "scipy>=1.8", "numpy"]},
+    license="MIT",
+)

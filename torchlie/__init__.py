@@ -1,0 +1,10 @@
+"""torchlie: batched Lie-group maths for PyTorch with closed-form autograd.
+
+Modules: :mod:`torchlie.so2`, :mod:`torchlie.so3`, :mod:`torchlie.se2`, :mod:`torchlie.se3`.
+"""
+
+from ._common import get_checks, set_checks
+from . import so2, so3, se2, se3  # noqa: E402
+
+__version__ = "0.1.0"
+__all__ = ["so2", "so3", "se2", "se3", "set_checks", "get_checks", "__version__"]

@@ -1,0 +1,360 @@
+"""Shared machinery of every group module: thresholds, series coefficients, checks, Function factories.
+
+Nothing here is public. Each group module (``so2``, ``so3``, ``se2``, ``se3``) builds its maps from
+these pieces:
+
+* :data:`THRESHOLDS`, the single per-dtype table of numerical thresholds;
+* :func:`coefs`, the NaN-safe coefficient functions of s = θ² (values and d/ds) used by every
+  Rodrigues-type formula and every Jacobian;
+* :func:`make_function`, which turns ``forward`` / ``setup_context`` / ``backward`` / ``jvp`` into a
+  modern ``torch.autograd.Function`` (and a twin without ``jvp`` for ``torch.compile``);
+* :func:`exp_log_functions`, the generic closed-form backward of exp and log, written once for all
+  four groups in terms of each group's right Jacobian;
+* input validation (shapes, dtypes, broadcasting) and the ``set_checks`` switch.
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+from typing import Callable, Dict, Sequence, Tuple
+
+import torch
+
+Tensor = torch.Tensor
+
+# --------------------------------------------------------------------------------------------------
+# The one table of per-dtype thresholds.
+#
+# small:     s = θ² below which the Taylor branch of every coefficient is used. Both branches are
+#            accurate to rounding on either side of it: the Taylor series below are truncated far past
+#            the dtype's precision at s = small, and the closed forms lose at most ~60·eps/s there.
+# terms:     how many Taylor terms (powers s^0 … s^(terms-1)) are evaluated.
+# pi_cos:    the SO(3) log takes the rotation axis from the symmetric part of R when
+#            cos θ < pi_cos (θ > 2π/3), where the skew part (the seed's eq. 7) loses accuracy.
+# check_atol: default tolerance of ``check``.
+# --------------------------------------------------------------------------------------------------
+THRESHOLDS: Dict[torch.dtype, Dict[str, float]] = {
+    torch.float32: dict(small=1.0, terms=7, pi_cos=-0.5, check_atol=1e-4),
+    torch.float64: dict(small=1.0, terms=11, pi_cos=-0.5, check_atol=1e-9),
+}
+
+
+def threshold(dtype: torch.dtype, key: str) -> float:
+    return THRESHOLDS[dtype][key]
+
+
+# --------------------------------------------------------------------------------------------------
+# Coefficient functions of s = θ² (θ ≥ 0), each with its Taylor series and its closed form.
+#
+#   A = sin θ / θ                      B = (1 - cos θ) / θ²           C = (θ - sin θ) / θ³
+#   D = (1 - (θ/2) cot(θ/2)) / θ²      E = (θ² + 2 cos θ - 2) / (2θ⁴)  F = (2θ - 3 sin θ + θ cos θ) / (2θ⁵)
+#
+# A, B give Rodrigues (seed eq. 4); B, C the left/right Jacobian of SO(3) (the seed's B(X));
+# D its inverse (the seed's B⁻¹(X)); C, E, F the Q block of the SE(3) Jacobian (Barfoot, eq. 102).
+# D is finite for θ < 2π, so it is finite at θ = π, where the SO(3) log ends.
+# --------------------------------------------------------------------------------------------------
+_BERNOULLI_2N = [  # |B_{2n}|, n = 1 … 13
+    Fraction(1, 6), Fraction(1, 30), Fraction(1, 42), Fraction(1, 30), Fraction(5, 66),
+    Fraction(691, 2730), Fraction(7, 6), Fraction(3617, 510), Fraction(43867, 798),
+    Fraction(174611, 330), Fraction(854513, 138), Fraction(236364091, 2730), Fraction(8553103, 6),
+]
+
+_MAX_TERMS = 13
+_TAYLOR: Dict[str, Tuple[float, ...]] = {
+    "A": tuple(float(Fraction((-1) ** k, math.factorial(2 * k + 1))) for k in range(_MAX_TERMS)),
+    "B": tuple(float(Fraction((-1) ** k, math.factorial(2 * k + 2))) for k in range(_MAX_TERMS)),
+    "C": tuple(float(Fraction((-1) ** k, math.factorial(2 * k + 3))) for k in range(_MAX_TERMS)),
+    "D": tuple(float(_BERNOULLI_2N[k] / math.factorial(2 * k + 2)) for k in range(_MAX_TERMS)),
+    "E": tuple(float(Fraction((-1) ** k, math.factorial(2 * k + 4))) for k in range(_MAX_TERMS)),
+    "F": tuple(float(Fraction((-1) ** k * (k + 1), math.factorial(2 * k + 5))) for k in range(_MAX_TERMS)),
+}
+
+
+def _horner(s: Tensor, c: Sequence[float]) -> Tensor:
+    out = torch.full_like(s, c[-1])
+    for ck in reversed(c[:-1]):
+        out = out * s + ck
+    return out
+
+
+class _Large:
+    """Closed forms at s (≥ the threshold), memoised so that shared trigonometry is computed once."""
+
+    def __init__(self, s: Tensor):
+        self.s = s
+        self.theta = torch.sqrt(s)
+        self.memo: Dict[str, Tensor] = {}
+
+    def __getitem__(self, key: str) -> Tensor:
+        if key not in self.memo:
+            self.memo[key] = getattr(self, "_" + key)()
+        return self.memo[key]
+
+    # trigonometry
+    def _sin(self):
+        return torch.sin(self.theta)
+
+    def _sinh2(self):  # sin(θ/2)
+        return torch.sin(0.5 * self.theta)
+
+    def _cosh2(self):  # cos(θ/2)
+        return torch.cos(0.5 * self.theta)
+
+    # values
+    def _A(self):
+        return self["sin"] / self.theta
+
+    def _B(self):  # 2 sin²(θ/2)/θ²: no cancellation, unlike (1 - cos θ)/θ²
+        r = self["sinh2"] / self.theta
+        return 2.0 * r * r
+
+    def _C(self):
+        return (1.0 - self["A"]) / self.s
+
+    def _D(self):
+        return (1.0 - 0.5 * self.theta * self["cosh2"] / self["sinh2"]) / self.s
+
+    def _E(self):
+        return (0.5 - self["B"]) / self.s
+
+    def _F(self):
+        return (3.0 * self["C"] - self["B"]) / (2.0 * self.s)
+
+    # derivatives d/ds
+    def _dA(self):
+        return 0.5 * (self["C"] - self["B"])
+
+    def _dB(self):
+        return (self["A"] - 2.0 * self["B"]) / (2.0 * self.s)
+
+    def _dC(self):
+        return (self["B"] - 3.0 * self["C"]) / (2.0 * self.s)
+
+    def _dD(self):
+        t, sh = self.theta, self["sinh2"]
+        return (0.25 * t * self["cosh2"] / sh - 1.0 + self.s / (8.0 * sh * sh)) / (self.s * self.s)
+
+    def _dE(self):
+        return (-self["dB"] - self["E"]) / self.s
+
+    def _dF(self):
+        return (0.5 * (3.0 * self["dC"] - self["dB"]) - self["F"]) / self.s
+
+
+def coefs(s: Tensor, names: str) -> Tuple[Tensor, ...]:
+    """Coefficient functions of ``s = θ²``, NaN-safe in value and in every derivative.
+
+    ``names`` is a string of keys: ``"A"`` … ``"F"`` for values, ``"a"`` … ``"f"`` for their
+    derivatives with respect to ``s``. Returns one tensor per key, shaped like ``s``.
+    """
+    dtype = s.dtype
+    small_s = threshold(dtype, "small")
+    terms = int(threshold(dtype, "terms"))
+    small = s < small_s
+    # "Safe where": the closed-form branch is evaluated at a substitute s where it is finite, so the
+    # branch torch.where discards carries no NaN/Inf into the gradient (0 * NaN = NaN otherwise).
+    large = _Large(torch.where(small, torch.full_like(s, 2.0 * small_s), s))
+    out = []
+    for key in names:
+        upper = key.upper()
+        c = _TAYLOR[upper][:terms]
+        if key == upper:
+            series = _horner(s, c)
+            closed = large[upper]
+        else:
+            series = _horner(s, [k * ck for k, ck in enumerate(c)][1:])
+            closed = large["d" + upper]
+        out.append(torch.where(small, series, closed))
+    return tuple(out)
+
+
+# --------------------------------------------------------------------------------------------------
+# Small matrix helpers
+# --------------------------------------------------------------------------------------------------
+def skew3(v: Tensor) -> Tensor:
+    """(..., 3) -> (..., 3, 3), the cross-product matrix."""
+    x, y, z = v.unbind(-1)
+    o = torch.zeros_like(x)
+    return torch.stack([o, -z, y, z, o, -x, -y, x, o], dim=-1).unflatten(-1, (3, 3))
+
+
+def wedge3(M: Tensor) -> Tensor:
+    """(..., 3, 3) -> (..., 3): ``vee(M - Mᵀ)``, the vector with ⟨M, skew3(v)⟩ = wedge3(M)·v."""
+    return torch.stack(
+        [M[..., 2, 1] - M[..., 1, 2], M[..., 0, 2] - M[..., 2, 0], M[..., 1, 0] - M[..., 0, 1]], dim=-1
+    )
+
+
+def wedge2(M: Tensor) -> Tensor:
+    """(..., 2, 2) -> (..., 1): ``M10 - M01``, so ⟨M, θ·[[0, -1], [1, 0]]⟩ = wedge2(M)·θ."""
+    return (M[..., 1, 0] - M[..., 0, 1]).unsqueeze(-1)
+
+
+def mv(M: Tensor, v: Tensor) -> Tensor:
+    """Batched matrix-vector product ``(..., m, n) @ (..., n) -> (..., m)``."""
+    return (M @ v.unsqueeze(-1)).squeeze(-1)
+
+
+def homogeneous(R: Tensor, t: Tensor) -> Tensor:
+    """Assemble ``[[R, t], [0, 1]]`` from ``R (..., n, n)`` and ``t (..., n)``."""
+    n = R.shape[-1]
+    top = torch.cat([R, t.unsqueeze(-1)], dim=-1)
+    bottom = torch.zeros_like(top[..., :1, :])
+    bottom = torch.cat([bottom[..., :n], torch.ones_like(bottom[..., n:])], dim=-1)
+    return torch.cat([top, bottom], dim=-2)
+
+
+def block_upper(A: Tensor, B: Tensor, D: Tensor) -> Tensor:
+    """``[[A, B], [0, D]]`` from square blocks."""
+    top = torch.cat([A, B], dim=-1)
+    bottom = torch.cat([torch.zeros_like(D), D], dim=-1)
+    return torch.cat([top, bottom], dim=-2)
+
+
+# --------------------------------------------------------------------------------------------------
+# autograd.Function factory
+# --------------------------------------------------------------------------------------------------
+def make_function(name: str, forward, setup_context, backward, jvp) -> Callable[..., Tensor]:
+    """Build a modern ``torch.autograd.Function`` and return its ``apply``.
+
+    ``forward`` takes no ctx; ``setup_context`` saves what ``backward`` and ``jvp`` need;
+    ``generate_vmap_rule = True`` lets ``torch.func.vmap`` batch it. ``backward`` and ``jvp`` are written
+    with differentiable torch ops (and other such Functions), so double backward and forward-over-reverse
+    work. Dynamo cannot trace a Function with a custom ``jvp``, so under ``torch.compile`` an otherwise
+    identical twin without ``jvp`` is applied.
+    """
+    attrs = dict(
+        forward=staticmethod(forward),
+        setup_context=staticmethod(setup_context),
+        backward=staticmethod(backward),
+        generate_vmap_rule=True,
+        __module__="torchlie",
+    )
+    eager = type(name, (torch.autograd.Function,), dict(attrs, jvp=staticmethod(jvp)))
+    traced = type(name + "Traced", (torch.autograd.Function,), attrs)
+
+    def apply(*args):
+        if torch.compiler.is_compiling():
+            return traced.apply(*args)
+        return eager.apply(*args)
+
+    apply.__name__ = name
+    return apply
+
+
+def _save_io(ctx, inputs, output):
+    ctx.save_for_backward(inputs[0], output)
+    ctx.save_for_forward(inputs[0], output)
+
+
+def exp_log_functions(
+    name: str,
+    exp_impl: Callable[[Tensor], Tensor],
+    log_impl: Callable[[Tensor], Tensor],
+    hat: Callable[[Tensor], Tensor],
+    dual: Callable[[Tensor], Tensor],
+    log_tangent: Callable[[Tensor, Tensor], Tensor],
+    log_cotangent: Callable[[Tensor, Tensor], Tensor],
+    jac_right: Callable[[Tensor], Tensor],
+    jac_right_inv: Callable[[Tensor], Tensor],
+):
+    """The closed-form derivatives of exp and log, written once for every group.
+
+    exp:  dX = X·hat(Jr(ξ)·dξ), so the gradient is ξ̄ = Jr(ξ)ᵀ·dual(Xᵀ·Ḡ), where ``dual(M)`` is the
+          vector with ⟨M, hat(δ)⟩ = dual(M)·δ for every δ (for SO(3): vee(M − Mᵀ)).
+    log:  on the group, dX = X·hat(δ) and dξ = Jr(ξ)⁻¹·δ. ``log_tangent(X, dX)`` reads δ off an
+          ambient dX (the orthogonal projection of X⁻¹dX onto the algebra, rotation block only), and
+          ``log_cotangent(X, u)`` is its adjoint, so the gradient returned is the one of
+          log(project(X)): it lies in the tangent space of the group at X, and the chain rule is exact
+          along every differentiable path on the group.
+    """
+
+    def exp_backward(ctx, grad):
+        xi, X = ctx.saved_tensors
+        return mv(jac_right(xi).mT, dual(X.mT @ grad))
+
+    def exp_jvp(ctx, dxi):
+        xi, X = ctx.saved_tensors
+        return X @ hat(mv(jac_right(xi), dxi))
+
+    def log_backward(ctx, grad):
+        X, xi = ctx.saved_tensors
+        return log_cotangent(X, mv(jac_right_inv(xi).mT, grad))
+
+    def log_jvp(ctx, dX):
+        X, xi = ctx.saved_tensors
+        return mv(jac_right_inv(xi), log_tangent(X, dX))
+
+    exp_fn = make_function(name + "Exp", exp_impl, _save_io, exp_backward, exp_jvp)
+    log_fn = make_function(name + "Log", log_impl, _save_io, log_backward, log_jvp)
+    return exp_fn, log_fn
+
+
+# --------------------------------------------------------------------------------------------------
+# Input validation
+# --------------------------------------------------------------------------------------------------
+_CHECKS = {"on": False}
+
+
+def set_checks(enabled: bool) -> None:
+    """Turn on (``True``) or off (default) the validation of group-element inputs.
+
+    When on, every function that takes a group element raises ``ValueError`` if ``check(X)`` fails
+    for any batch element. This reads data (a host sync), so it is off by default and should stay off
+    in hot paths and under ``torch.compile``.
+    """
+    _CHECKS["on"] = bool(enabled)
+
+
+def get_checks() -> bool:
+    """Whether group-element validation (see :func:`set_checks`) is on."""
+    return _CHECKS["on"]
+
+
+_FLOATS = (torch.float16, torch.bfloat16, torch.float32, torch.float64)
+
+
+def check_dtype(fn: str, x: Tensor, arg: str = "input") -> None:
+    if not isinstance(x, torch.Tensor):
+        raise TypeError(f"torchlie.{fn}: {arg} must be a torch.Tensor, got {type(x).__name__}")
+    if x.dtype not in _FLOATS:
+        raise TypeError(
+            f"torchlie.{fn}: {arg} must have a real floating dtype (float16, bfloat16, float32, float64),"
+            f" got {x.dtype}"
+        )
+
+
+def check_shape(fn: str, x: Tensor, trailing: Tuple[int, ...], arg: str = "input") -> None:
+    check_dtype(fn, x, arg)
+    k = len(trailing)
+    if x.dim() < k or tuple(x.shape[x.dim() - k:]) != trailing:
+        want = "(..., " + ", ".join(str(t) for t in trailing) + ")"
+        raise ValueError(f"torchlie.{fn}: {arg} must have shape {want}, got {tuple(x.shape)}")
+
+
+def broadcast_batch(fn: str, *shapes: torch.Size) -> torch.Size:
+    try:
+        return torch.broadcast_shapes(*shapes)
+    except RuntimeError:
+        raise ValueError(
+            f"torchlie.{fn}: batch shapes {', '.join(str(tuple(s)) for s in shapes)} do not broadcast"
+        ) from None
+
+
+def upcast(x: Tensor) -> Tensor:
+    """float16/bfloat16 are computed in float32 (the caller casts the result back)."""
+    if x.dtype in (torch.float16, torch.bfloat16):
+        return x.float()
+    return x
+
+
+def batch_args(batch) -> Tuple[int, ...]:
+    """Accept ``f(2, 3)``, ``f((2, 3))`` and ``f(torch.Size([2, 3]))``."""
+    if len(batch) == 1 and isinstance(batch[0], (tuple, list, torch.Size)):
+        batch = tuple(batch[0])
+    return tuple(int(b) for b in batch)
+
+
+def default_dtype(dtype):
+    return torch.get_default_dtype() if dtype is None else dtype

@@ -1,0 +1,312 @@
+"""SE(2): rigid motions of the plane.
+
+Tangent ``xi``: shape ``(..., 3)`` = [ρx, ρy, θ], translation part first.
+Group element ``T``: shape ``(..., 3, 3)`` homogeneous [[R, t], [0, 1]], acting on points as R·p + t.
+Right Jacobian: exp(ξ + δ) ≈ exp(ξ)·exp(Jr(ξ)·δ); Jl(ξ) = Jr(−ξ).
+
+Built on SO(2): exp(ξ) = [[exp(θ), V(θ)·ρ], [0, 1]] with V = [[A, −θB], [θB, A]] (A = sin θ/θ,
+B = (1 − cos θ)/θ²) and log(T) = [V⁻¹·t, log(R)] with V⁻¹ = [[1 − θ²D, θ/2], [−θ/2, 1 − θ²D]]
+(no division by B). ``exp``, ``log`` and the Jacobians are ``torch.autograd.Function``s with
+closed-form derivatives; everything else is a plain torch composition.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import torch
+
+from . import _common as _c
+from . import so2
+from ._common import Tensor, coefs, mv, wedge2
+
+__all__ = [
+    "exp", "log", "hat", "vee", "compose", "inverse", "act", "adjoint",
+    "jac_right", "jac_left", "jac_right_inv", "jac_left_inv", "plus", "minus", "interpolate",
+    "identity", "rand", "project", "check",
+]
+
+DOF = 3
+MATRIX_SHAPE = (3, 3)
+
+
+def _rt(T: Tensor):
+    return T[..., :2, :2], T[..., :2, 2]
+
+
+def _exp_impl(xi: Tensor) -> Tensor:
+    rho, theta = xi[..., :2], xi[..., 2:]
+    A, B = coefs(theta * theta, "AB")
+    tB = theta * B
+    x, y = rho.unbind(-1)
+    t = torch.stack([A[..., 0] * x - tB[..., 0] * y, tB[..., 0] * x + A[..., 0] * y], -1)
+    return _c.homogeneous(so2._exp_impl(theta), t)
+
+
+def _log_impl(T: Tensor) -> Tensor:
+    R, t = _rt(T)
+    theta = so2._log_impl(R)
+    (D,) = coefs(theta * theta, "D")
+    P = (1.0 - theta * theta * D)[..., 0]
+    h = 0.5 * theta[..., 0]
+    x, y = t.unbind(-1)
+    rho = torch.stack([P * x + h * y, -h * x + P * y], -1)
+    return torch.cat([rho, theta], -1)
+
+
+# Jacobians. Jr and Jr⁻¹ share the form
+#     [[p, q, ρx·u + ρy·v], [−q, p, −ρx·v + ρy·u], [0, 0, 1]]
+# with p, q, u, v functions of θ (Solà, Deray & Atchuthan 2018, eq. 163 for Jr; Jr⁻¹ by block inversion):
+#     Jr:   p = A, q = θB, u = θC, v = −B
+#     Jr⁻¹: p = P = 1 − θ²D, q = −θ/2, u = θ(B/2 − P·C), v = P·B + θ²C/2
+# _pquv returns them and their θ-derivatives (d/dθ c(θ²) = 2θ·c'), written out by the product rule.
+def _pquv(theta: Tensor, kind: str):
+    s = theta * theta
+    A, B, C, dA, dB, dC = coefs(s, "ABCabc")
+    if kind == "r":
+        p, dp = A, 2.0 * theta * dA
+        q, dq = theta * B, B + 2.0 * s * dB
+        u, du = theta * C, C + 2.0 * s * dC
+        v, dv = -B, -2.0 * theta * dB
+        return (p, q, u, v), (dp, dq, du, dv)
+    D, dD = coefs(s, "Dd")
+    P, dP = 1.0 - s * D, -2.0 * theta * (D + s * dD)
+    q, dq = -0.5 * theta, torch.full_like(theta, -0.5)
+    w = 0.5 * B - P * C  # u = θ·w
+    dw = theta * dB - dP * C - 2.0 * theta * P * dC
+    u, du = theta * w, w + theta * dw
+    v = P * B + 0.5 * s * C
+    dv = dP * B + 2.0 * theta * P * dB + theta * C + s * theta * dC
+    return (P, q, u, v), (dP, dq, du, dv)
+
+
+def _assemble(rho: Tensor, pquv) -> Tensor:
+    p, q, u, v = pquv
+    x, y = rho.unbind(-1)
+    o = torch.zeros_like(p)
+    rows = [p, q, x * u + y * v, -q, p, -x * v + y * u, o, o, o + 1.0]
+    return torch.stack(rows, -1).unflatten(-1, (3, 3))
+
+
+def _jac_forward(xi: Tensor, kind: str) -> Tensor:
+    vals, _ = _pquv(xi[..., 2], kind)
+    return _assemble(xi[..., :2], vals)
+
+
+def _jac_setup(ctx, inputs, output):
+    ctx.kind = inputs[1]
+    ctx.save_for_backward(inputs[0])
+    ctx.save_for_forward(inputs[0])
+
+
+def _jac_backward(ctx, G):
+    (xi,) = ctx.saved_tensors
+    x, y, theta = xi.unbind(-1)
+    (p, q, u, v), (dp, dq, du, dv) = _pquv(theta, ctx.kind)
+    g02, g12 = G[..., 0, 2], G[..., 1, 2]
+    gx = g02 * u - g12 * v
+    gy = g02 * v + g12 * u
+    gt = (
+        dp * (G[..., 0, 0] + G[..., 1, 1])
+        + dq * (G[..., 0, 1] - G[..., 1, 0])
+        + du * (g02 * x + g12 * y)
+        + dv * (g02 * y - g12 * x)
+    )
+    return torch.stack([gx, gy, gt], -1), None
+
+
+def _jac_jvp(ctx, dxi, _):
+    (xi,) = ctx.saved_tensors
+    x, y, theta = xi.unbind(-1)
+    dx, dy, dth = dxi.unbind(-1)
+    (p, q, u, v), (dp, dq, du, dv) = _pquv(theta, ctx.kind)
+    o = torch.zeros_like(p)
+    c0 = dx * u + x * du * dth + dy * v + y * dv * dth
+    c1 = -dx * v - x * dv * dth + dy * u + y * du * dth
+    rows = [dp * dth, dq * dth, c0, -dq * dth, dp * dth, c1, o, o, o]
+    return torch.stack(rows, -1).unflatten(-1, (3, 3))
+
+
+_jac_fn = _c.make_function("SE2Jacobian", _jac_forward, _jac_setup, _jac_backward, _jac_jvp)
+
+
+def _hat(xi: Tensor) -> Tensor:
+    x, y, th = xi.unbind(-1)
+    o = torch.zeros_like(th)
+    return torch.stack([o, -th, x, th, o, y, o, o, o], -1).unflatten(-1, (3, 3))
+
+
+def _dual(M: Tensor) -> Tensor:
+    return torch.cat([M[..., :2, 2], wedge2(M[..., :2, :2])], -1)
+
+
+def _log_tangent(T: Tensor, dT: Tensor) -> Tensor:
+    Rt = T[..., :2, :2].mT
+    return torch.cat([mv(Rt, dT[..., :2, 2]), 0.5 * wedge2(Rt @ dT[..., :2, :2])], -1)
+
+
+def _log_cotangent(T: Tensor, u: Tensor) -> Tensor:
+    R = T[..., :2, :2]
+    top = torch.cat([R @ so2._skew2(0.5 * u[..., 2:]), mv(R, u[..., :2])[..., :, None]], -1)
+    return torch.cat([top, torch.zeros_like(top[..., :1, :])], -2)
+
+
+_exp_fn, _log_fn = _c.exp_log_functions(
+    "SE2", _exp_impl, _log_impl, _hat, _dual, _log_tangent, _log_cotangent,
+    lambda x: _jac_fn(x, "r"), lambda x: _jac_fn(x, "ri"),
+)
+
+
+# ------------------------------------------------------------------------------------------------
+# Public API
+# ------------------------------------------------------------------------------------------------
+def _prep_tangent(fn: str, xi: Tensor) -> Tensor:
+    _c.check_shape("se2." + fn, xi, (3,), "xi")
+    return _c.upcast(xi)
+
+
+def _prep_matrix(fn: str, T: Tensor, arg: str = "T") -> Tensor:
+    _c.check_shape("se2." + fn, T, (3, 3), arg)
+    if _c.get_checks():
+        ok = check(T)
+        if not bool(ok.all()):
+            bad = torch.nonzero(~ok.reshape(-1)).flatten().tolist()[:10]
+            raise ValueError(f"torchlie.se2.{fn}: {arg} is not an SE(2) matrix (flat batch indices {bad})")
+    return _c.upcast(T)
+
+
+def hat(xi: Tensor) -> Tensor:
+    """``(..., 3) -> (..., 3, 3)``: [[0, −θ, ρx], [θ, 0, ρy], [0, 0, 0]]."""
+    _c.check_shape("se2.hat", xi, (3,), "xi")
+    return _hat(xi)
+
+
+def vee(M: Tensor) -> Tensor:
+    """``(..., 3, 3) -> (..., 3)``: inverse of :func:`hat` (θ from the skew part of the block)."""
+    _c.check_shape("se2.vee", M, (3, 3), "M")
+    return torch.cat([M[..., :2, 2], 0.5 * wedge2(M[..., :2, :2])], -1)
+
+
+def exp(xi: Tensor) -> Tensor:
+    """``(..., 3) -> (..., 3, 3)``: exponential map; any θ, exact at 0.
+
+    Backward: ξ̄ = Jr(ξ)ᵀ·[M₀₂, M₁₂, M₁₀ − M₀₁] with M = Tᵀ·T̄ (closed form).
+    """
+    x = _prep_tangent("exp", xi)
+    return _exp_fn(x).to(xi.dtype)
+
+
+def log(T: Tensor) -> Tensor:
+    """``(..., 3, 3) -> (..., 3)``: principal logarithm, θ ∈ [−π, π].
+
+    The gradient returned is that of log(project(T)) (zero on the bottom row, tangent to SE(2) at T).
+    """
+    X = _prep_matrix("log", T)
+    return _log_fn(X).to(T.dtype)
+
+
+def jac_right(xi: Tensor) -> Tensor:
+    """``(..., 3) -> (..., 3, 3)``: right Jacobian (Solà et al. 2018, eq. 163)."""
+    x = _prep_tangent("jac_right", xi)
+    return _jac_fn(x, "r").to(xi.dtype)
+
+
+def jac_left(xi: Tensor) -> Tensor:
+    """``(..., 3) -> (..., 3, 3)``: Jl(ξ) = Jr(−ξ)."""
+    x = _prep_tangent("jac_left", xi)
+    return _jac_fn(-x, "r").to(xi.dtype)
+
+
+def jac_right_inv(xi: Tensor) -> Tensor:
+    """``(..., 3) -> (..., 3, 3)``: Jr(ξ)⁻¹ in closed form (finite for |θ| < 2π)."""
+    x = _prep_tangent("jac_right_inv", xi)
+    return _jac_fn(x, "ri").to(xi.dtype)
+
+
+def jac_left_inv(xi: Tensor) -> Tensor:
+    """``(..., 3) -> (..., 3, 3)``: Jl(ξ)⁻¹ = Jr(−ξ)⁻¹."""
+    x = _prep_tangent("jac_left_inv", xi)
+    return _jac_fn(-x, "ri").to(xi.dtype)
+
+
+def compose(T1: Tensor, T2: Tensor) -> Tensor:
+    """``(..., 3, 3), (..., 3, 3) -> (..., 3, 3)``: T1·T2, batch dims broadcast."""
+    _prep_matrix("compose", T1, "T1")
+    _prep_matrix("compose", T2, "T2")
+    _c.broadcast_batch("se2.compose", T1.shape[:-2], T2.shape[:-2])
+    R1, t1 = _rt(T1)
+    R2, t2 = _rt(T2)
+    return _c.homogeneous(R1 @ R2, mv(R1, t2) + t1)
+
+
+def inverse(T: Tensor) -> Tensor:
+    """``(..., 3, 3) -> (..., 3, 3)``: [[Rᵀ, −Rᵀt], [0, 1]]."""
+    _prep_matrix("inverse", T)
+    R, t = _rt(T)
+    Rt = R.mT
+    return _c.homogeneous(Rt, -mv(Rt, t))
+
+
+def act(T: Tensor, p: Tensor) -> Tensor:
+    """``(..., 3, 3), (..., 2) -> (..., 2)``: R·p + t, batch dims broadcast."""
+    _prep_matrix("act", T)
+    _c.check_shape("se2.act", p, (2,), "p")
+    _c.broadcast_batch("se2.act", T.shape[:-2], p.shape[:-1])
+    R, t = _rt(T)
+    return mv(R, p) + t
+
+
+def adjoint(T: Tensor) -> Tensor:
+    """``(..., 3, 3) -> (..., 3, 3)``: Ad(T) = [[R, (ty, −tx)ᵀ], [0, 1]] in the [ρx, ρy, θ] order."""
+    _prep_matrix("adjoint", T)
+    R, t = _rt(T)
+    col = torch.stack([t[..., 1], -t[..., 0]], -1)
+    return _c.homogeneous(R, col)
+
+
+def plus(T: Tensor, delta: Tensor) -> Tensor:
+    """``(..., 3, 3), (..., 3) -> (..., 3, 3)``: T·exp(δ)."""
+    return compose(T, exp(delta))
+
+
+def minus(T2: Tensor, T1: Tensor) -> Tensor:
+    """``(..., 3, 3), (..., 3, 3) -> (..., 3)``: log(T1⁻¹·T2)."""
+    return log(compose(inverse(T1), T2))
+
+
+def interpolate(T1: Tensor, T2: Tensor, t) -> Tensor:
+    """Geodesic T1·exp(t·log(T1⁻¹T2)); ``t`` is a float or a tensor broadcasting with the batch."""
+    d = minus(T2, T1)
+    t = torch.as_tensor(t, dtype=d.dtype, device=d.device)
+    return plus(T1, t[..., None] * d)
+
+
+def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor:
+    """``identity(*batch) -> (*batch, 3, 3)``."""
+    shape = _c.batch_args(batch)
+    eye = torch.eye(3, dtype=_c.default_dtype(dtype), device=device)
+    return eye.expand(*shape, 3, 3).clone()
+
+
+def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device=None) -> Tensor:
+    """``rand(*batch) -> (*batch, 3, 3)``: uniform rotation angle, standard-normal translation."""
+    shape = _c.batch_args(batch)
+    dtype = _c.default_dtype(dtype)
+    R = so2.rand(*shape, generator=generator, dtype=dtype, device=device)
+    t = torch.randn(*shape, 2, generator=generator, dtype=dtype, device=device)
+    return _c.homogeneous(R, t)
+
+
+def project(M: Tensor) -> Tensor:
+    """``(..., 3, 3) -> (..., 3, 3)``: nearest rotation block (so2.project), translation kept."""
+    _c.check_shape("se2.project", M, (3, 3), "M")
+    return _c.homogeneous(so2.project(M[..., :2, :2]), M[..., :2, 2])
+
+
+def check(T: Tensor, atol: Optional[float] = None) -> Tensor:
+    """``(..., 3, 3) -> (...)`` bool: rotation block in SO(2) and bottom row [0, 0, 1] within ``atol``."""
+    _c.check_shape("se2.check", T, (3, 3), "T")
+    X = _c.upcast(T)
+    tol = _c.threshold(X.dtype, "check_atol") if atol is None else atol
+    bottom = torch.tensor([0.0, 0.0, 1.0], dtype=X.dtype, device=X.device)
+    return so2.check(X[..., :2, :2], tol) & ((X[..., 2, :] - bottom).abs().amax(-1) <= tol)

@@ -1,0 +1,213 @@
+"""SO(2): rotations of the plane.
+
+Tangent ``theta``: shape ``(..., 1)``, the angle. Group element ``R``: shape ``(..., 2, 2)``,
+[[cos θ, −sin θ], [sin θ, cos θ]]. SO(2) is abelian, so Jr = Jl = 1 and Ad = 1.
+
+``exp`` and ``log`` are ``torch.autograd.Function``s with closed-form derivatives; the rest are plain
+torch compositions, exact as they stand.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import math
+
+import torch
+
+from . import _common as _c
+from ._common import Tensor, mv, wedge2
+
+__all__ = [
+    "exp", "log", "hat", "vee", "compose", "inverse", "act", "adjoint",
+    "jac_right", "jac_left", "jac_right_inv", "jac_left_inv", "plus", "minus", "interpolate",
+    "identity", "rand", "project", "check",
+]
+
+DOF = 1
+MATRIX_SHAPE = (2, 2)
+
+
+def _rot(c: Tensor, s: Tensor) -> Tensor:
+    return torch.stack([c, -s, s, c], -1).unflatten(-1, (2, 2))
+
+
+def _exp_impl(theta: Tensor) -> Tensor:
+    th = theta[..., 0]
+    return _rot(torch.cos(th), torch.sin(th))
+
+
+def _log_impl(R: Tensor) -> Tensor:
+    """θ = atan2(R10 − R01, R00 + R11) ∈ [−π, π]: both entries of each pair are used."""
+    return torch.atan2(R[..., 1, 0] - R[..., 0, 1], R[..., 0, 0] + R[..., 1, 1]).unsqueeze(-1)
+
+
+def _skew2(theta: Tensor) -> Tensor:
+    th = theta[..., 0]
+    o = torch.zeros_like(th)
+    return torch.stack([o, -th, th, o], -1).unflatten(-1, (2, 2))
+
+
+def _ones_jac(theta: Tensor) -> Tensor:
+    # constant 1, but still a function of θ for autograd (zero derivative, never disconnected)
+    return (theta * 0.0 + 1.0).unsqueeze(-1)
+
+
+def _log_tangent(R: Tensor, dR: Tensor) -> Tensor:
+    return 0.5 * wedge2(R.mT @ dR)
+
+
+def _log_cotangent(R: Tensor, u: Tensor) -> Tensor:
+    return R @ _skew2(0.5 * u)
+
+
+_exp_fn, _log_fn = _c.exp_log_functions(
+    "SO2", _exp_impl, _log_impl, _skew2, wedge2, _log_tangent, _log_cotangent, _ones_jac, _ones_jac
+)
+
+
+def _prep_tangent(fn: str, theta: Tensor) -> Tensor:
+    _c.check_shape("so2." + fn, theta, (1,), "theta")
+    return _c.upcast(theta)
+
+
+def _prep_matrix(fn: str, R: Tensor, arg: str = "R") -> Tensor:
+    _c.check_shape("so2." + fn, R, (2, 2), arg)
+    if _c.get_checks():
+        ok = check(R)
+        if not bool(ok.all()):
+            bad = torch.nonzero(~ok.reshape(-1)).flatten().tolist()[:10]
+            raise ValueError(f"torchlie.so2.{fn}: {arg} is not a rotation matrix (flat batch indices {bad})")
+    return _c.upcast(R)
+
+
+def hat(theta: Tensor) -> Tensor:
+    """``(..., 1) -> (..., 2, 2)``: [[0, −θ], [θ, 0]]."""
+    _c.check_shape("so2.hat", theta, (1,), "theta")
+    return _skew2(theta)
+
+
+def vee(M: Tensor) -> Tensor:
+    """``(..., 2, 2) -> (..., 1)``: inverse of :func:`hat`, applied to the skew part."""
+    _c.check_shape("so2.vee", M, (2, 2), "M")
+    return 0.5 * wedge2(M)
+
+
+def exp(theta: Tensor) -> Tensor:
+    """``(..., 1) -> (..., 2, 2)``: rotation by θ. Backward: θ̄ = (RᵀR̄)₁₀ − (RᵀR̄)₀₁."""
+    x = _prep_tangent("exp", theta)
+    return _exp_fn(x).to(theta.dtype)
+
+
+def log(R: Tensor) -> Tensor:
+    """``(..., 2, 2) -> (..., 1)``: principal angle in [−π, π].
+
+    The gradient returned is that of log(project(R)), tangent to SO(2) at R.
+    """
+    X = _prep_matrix("log", R)
+    return _log_fn(X).to(R.dtype)
+
+
+def jac_right(theta: Tensor) -> Tensor:
+    """``(..., 1) -> (..., 1, 1)``: ones (SO(2) is abelian)."""
+    return _ones_jac(_prep_tangent("jac_right", theta)).to(theta.dtype)
+
+
+def jac_left(theta: Tensor) -> Tensor:
+    """``(..., 1) -> (..., 1, 1)``: ones."""
+    return _ones_jac(_prep_tangent("jac_left", theta)).to(theta.dtype)
+
+
+def jac_right_inv(theta: Tensor) -> Tensor:
+    """``(..., 1) -> (..., 1, 1)``: ones."""
+    return _ones_jac(_prep_tangent("jac_right_inv", theta)).to(theta.dtype)
+
+
+def jac_left_inv(theta: Tensor) -> Tensor:
+    """``(..., 1) -> (..., 1, 1)``: ones."""
+    return _ones_jac(_prep_tangent("jac_left_inv", theta)).to(theta.dtype)
+
+
+def compose(R1: Tensor, R2: Tensor) -> Tensor:
+    """``(..., 2, 2), (..., 2, 2) -> (..., 2, 2)``: R1·R2, batch dims broadcast."""
+    _prep_matrix("compose", R1, "R1")
+    _prep_matrix("compose", R2, "R2")
+    _c.broadcast_batch("so2.compose", R1.shape[:-2], R2.shape[:-2])
+    return R1 @ R2
+
+
+def inverse(R: Tensor) -> Tensor:
+    """``(..., 2, 2) -> (..., 2, 2)``: Rᵀ."""
+    _prep_matrix("inverse", R)
+    return R.mT.contiguous()
+
+
+def act(R: Tensor, p: Tensor) -> Tensor:
+    """``(..., 2, 2), (..., 2) -> (..., 2)``: R·p, batch dims broadcast."""
+    _prep_matrix("act", R)
+    _c.check_shape("so2.act", p, (2,), "p")
+    _c.broadcast_batch("so2.act", R.shape[:-2], p.shape[:-1])
+    return mv(R, p)
+
+
+def adjoint(R: Tensor) -> Tensor:
+    """``(..., 2, 2) -> (..., 1, 1)``: ones."""
+    _prep_matrix("adjoint", R)
+    return (R[..., :1, :1] * 0.0 + 1.0)
+
+
+def plus(R: Tensor, delta: Tensor) -> Tensor:
+    """``(..., 2, 2), (..., 1) -> (..., 2, 2)``: R·exp(δ)."""
+    return compose(R, exp(delta))
+
+
+def minus(R2: Tensor, R1: Tensor) -> Tensor:
+    """``(..., 2, 2), (..., 2, 2) -> (..., 1)``: log(R1ᵀ·R2)."""
+    return log(compose(inverse(R1), R2))
+
+
+def interpolate(R1: Tensor, R2: Tensor, t) -> Tensor:
+    """Geodesic R1·exp(t·log(R1ᵀR2)); ``t`` is a float or a tensor broadcasting with the batch."""
+    d = minus(R2, R1)
+    t = torch.as_tensor(t, dtype=d.dtype, device=d.device)
+    return plus(R1, t[..., None] * d)
+
+
+def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor:
+    """``identity(*batch) -> (*batch, 2, 2)``."""
+    shape = _c.batch_args(batch)
+    eye = torch.eye(2, dtype=_c.default_dtype(dtype), device=device)
+    return eye.expand(*shape, 2, 2).clone()
+
+
+def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device=None) -> Tensor:
+    """``rand(*batch) -> (*batch, 2, 2)``: uniform angle in [−π, π)."""
+    shape = _c.batch_args(batch)
+    u = torch.rand(*shape, 1, generator=generator, dtype=_c.default_dtype(dtype), device=device)
+    return _exp_impl((2.0 * u - 1.0) * math.pi)
+
+
+def project(M: Tensor) -> Tensor:
+    """``(..., 2, 2) -> (..., 2, 2)``: nearest rotation in the Frobenius norm.
+
+    In 2-D the SVD-with-determinant-fix solution has the closed form θ = atan2(M10 − M01, M00 + M11),
+    which is what is computed (differentiable everywhere except at M = reflection-symmetric points
+    where M00 + M11 = M10 − M01 = 0, where the nearest rotation is not unique).
+    """
+    _c.check_shape("so2.project", M, (2, 2), "M")
+    X = _c.upcast(M)
+    a = X[..., 0, 0] + X[..., 1, 1]
+    b = X[..., 1, 0] - X[..., 0, 1]
+    r = torch.sqrt(a * a + b * b)
+    return _rot(a / r, b / r).to(M.dtype)
+
+
+def check(R: Tensor, atol: Optional[float] = None) -> Tensor:
+    """``(..., 2, 2) -> (...)`` bool: RᵀR = I and det R = 1 within ``atol`` (default per dtype)."""
+    _c.check_shape("so2.check", R, (2, 2), "R")
+    X = _c.upcast(R)
+    tol = _c.threshold(X.dtype, "check_atol") if atol is None else atol
+    eye = torch.eye(2, dtype=X.dtype, device=X.device)
+    orth = (X.mT @ X - eye).abs().amax((-1, -2)) <= tol
+    det = (torch.linalg.det(X) - 1.0).abs() <= tol
+    return orth & det
