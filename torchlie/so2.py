@@ -191,14 +191,17 @@ def project(M: Tensor) -> Tensor:
     """``(..., 2, 2) -> (..., 2, 2)``: nearest rotation in the Frobenius norm.
 
     In 2-D the SVD-with-determinant-fix solution has the closed form θ = atan2(M10 − M01, M00 + M11),
-    which is what is computed (differentiable everywhere except at M = reflection-symmetric points
-    where M00 + M11 = M10 − M01 = 0, where the nearest rotation is not unique).
+    which is what is computed. Where M00 + M11 = M10 − M01 = 0 (a pure reflection, times a scale) the
+    nearest rotation is not unique and the identity is returned.
     """
     _c.check_shape("so2.project", M, (2, 2), "M")
     X = _c.upcast(M)
     a = X[..., 0, 0] + X[..., 1, 1]
     b = X[..., 1, 0] - X[..., 0, 1]
-    r = torch.sqrt(a * a + b * b)
+    r2 = a * a + b * b
+    degenerate = r2 == 0  # a pure reflection: every rotation is equally near; return the identity
+    a = torch.where(degenerate, torch.ones_like(a), a)  # safe where: no 0/0 in value or gradient
+    r = torch.sqrt(torch.where(degenerate, torch.ones_like(r2), r2))
     return _rot(a / r, b / r).to(M.dtype)
 
 

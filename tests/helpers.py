@@ -1,0 +1,99 @@
+"""The one parametrising helper of the test suite: every group, batch shape and sample kind."""
+
+import math
+
+import pytest
+import torch
+
+import torchlie as tl
+
+GROUPS = [tl.so2, tl.so3, tl.se2, tl.se3]
+GROUP_IDS = ["so2", "so3", "se2", "se3"]
+BATCHES = [(), (1,), (5,), (2, 3, 1)]
+KINDS = ["random", "near_identity", "near_pi"]
+
+# the angle sweep of the core issue
+THETAS = [0.0, 1e-12, 1e-8, 1e-6, 1e-4, 1e-3, 1e-2, 0.1, 1.0, 2.0, 3.0,
+          math.pi - 1e-6, math.pi - 1e-9, math.pi]
+
+
+def name(g):
+    return g.__name__.split(".")[-1]
+
+
+def rot_dim(g):
+    return {"so2": 1, "so3": 3, "se2": 1, "se3": 3}[name(g)]
+
+
+def split(g, xi):
+    """(translation part or None, rotation part) of a tangent."""
+    if name(g) in ("so2", "so3"):
+        return None, xi
+    return xi[..., : g.DOF - rot_dim(g)], xi[..., g.DOF - rot_dim(g):]
+
+
+def join(g, rho, phi):
+    return phi if rho is None else torch.cat([rho, phi], -1)
+
+
+def unit(shape, k, gen, dtype):
+    v = torch.randn(*shape, k, generator=gen, dtype=dtype)
+    return v / v.norm(dim=-1, keepdim=True)
+
+
+def tangent_with_angle(g, shape, angle, gen, dtype=torch.float64):
+    """Random tangent whose rotation part has norm ``angle`` (a float or a tensor of shape ``shape``)."""
+    angle = torch.as_tensor(angle, dtype=dtype).expand(shape)
+    phi = unit(shape, rot_dim(g), gen, dtype) * angle[..., None]
+    rho = None
+    if name(g) in ("se2", "se3"):
+        rho = torch.randn(*shape, g.DOF - rot_dim(g), generator=gen, dtype=dtype)
+    return join(g, rho, phi)
+
+
+def sample_tangent(g, shape, kind, seed=0, dtype=torch.float64):
+    gen = torch.Generator().manual_seed(seed)
+    if kind == "random":
+        angle = torch.rand(shape, generator=gen, dtype=dtype) * 3.0
+    elif kind == "near_identity":
+        angle = torch.rand(shape, generator=gen, dtype=dtype) * 1e-6
+    else:
+        angle = math.pi - torch.rand(shape, generator=gen, dtype=dtype) * 1e-6
+    return tangent_with_angle(g, shape, angle, gen, dtype)
+
+
+def group_params(batches=BATCHES, kinds=KINDS):
+    return pytest.mark.parametrize(
+        "g,shape,kind",
+        [pytest.param(g, b, k, id=f"{gid}-{b}-{k}") for g, gid in zip(GROUPS, GROUP_IDS) for b in batches for k in kinds],
+    )
+
+
+def each_group():
+    return pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+
+
+def algebra_basis(g, dtype=torch.float64):
+    return g.hat(torch.eye(g.DOF, dtype=dtype))
+
+
+def ad_matrix(g, xi):
+    """Independent ad(ξ): columns vee([hat ξ, hat e_k])."""
+    X = g.hat(xi)[..., None, :, :]
+    E = algebra_basis(g, xi.dtype)
+    cols = g.vee(X @ E - E @ X)  # (..., DOF(k), DOF)
+    return cols.mT
+
+
+def jac_right_reference(g, xi):
+    """Jr(ξ) = ∫₀¹ exp(−s·ad ξ) ds, the upper-right block of expm([[−ad ξ, I], [0, 0]])."""
+    n = g.DOF
+    A = -ad_matrix(g, xi)
+    Z = torch.zeros_like(A)
+    I = torch.eye(n, dtype=xi.dtype).expand_as(A)
+    big = torch.cat([torch.cat([A, I], -1), torch.cat([Z, Z], -1)], -2)
+    return torch.linalg.matrix_exp(big)[..., :n, n:]
+
+
+def rel_err(a, b):
+    return ((a - b).abs() / b.abs().clamp_min(1.0)).max().item() if a.numel() else 0.0

@@ -1,0 +1,129 @@
+"""The accuracy targets of the core issue over the angle sweep, and the NaN/Inf sweep."""
+
+import math
+
+import pytest
+import torch
+
+import torchlie as tl
+from helpers import GROUPS, GROUP_IDS, THETAS, each_group, name, split
+from sweep import errors_float32, errors_float64, sweep_tangents
+
+F64_TOL = 1e-12
+F32_TOL = 2e-6
+
+
+@each_group()
+def test_float64_against_independent_references(g):
+    err = errors_float64(g)
+    bad = {k: v for k, v in err.items() if not v <= F64_TOL}
+    assert not bad, bad
+
+
+@each_group()
+def test_float32_within_2e_6_of_float64(g):
+    err = errors_float32(g)
+    bad = {k: v for k, v in err.items() if not v <= F32_TOL}
+    assert not bad, bad
+
+
+def _finite(t):
+    return bool(torch.isfinite(t).all())
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@each_group()
+def test_no_nan_or_inf_in_values_or_gradients_on_the_sweep(g, dtype):
+    xi = sweep_tangents(g).to(dtype).requires_grad_()
+    X = g.exp(xi)
+    outs = {
+        "exp": X,
+        "log": g.log(X),
+        "jac_right": g.jac_right(xi),
+        "jac_left": g.jac_left(xi),
+        "jac_right_inv": g.jac_right_inv(xi),
+        "jac_left_inv": g.jac_left_inv(xi),
+        "adjoint": g.adjoint(X),
+        "minus": g.minus(X, g.identity(dtype=dtype)),
+        "interpolate": g.interpolate(g.identity(dtype=dtype), X, 0.3),
+    }
+    if name(g) == "so3":
+        outs["to_quaternion"] = g.to_quaternion(X)
+        outs["from_quaternion"] = g.from_quaternion(outs["to_quaternion"])
+    for key, out in outs.items():
+        assert _finite(out), key
+        (grad,) = torch.autograd.grad(out.sum() + (out * out).sum(), xi, create_graph=True)
+        assert _finite(grad), key
+        (gg,) = torch.autograd.grad(grad.pow(2).sum(), xi, retain_graph=True)
+        assert _finite(gg), key
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@each_group()
+def test_exact_zero_gives_exact_identity_and_exact_gradients(g, dtype):
+    xi = torch.zeros(g.DOF, dtype=dtype, requires_grad=True)
+    X = g.exp(xi)
+    assert torch.equal(X, g.identity(dtype=dtype))
+    assert torch.equal(g.log(X), torch.zeros(g.DOF, dtype=dtype))
+    # d exp at 0 is hat: the gradient of ⟨C, exp(ξ)⟩ is dual(C)
+    C = torch.randn(g.MATRIX_SHAPE, dtype=dtype)
+    (grad,) = torch.autograd.grad((X * C).sum(), xi)
+    expected = torch.stack([(g.hat(e) * C).sum() for e in torch.eye(g.DOF, dtype=dtype)])
+    assert torch.allclose(grad, expected, atol=1e-6 if dtype == torch.float32 else 1e-15)
+    eye = torch.eye(g.DOF, dtype=dtype)
+    for f in ("jac_right", "jac_left", "jac_right_inv", "jac_left_inv"):
+        assert torch.equal(getattr(g, f)(xi.detach()), eye), f
+
+
+def test_so3_log_at_pi_about_each_axis():
+    for axis in torch.eye(3, dtype=torch.float64):
+        for sign in (1.0, -1.0):
+            R = tl.so3.exp(sign * math.pi * axis)
+            w = tl.so3.log(R)
+            assert abs(w.norm().item() - math.pi) < 1e-15
+            assert torch.allclose(w.abs(), math.pi * axis, atol=1e-15)
+            assert torch.allclose(tl.so3.exp(w), R, atol=1e-15)
+
+
+def test_so3_log_at_pi_regression_generic_branch_divides_by_sin():
+    # the seed's eq. 7 divides vee(R − Rᵀ) by 2 sin θ; at θ = π − 1e-9 that loses ~7 digits
+    w = torch.tensor([1.0, 2.0, 2.0], dtype=torch.float64) / 3.0 * (math.pi - 1e-9)
+    assert (tl.so3.log(tl.so3.exp(w)) - w).abs().max() < 1e-14
+
+
+def test_exp_of_large_angles_and_log_principal_value():
+    w = torch.tensor([0.0, 0.0, 2 * math.pi + 0.5], dtype=torch.float64)
+    R = tl.so3.exp(w)
+    assert torch.allclose(R, torch.linalg.matrix_exp(tl.so3.hat(w)), atol=1e-13)
+    assert torch.allclose(tl.so3.log(R), torch.tensor([0.0, 0.0, 0.5], dtype=torch.float64), atol=1e-13)
+    th = torch.tensor([3 * math.pi / 2], dtype=torch.float64)
+    assert torch.allclose(tl.so2.log(tl.so2.exp(th)), th - 2 * math.pi, atol=1e-14)
+
+
+@each_group()
+def test_nan_and_inf_propagate_elementwise(g):
+    xi = torch.randn(4, g.DOF, dtype=torch.float64)
+    xi[1, 0] = float("nan")
+    xi[2, -1] = float("inf")
+    X = g.exp(xi)
+    assert torch.isfinite(X[0]).all() and torch.isfinite(X[3]).all()
+    assert torch.isnan(X[1]).any()
+    assert not torch.isfinite(X[2]).all()
+    good = g.exp(torch.randn(4, g.DOF, dtype=torch.float64))
+    good[1, 0, 0] = float("nan")
+    w = g.log(good)
+    assert torch.isfinite(w[[0, 2, 3]]).all() and torch.isnan(w[1]).any()
+    J = g.jac_right(xi)
+    assert torch.isfinite(J[0]).all() and torch.isfinite(J[3]).all()
+
+
+@pytest.mark.parametrize("dtype", [torch.float16, torch.bfloat16])
+@each_group()
+def test_half_precision_computed_in_float32(g, dtype):
+    xi = torch.randn(10, g.DOF)
+    X = g.exp(xi.to(dtype))
+    assert X.dtype == dtype
+    ref = g.exp(xi.to(dtype).float())
+    assert torch.equal(X, ref.to(dtype))
+    assert g.log(X).dtype == dtype
+    assert g.jac_right(xi.to(dtype)).dtype == dtype
