@@ -297,35 +297,29 @@ def _project_forward(M: Tensor) -> Tensor:
     return (U * torch.stack([ones] * (M.shape[-1] - 1) + [d], -1)[..., None, :]) @ Vh
 
 
-def _project_omega(M: Tensor, R: Tensor, dM: Tensor) -> Tensor:
-    # R = M·(MᵀM)^(-1/2) (det-fixed): dR = R·Ω with Ω skew solving Ω·S + S·Ω = RᵀdM − dMᵀR, S = RᵀM
-    # symmetric. In S's eigenbasis the Sylvester equation is diagonal: Ω̃_ij = K̃_ij / (λ_i + λ_j),
-    # whose denominators stay away from 0 even for repeated singular values (where SVD's backward
-    # divides by σ_i² − σ_j²).
+def _project_system(M: Tensor, R: Tensor) -> Tensor:
+    # R = polar factor of M (det-fixed), S = RᵀM symmetric. Differentiating RᵀM = S gives
+    # Ω·S + S·Ω = RᵀdM − dMᵀR for dR = R·Ω, Ω = hat(ω) skew, and for symmetric S
+    # S·hat(ω) + hat(ω)·S = hat((tr S·I − S)·ω). So ω solves a 3×3 system whose eigenvalues are
+    # σ_i + σ_j > 0: no division by σ_i − σ_j (where SVD's backward fails at repeated singular values).
     S = R.mT @ M
     S = 0.5 * (S + S.mT)
-    lam, V = torch.linalg.eigh(S)
-    K = R.mT @ dM
-    K = K - K.mT
-    Kt = V.mT @ K @ V
-    return V @ (Kt / (lam[..., :, None] + lam[..., None, :])) @ V.mT
+    eye = torch.eye(3, dtype=M.dtype, device=M.device)
+    return S.diagonal(dim1=-2, dim2=-1).sum(-1)[..., None, None] * eye - S
 
 
 def _project_backward(ctx, G):
     M, R = ctx.saved_tensors
-    # ⟨G, R·Ω(dM)⟩: Ω is linear and self-adjoint up to sign, so the gradient is R·Ω(RᵀG-part) mapped back.
-    S = R.mT @ M
-    S = 0.5 * (S + S.mT)
-    lam, V = torch.linalg.eigh(S)
-    W = R.mT @ G
-    Wt = V.mT @ (W - W.mT) @ V
-    X = V @ (Wt / (lam[..., :, None] + lam[..., None, :])) @ V.mT  # skew
-    return R @ X
+    # ⟨G, R·hat(A⁻¹·vee(K))⟩ = ⟨R·hat(y), dM⟩ with y = A⁻¹·wedge3(RᵀG) (A symmetric)
+    y = torch.linalg.solve(_project_system(M, R), wedge3(R.mT @ G))
+    return R @ skew3(y)
 
 
 def _project_jvp(ctx, dM):
     M, R = ctx.saved_tensors
-    return R @ _project_omega(M, R, dM)
+    K = R.mT @ dM
+    omega = torch.linalg.solve(_project_system(M, R), 0.5 * wedge3(K - K.mT))
+    return R @ skew3(omega)
 
 
 _project_fn = _c.make_function("SO3Project", _project_forward, _project_setup, _project_backward, _project_jvp)
