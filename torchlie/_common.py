@@ -40,6 +40,9 @@ THRESHOLDS: Dict[torch.dtype, Dict[str, float]] = {
 }
 
 
+# assume_constant_result: under torch.compile(dynamic=True) Dynamo would otherwise turn every float read
+# from a module-level table into a symbolic graph input (and fail to lift it into nested Functions).
+@torch.compiler.assume_constant_result
 def threshold(dtype: torch.dtype, key: str) -> float:
     return THRESHOLDS[dtype][key]
 
@@ -69,6 +72,12 @@ _TAYLOR: Dict[str, Tuple[float, ...]] = {
     "E": tuple(float(Fraction((-1) ** k, math.factorial(2 * k + 4))) for k in range(_MAX_TERMS)),
     "F": tuple(float(Fraction((-1) ** k * (k + 1), math.factorial(2 * k + 5))) for k in range(_MAX_TERMS)),
 }
+
+
+@torch.compiler.assume_constant_result
+def _taylor(key: str, terms: int, derivative: bool) -> Tuple[float, ...]:
+    c = _TAYLOR[key][:terms]
+    return tuple(k * ck for k, ck in enumerate(c))[1:] if derivative else c
 
 
 def _horner(s: Tensor, c: Sequence[float]) -> Tensor:
@@ -158,13 +167,8 @@ def coefs(s: Tensor, names: str) -> Tuple[Tensor, ...]:
     out = []
     for key in names:
         upper = key.upper()
-        c = _TAYLOR[upper][:terms]
-        if key == upper:
-            series = _horner(s, c)
-            closed = large[upper]
-        else:
-            series = _horner(s, [k * ck for k, ck in enumerate(c)][1:])
-            closed = large["d" + upper]
+        series = _horner(s, _taylor(upper, terms, key != upper))
+        closed = large[upper] if key == upper else large["d" + upper]
         out.append(torch.where(small, series, closed))
     return tuple(out)
 

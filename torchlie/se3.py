@@ -70,6 +70,12 @@ _Q_TERMS = (
 )
 
 
+@torch.compiler.assume_constant_result
+def _q_terms():
+    # a constant for torch.compile (module-level floats would become symbolic inputs with dynamic=True)
+    return _Q_TERMS
+
+
 def _prod(mats):
     out = mats[0]
     for m in mats[1:]:
@@ -89,7 +95,7 @@ def _q_parts(rho: Tensor, phi: Tensor):
 def _q_forward(rho: Tensor, phi: Tensor) -> Tensor:
     val, _, hats = _q_parts(rho, phi)
     out = 0
-    for key, scale, seq in _Q_TERMS:
+    for key, scale, seq in _q_terms():
         c = scale if key is None else scale * val[key][..., None, None]
         out = out + c * _prod([hats[ch] for ch in seq])
     return out
@@ -108,7 +114,7 @@ def _q_backward(ctx, G):
     eye = torch.eye(3, dtype=rho.dtype, device=rho.device)
     grads = {"r": torch.zeros_like(rho), "p": torch.zeros_like(phi)}
     radial = torch.zeros_like(phi[..., 0])
-    for key, scale, seq in _Q_TERMS:
+    for key, scale, seq in _q_terms():
         mats = [hats[ch] for ch in seq]
         c = scale if key is None else scale * val[key][..., None]
         for j, ch in enumerate(seq):
@@ -126,7 +132,7 @@ def _q_jvp(ctx, drho, dphi):
     dhats = {"r": skew3(drho), "p": skew3(dphi)}
     ds = 2.0 * (phi * dphi).sum(-1)
     out = 0
-    for key, scale, seq in _Q_TERMS:
+    for key, scale, seq in _q_terms():
         mats = [hats[ch] for ch in seq]
         c = scale if key is None else scale * val[key][..., None, None]
         dP = sum(_prod(mats[:j] + [dhats[ch]] + mats[j + 1:]) for j, ch in enumerate(seq))

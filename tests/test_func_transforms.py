@@ -1,0 +1,86 @@
+"""torch.func: vmap, grad, jacrev, jacfwd and hessian on every public function."""
+
+import pytest
+import torch
+from torch import func
+
+import torchlie as tl
+from helpers import GROUPS, GROUP_IDS, name, sample_tangent
+
+
+def point_dim(g):
+    return g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0)
+
+
+def cases():
+    """(group, function name, f(*tensors) -> tensor, example tensors (one batch of 3))."""
+    out = []
+    for g, gid in zip(GROUPS, GROUP_IDS):
+        xi = sample_tangent(g, (3,), "random", seed=0)
+        X = g.exp(xi)
+        Y = g.exp(sample_tangent(g, (3,), "random", seed=1))
+        p = torch.randn(3, point_dim(g), dtype=torch.float64)
+        t = torch.rand(3, dtype=torch.float64)
+        fns = {
+            "exp": (g.exp, (xi,)),
+            "log": (g.log, (X,)),
+            "hat": (g.hat, (xi,)),
+            "vee": (g.vee, (g.hat(xi),)),
+            "compose": (g.compose, (X, Y)),
+            "inverse": (g.inverse, (X,)),
+            "act": (g.act, (X, p)),
+            "adjoint": (g.adjoint, (X,)),
+            "plus": (g.plus, (X, xi)),
+            "minus": (g.minus, (Y, X)),
+            "interpolate": (g.interpolate, (X, Y, t)),
+            "project": (g.project, (X + 0.01,)),
+            "jac_right": (g.jac_right, (xi,)),
+            "jac_left": (g.jac_left, (xi,)),
+            "jac_right_inv": (g.jac_right_inv, (xi,)),
+            "jac_left_inv": (g.jac_left_inv, (xi,)),
+        }
+        if gid == "so3":
+            fns["to_quaternion"] = (g.to_quaternion, (X,))
+            fns["from_quaternion"] = (g.from_quaternion, (torch.randn(3, 4, dtype=torch.float64),))
+        for k, (f, args) in fns.items():
+            out.append(pytest.param(g, f, args, id=f"{gid}.{k}"))
+    return out
+
+
+CASES = cases()
+
+
+@pytest.mark.parametrize("g,f,args", CASES)
+def test_vmap(g, f, args):
+    expected = f(*args)
+    got = func.vmap(f)(*args)
+    assert torch.allclose(got, expected, atol=1e-12)
+    # nested vmap over a (3, 1) batch
+    got2 = func.vmap(func.vmap(f))(*[a[:, None] for a in args])
+    assert torch.allclose(got2[:, 0], expected, atol=1e-12)
+
+
+def _scalar(f):
+    return lambda *a: (f(*a) ** 2).sum()
+
+
+@pytest.mark.parametrize("g,f,args", CASES)
+def test_grad_jacrev_jacfwd_hessian(g, f, args):
+    one = [a[0] for a in args]
+    argnums = tuple(range(len(one)))
+    grads = func.grad(_scalar(f), argnums=argnums)(*one)
+    rev = func.jacrev(f, argnums=argnums)(*one)
+    fwd = func.jacfwd(f, argnums=argnums)(*one)
+    leaves = [a.clone().requires_grad_() for a in one]
+    ref_grads = torch.autograd.grad(_scalar(f)(*leaves), leaves)
+    for a, b in zip(grads, ref_grads):
+        assert torch.allclose(a, b, atol=1e-10)
+    for a, b in zip(rev, fwd):
+        assert torch.allclose(a, b, atol=1e-9)
+    H = func.hessian(_scalar(f), argnums=0)(*one)
+    assert torch.isfinite(H).all()
+    H_rev = func.jacrev(func.jacrev(_scalar(f), argnums=0), argnums=0)(*one)
+    assert torch.allclose(H, H_rev, atol=1e-8)
+    # vmap of grad: per-sample gradients
+    per = func.vmap(func.grad(_scalar(f), argnums=0))(*args)
+    assert torch.allclose(per[0], grads[0], atol=1e-10)
