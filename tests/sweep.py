@@ -79,7 +79,7 @@ def errors_float64(g):
     # at θ = π exactly the log is ±: there it must have |φ| = π and give X back (the next line)
     exact_pi = (split(g, xi)[1].norm(dim=-1) - math.pi).abs() < 1e-12
     err["log"] = rel(w[~exact_pi], xi[~exact_pi])
-    err["log |φ| at π"] = rel(split(g, w[exact_pi])[1].norm(dim=-1), torch.full_like(w[exact_pi, 0], math.pi))
+    err["log: norm of rotation part at π"] = rel(split(g, w[exact_pi])[1].norm(dim=-1), torch.full_like(w[exact_pi, 0], math.pi))
     err["exp(log(X))"] = rel(g.exp(w), X)
     Jr_ref = jac_right_reference(g, xi)
     Jl_ref = jac_right_reference(g, -xi)
@@ -97,6 +97,12 @@ def errors_float64(g):
     out = g.log(g.compose(Xi, g.exp(d0)))
     J = torch.stack([torch.autograd.grad(out[:, k].sum(), d0, retain_graph=True)[0] for k in range(g.DOF)], -2)
     err["log grad"] = rel(J, torch.linalg.inv(jac_right_reference(g, xii)))
+    # Jacobians' gradients against autograd through the expm reference
+    c = _cot(Jr_ref.shape, seed=2)
+    err["jac_right grad"] = rel(_vjp(g.jac_right, xi, c), _vjp(lambda z: jac_right_reference(g, z), xi, c))
+    err["jac_right_inv grad"] = rel(
+        _vjp(g.jac_right_inv, xi, c), _vjp(lambda z: torch.linalg.inv(jac_right_reference(g, z)), xi, c)
+    )
     if name(g) == "so3":
         q = g.to_quaternion(X)
         ref = torch.from_numpy(Rotation.from_matrix(X.numpy()).as_quat())[..., [3, 0, 1, 2]]
