@@ -209,6 +209,41 @@ def homogeneous(R: Tensor, t: Tensor) -> Tensor:
     return torch.cat([top, bottom], dim=-2)
 
 
+def rigid_compose(T1: Tensor, T2: Tensor) -> Tensor:
+    """[[R1, t1], [0, 1]]·[[R2, t2], [0, 1]] = [[R1R2, R1t2 + t1], [0, 1]] (SE(2) and SE(3))."""
+    n = T1.shape[-1] - 1
+    R1, t1 = T1[..., :n, :n], T1[..., :n, n]
+    return homogeneous(R1 @ T2[..., :n, :n], mv(R1, T2[..., :n, n]) + t1)
+
+
+def rigid_inverse(T: Tensor) -> Tensor:
+    """[[Rᵀ, −Rᵀt], [0, 1]]."""
+    n = T.shape[-1] - 1
+    Rt = T[..., :n, :n].mT
+    return homogeneous(Rt, -mv(Rt, T[..., :n, n]))
+
+
+def rigid_act(T: Tensor, p: Tensor) -> Tensor:
+    """R·p + t."""
+    n = T.shape[-1] - 1
+    return mv(T[..., :n, :n], p) + T[..., :n, n]
+
+
+def rotation_check(X: Tensor, tol: float) -> Tensor:
+    """XᵀX = I and det X = 1 within ``tol``, per batch element."""
+    eye = torch.eye(X.shape[-1], dtype=X.dtype, device=X.device)
+    orth = (X.mT @ X - eye).abs().amax((-1, -2)) <= tol
+    return orth & ((torch.linalg.det(X) - 1.0).abs() <= tol)
+
+
+def rigid_check(X: Tensor, tol: float) -> Tensor:
+    """Rotation block in SO(n) and bottom row [0, …, 0, 1] within ``tol``."""
+    n = X.shape[-1] - 1
+    bottom = torch.zeros(n + 1, dtype=X.dtype, device=X.device)
+    bottom[n] = 1.0
+    return rotation_check(X[..., :n, :n], tol) & ((X[..., n, :] - bottom).abs().amax(-1) <= tol)
+
+
 def block_upper(A: Tensor, B: Tensor, D: Tensor) -> Tensor:
     """``[[A, B], [0, D]]`` from square blocks."""
     top = torch.cat([A, B], dim=-1)
@@ -335,6 +370,30 @@ def check_shape(fn: str, x: Tensor, trailing: Tuple[int, ...], arg: str = "input
     if x.dim() < k or tuple(x.shape[x.dim() - k:]) != trailing:
         want = "(..., " + ", ".join(str(t) for t in trailing) + ")"
         raise ValueError(f"torchlie.{fn}: {arg} must have shape {want}, got {tuple(x.shape)}")
+
+
+def prep_matrix(fn: str, X: Tensor, shape: Tuple[int, int], arg: str, check, what: str) -> Tensor:
+    """Validate a group-element argument (shape, dtype and, under ``set_checks(True)``, membership)."""
+    check_shape(fn, X, shape, arg)
+    if get_checks():
+        ok = check(X)
+        if not bool(ok.all()):
+            bad = torch.nonzero(~ok.reshape(-1)).flatten().tolist()[:10]
+            raise ValueError(f"torchlie.{fn}: {arg} is not {what} (flat batch indices {bad})")
+    return upcast(X)
+
+
+def identity_matrix(n: int, batch, dtype, device) -> Tensor:
+    shape = batch_args(batch)
+    eye = torch.eye(n, dtype=default_dtype(dtype), device=device)
+    return eye.expand(*shape, n, n).clone()
+
+
+def geodesic(plus, minus, X1: Tensor, X2: Tensor, t) -> Tensor:
+    """X1·exp(t·minus(X2, X1)), ``t`` a float or a tensor broadcasting with the batch."""
+    d = minus(X2, X1)
+    t = torch.as_tensor(t, dtype=d.dtype, device=d.device)
+    return plus(X1, t[..., None] * d)
 
 
 def broadcast_batch(fn: str, *shapes: torch.Size) -> torch.Size:

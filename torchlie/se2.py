@@ -166,13 +166,7 @@ def _prep_tangent(fn: str, xi: Tensor) -> Tensor:
 
 
 def _prep_matrix(fn: str, T: Tensor, arg: str = "T") -> Tensor:
-    _c.check_shape("se2." + fn, T, (3, 3), arg)
-    if _c.get_checks():
-        ok = check(T)
-        if not bool(ok.all()):
-            bad = torch.nonzero(~ok.reshape(-1)).flatten().tolist()[:10]
-            raise ValueError(f"torchlie.se2.{fn}: {arg} is not an SE(2) matrix (flat batch indices {bad})")
-    return _c.upcast(T)
+    return _c.prep_matrix("se2." + fn, T, (3, 3), arg, check, "an SE(2) matrix")
 
 
 def hat(xi: Tensor) -> Tensor:
@@ -234,17 +228,13 @@ def compose(T1: Tensor, T2: Tensor) -> Tensor:
     _prep_matrix("compose", T1, "T1")
     _prep_matrix("compose", T2, "T2")
     _c.broadcast_batch("se2.compose", T1.shape[:-2], T2.shape[:-2])
-    R1, t1 = _rt(T1)
-    R2, t2 = _rt(T2)
-    return _c.homogeneous(R1 @ R2, mv(R1, t2) + t1)
+    return _c.rigid_compose(T1, T2)
 
 
 def inverse(T: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3, 3)``: [[Rᵀ, −Rᵀt], [0, 1]]."""
     _prep_matrix("inverse", T)
-    R, t = _rt(T)
-    Rt = R.mT
-    return _c.homogeneous(Rt, -mv(Rt, t))
+    return _c.rigid_inverse(T)
 
 
 def act(T: Tensor, p: Tensor) -> Tensor:
@@ -252,8 +242,7 @@ def act(T: Tensor, p: Tensor) -> Tensor:
     _prep_matrix("act", T)
     _c.check_shape("se2.act", p, (2,), "p")
     _c.broadcast_batch("se2.act", T.shape[:-2], p.shape[:-1])
-    R, t = _rt(T)
-    return mv(R, p) + t
+    return _c.rigid_act(T, p)
 
 
 def adjoint(T: Tensor) -> Tensor:
@@ -276,16 +265,12 @@ def minus(T2: Tensor, T1: Tensor) -> Tensor:
 
 def interpolate(T1: Tensor, T2: Tensor, t) -> Tensor:
     """Geodesic T1·exp(t·log(T1⁻¹T2)); ``t`` is a float or a tensor broadcasting with the batch."""
-    d = minus(T2, T1)
-    t = torch.as_tensor(t, dtype=d.dtype, device=d.device)
-    return plus(T1, t[..., None] * d)
+    return _c.geodesic(plus, minus, T1, T2, t)
 
 
 def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor:
     """``identity(*batch) -> (*batch, 3, 3)``."""
-    shape = _c.batch_args(batch)
-    eye = torch.eye(3, dtype=_c.default_dtype(dtype), device=device)
-    return eye.expand(*shape, 3, 3).clone()
+    return _c.identity_matrix(3, batch, dtype, device)
 
 
 def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device=None) -> Tensor:
@@ -308,5 +293,4 @@ def check(T: Tensor, atol: Optional[float] = None) -> Tensor:
     _c.check_shape("se2.check", T, (3, 3), "T")
     X = _c.upcast(T)
     tol = _c.threshold(X.dtype, "check_atol") if atol is None else atol
-    bottom = torch.tensor([0.0, 0.0, 1.0], dtype=X.dtype, device=X.device)
-    return so2.check(X[..., :2, :2], tol) & ((X[..., 2, :] - bottom).abs().amax(-1) <= tol)
+    return _c.rigid_check(X, tol)

@@ -195,13 +195,7 @@ def _prep_tangent(fn: str, xi: Tensor) -> Tensor:
 
 
 def _prep_matrix(fn: str, T: Tensor, arg: str = "T") -> Tensor:
-    _c.check_shape("se3." + fn, T, (4, 4), arg)
-    if _c.get_checks():
-        ok = check(T)
-        if not bool(ok.all()):
-            bad = torch.nonzero(~ok.reshape(-1)).flatten().tolist()[:10]
-            raise ValueError(f"torchlie.se3.{fn}: {arg} is not an SE(3) matrix (flat batch indices {bad})")
-    return _c.upcast(T)
+    return _c.prep_matrix("se3." + fn, T, (4, 4), arg, check, "an SE(3) matrix")
 
 
 def hat(xi: Tensor) -> Tensor:
@@ -264,17 +258,13 @@ def compose(T1: Tensor, T2: Tensor) -> Tensor:
     _prep_matrix("compose", T1, "T1")
     _prep_matrix("compose", T2, "T2")
     _c.broadcast_batch("se3.compose", T1.shape[:-2], T2.shape[:-2])
-    R1, t1 = _rt(T1)
-    R2, t2 = _rt(T2)
-    return _c.homogeneous(R1 @ R2, mv(R1, t2) + t1)
+    return _c.rigid_compose(T1, T2)
 
 
 def inverse(T: Tensor) -> Tensor:
     """``(..., 4, 4) -> (..., 4, 4)``: [[Rᵀ, −Rᵀt], [0, 1]]."""
     _prep_matrix("inverse", T)
-    R, t = _rt(T)
-    Rt = R.mT
-    return _c.homogeneous(Rt, -mv(Rt, t))
+    return _c.rigid_inverse(T)
 
 
 def act(T: Tensor, p: Tensor) -> Tensor:
@@ -282,8 +272,7 @@ def act(T: Tensor, p: Tensor) -> Tensor:
     _prep_matrix("act", T)
     _c.check_shape("se3.act", p, (3,), "p")
     _c.broadcast_batch("se3.act", T.shape[:-2], p.shape[:-1])
-    R, t = _rt(T)
-    return mv(R, p) + t
+    return _c.rigid_act(T, p)
 
 
 def adjoint(T: Tensor) -> Tensor:
@@ -305,16 +294,12 @@ def minus(T2: Tensor, T1: Tensor) -> Tensor:
 
 def interpolate(T1: Tensor, T2: Tensor, t) -> Tensor:
     """Geodesic T1·exp(t·log(T1⁻¹T2)); ``t`` is a float or a tensor broadcasting with the batch."""
-    d = minus(T2, T1)
-    t = torch.as_tensor(t, dtype=d.dtype, device=d.device)
-    return plus(T1, t[..., None] * d)
+    return _c.geodesic(plus, minus, T1, T2, t)
 
 
 def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor:
     """``identity(*batch) -> (*batch, 4, 4)``."""
-    shape = _c.batch_args(batch)
-    eye = torch.eye(4, dtype=_c.default_dtype(dtype), device=device)
-    return eye.expand(*shape, 4, 4).clone()
+    return _c.identity_matrix(4, batch, dtype, device)
 
 
 def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device=None) -> Tensor:
@@ -338,5 +323,4 @@ def check(T: Tensor, atol: Optional[float] = None) -> Tensor:
     _c.check_shape("se3.check", T, (4, 4), "T")
     X = _c.upcast(T)
     tol = _c.threshold(X.dtype, "check_atol") if atol is None else atol
-    bottom = torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=X.dtype, device=X.device)
-    return so3.check(X[..., :3, :3], tol) & ((X[..., 3, :] - bottom).abs().amax(-1) <= tol)
+    return _c.rigid_check(X, tol)

@@ -156,13 +156,7 @@ def _prep_tangent(fn: str, omega: Tensor) -> Tensor:
 
 
 def _prep_matrix(fn: str, R: Tensor, arg: str = "R") -> Tensor:
-    _c.check_shape("so3." + fn, R, (3, 3), arg)
-    if _c.get_checks():
-        ok = check(R)
-        if not bool(ok.all()):
-            bad = torch.nonzero(~ok.reshape(-1)).flatten().tolist()[:10]
-            raise ValueError(f"torchlie.so3.{fn}: {arg} is not a rotation matrix (flat batch indices {bad})")
-    return _c.upcast(R)
+    return _c.prep_matrix("so3." + fn, R, (3, 3), arg, check, "a rotation matrix")
 
 
 def hat(omega: Tensor) -> Tensor:
@@ -266,16 +260,12 @@ def minus(R2: Tensor, R1: Tensor) -> Tensor:
 
 def interpolate(R1: Tensor, R2: Tensor, t) -> Tensor:
     """Geodesic R1·exp(t·log(R1ᵀR2)); ``t`` is a float or a tensor broadcasting with the batch."""
-    d = minus(R2, R1)
-    t = torch.as_tensor(t, dtype=d.dtype, device=d.device)
-    return plus(R1, t[..., None] * d)
+    return _c.geodesic(plus, minus, R1, R2, t)
 
 
 def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor:
     """``identity(*batch) -> (*batch, 3, 3)``."""
-    shape = _c.batch_args(batch)
-    eye = torch.eye(3, dtype=_c.default_dtype(dtype), device=device)
-    return eye.expand(*shape, 3, 3).clone()
+    return _c.identity_matrix(3, batch, dtype, device)
 
 
 def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device=None) -> Tensor:
@@ -340,10 +330,7 @@ def check(R: Tensor, atol: Optional[float] = None) -> Tensor:
     _c.check_shape("so3.check", R, (3, 3), "R")
     X = _c.upcast(R)
     tol = _c.threshold(X.dtype, "check_atol") if atol is None else atol
-    eye = torch.eye(3, dtype=X.dtype, device=X.device)
-    orth = (X.mT @ X - eye).abs().amax((-1, -2)) <= tol
-    det = (torch.linalg.det(X) - 1.0).abs() <= tol
-    return orth & det
+    return _c.rotation_check(X, tol)
 
 
 def to_quaternion(R: Tensor) -> Tensor:
