@@ -4,7 +4,7 @@ Modules: :mod:`torchlie.so2`, :mod:`torchlie.so3`, :mod:`torchlie.se2`, :mod:`to
 """
 
 from ._common import get_checks, set_checks
-from . import so2, so3, se2, se3  # noqa: E402
+from . import linalg, so2, so3, se2, se3  # noqa: E402
 
 __version__ = "0.1.0"
-__all__ = ["so2", "so3", "se2", "se3", "set_checks", "get_checks", "__version__"]
+__all__ = ["linalg", "so2", "so3", "se2", "se3", "set_checks", "get_checks", "__version__"]
