@@ -1,0 +1,346 @@
+"""Lie-group kinematics for pytorch-kinematics chains: FK, geometric Jacobians, pose errors, batched IK.
+
+Reads a ``pytorch_kinematics`` ``Chain`` or ``SerialChain`` once (joint axes and types, the static
+offset of every frame) and computes everything with :mod:`torchlie.se3`:
+
+* each joint is a screw in our [ρ, φ] order — revolute ``(0, axis)``, prismatic ``(axis, 0)`` — and a
+  frame's local transform is ``S_f · exp(ξ_j·q_j)`` (``S_f`` = pk's link offset · joint offset);
+* world transforms are products along the tree, so FK is a composition of closed-form Functions and is
+  differentiable in every way torchlie is (double backward, ``vmap``, ``jacrev``, ``jacfwd``,
+  ``torch.compile(fullgraph=True)``), with any number of batch dimensions;
+* the screw Jacobians give space, body and pk-layout geometric Jacobians without autograd.
+
+``pytorch_kinematics`` is needed only to build from a chain and for :func:`to_transform3d`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import List, Optional, Sequence, Union
+
+import torch
+from torch import nn
+
+from . import se3, so3
+from ._common import Tensor
+
+__all__ = ["ForwardKinematics", "IKResult", "solve_ik", "pose_error", "from_transform3d", "to_transform3d"]
+
+_SUPPORTED = ("fixed", "revolute", "prismatic")  # pk parses URDF "continuous" as revolute
+
+
+def _frames_bfs(chain):
+    """pk's frame order (breadth first from the root), with parent indices."""
+    out = []
+    queue = [(chain._root, -1)]
+    while queue:
+        frame, parent = queue.pop(0)
+        out.append((frame, parent))
+        idx = len(out) - 1
+        queue.extend((child, idx) for child in frame.children)
+    return out
+
+
+def _offset_matrix(t, dtype):
+    if t is None:
+        return torch.eye(4, dtype=dtype)
+    return t.get_matrix().reshape(4, 4).to(dtype)
+
+
+class ForwardKinematics(nn.Module):
+    """Forward kinematics of a pytorch-kinematics chain as products of SE(3) exponentials.
+
+    Args:
+        chain: a ``pk.Chain`` or ``pk.SerialChain`` (build it in float64 with ``.to(dtype=torch.float64)``
+            for float64 results; the dtype of the chain is the dtype of the module).
+        learnable: if True, the base pose and every frame's static offset get a learnable SE(3)
+            correction: ``T_base = exp(ξ_base)`` and ``S_f ← exp(ξ_f)·S_f``, with ``ξ_base`` ``(6,)`` and
+            ``ξ_offsets`` ``(n_frames, 6)`` parameters initialised to zero (for calibration).
+
+    ``fk(q)`` takes joint values ``(..., n_joints)`` in the order of ``fk.joint_names`` and returns
+    ``(..., n_frames, 4, 4)`` world transforms in the order of ``fk.frame_names``; ``fk(q, frames=[...])``
+    returns the named frames only, in the order given.
+    """
+
+    def __init__(self, chain, learnable: bool = False):
+        super().__init__()
+        dtype = getattr(chain, "dtype", torch.float32)
+        frames = _frames_bfs(chain)
+        self.joint_names: List[str] = list(chain.get_joint_parameter_names())
+        self.frame_names: List[str] = [f.name.strip("\n") for f, _ in frames]
+        self.parents: List[int] = [p for _, p in frames]
+        self.frame_joint: List[int] = []
+        offsets, screws = [], torch.zeros(len(self.joint_names), 6, dtype=dtype)
+        for frame, _ in frames:
+            jt = frame.joint.joint_type
+            if jt not in _SUPPORTED:
+                raise ValueError(
+                    f"torchlie.kinematics: joint {frame.joint.name!r} has type {jt!r}; supported types are"
+                    f" {', '.join(_SUPPORTED)} (URDF 'continuous' joints arrive as revolute)"
+                )
+            offsets.append(_offset_matrix(frame.link.offset, dtype) @ _offset_matrix(frame.joint.offset, dtype))
+            if jt == "fixed":
+                self.frame_joint.append(-1)
+                continue
+            j = self.joint_names.index(frame.joint.name)
+            self.frame_joint.append(j)
+            axis = frame.joint.axis.to(dtype)
+            axis = axis / axis.norm()
+            screws[j] = torch.cat([torch.zeros(3, dtype=dtype), axis]) if jt == "revolute" else torch.cat(
+                [axis, torch.zeros(3, dtype=dtype)]
+            )
+        self.joint_types = [None] * len(self.joint_names)
+        for (frame, _), j in zip(frames, self.frame_joint):
+            if j >= 0:
+                self.joint_types[j] = frame.joint.joint_type
+        self.register_buffer("static_offsets", torch.stack(offsets))  # (n_frames, 4, 4)
+        self.register_buffer("screws", screws)  # (n_joints, 6), [ρ, φ]
+        low, high = chain.get_joint_limits()
+        self.register_buffer("lower", torch.as_tensor(low, dtype=dtype).reshape(-1))
+        self.register_buffer("upper", torch.as_tensor(high, dtype=dtype).reshape(-1))
+        self.learnable = learnable
+        if learnable:
+            self.xi_base = nn.Parameter(torch.zeros(6, dtype=dtype))
+            self.xi_offsets = nn.Parameter(torch.zeros(len(frames), 6, dtype=dtype))
+        # ancestors[f]: the joints that move frame f (static, for the Jacobians)
+        self.ancestor_joints: List[List[int]] = []
+        for f in range(len(frames)):
+            js, k = [], f
+            while k >= 0:
+                if self.frame_joint[k] >= 0:
+                    js.append(self.frame_joint[k])
+                k = self.parents[k]
+            self.ancestor_joints.append(sorted(js))
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joint_names)
+
+    def frame_indices(self, frames: Optional[Sequence[str]]) -> List[int]:
+        if frames is None:
+            return list(range(len(self.frame_names)))
+        if isinstance(frames, str):
+            frames = [frames]
+        missing = [f for f in frames if f not in self.frame_names]
+        if missing:
+            raise ValueError(f"torchlie.kinematics: no frame(s) {missing}; the chain's frames are {self.frame_names}")
+        return [self.frame_names.index(f) for f in frames]
+
+    def _check_q(self, q: Tensor) -> None:
+        if not isinstance(q, torch.Tensor) or q.dim() < 1 or q.shape[-1] != self.n_joints:
+            shape = tuple(q.shape) if isinstance(q, torch.Tensor) else type(q).__name__
+            raise ValueError(
+                f"torchlie.kinematics: q must have shape (..., {self.n_joints}) for the joints {self.joint_names},"
+                f" got {shape}"
+            )
+
+    def world_transforms(self, q: Tensor) -> List[Tensor]:
+        """List over frames of ``(..., 4, 4)`` world transforms."""
+        self._check_q(q)
+        q = q.to(self.screws.dtype)
+        E = se3.exp(q[..., :, None] * self.screws)  # (..., n_joints, 4, 4)
+        S = self.static_offsets
+        if self.learnable:
+            S = se3.exp(self.xi_offsets) @ S
+        out: List[Tensor] = []
+        for f, (parent, j) in enumerate(zip(self.parents, self.frame_joint)):
+            local = S[f] if j < 0 else S[f] @ E[..., j, :, :]
+            if parent < 0:
+                world = se3.exp(self.xi_base) @ local if self.learnable else local
+                world = world.expand(*q.shape[:-1], 4, 4)
+            else:
+                world = out[parent] @ local
+            out.append(world)
+        return out
+
+    def forward(self, q: Tensor, frames: Optional[Sequence[str]] = None) -> Tensor:
+        """``(..., n_joints) -> (..., n_frames, 4, 4)`` (or the named ``frames``)."""
+        Ts = self.world_transforms(q)
+        return torch.stack([Ts[i] for i in self.frame_indices(frames)], -3)
+
+    def jacobian(self, q: Tensor, frame: Optional[str] = None, kind: str = "space") -> Tensor:
+        """``(..., n_joints) -> (..., 6, n_joints)`` geometric Jacobian of ``frame`` (default: the last).
+
+        kind = ``"space"``: columns are the world-frame twists [v, ω] of the joint screws (our [ρ, φ] order),
+        so the spatial velocity of the frame is J·q̇; ``"body"``: the same in the frame's own coordinates,
+        Ad(T⁻¹)·J_space; ``"pk"``: pytorch-kinematics' layout, [linear velocity of the frame's origin, ω],
+        both in world coordinates (equals ``chain.jacobian(q)``). Joints that do not move the frame give 0.
+        """
+        if kind not in ("space", "body", "pk"):
+            raise ValueError(f"torchlie.kinematics.jacobian: kind must be 'space', 'body' or 'pk', got {kind!r}")
+        f = self.frame_indices([frame])[0] if frame is not None else len(self.frame_names) - 1
+        return self._jacobian(self.world_transforms(q), f, kind)
+
+    def _jacobian(self, Ts: List[Tensor], f: int, kind: str) -> Tensor:
+        zero = Ts[f].new_zeros(*Ts[f].shape[:-2], 6)
+        cols = [zero] * self.n_joints
+        for fi, j in enumerate(self.frame_joint):
+            if j in self.ancestor_joints[f]:  # each joint drives one frame: an ancestor of f or f itself
+                cols[j] = (se3.adjoint(Ts[fi]) @ self.screws[j][:, None])[..., 0]
+        J = torch.stack(cols, -1)  # (..., 6, n_joints)
+        if kind == "space":
+            return J
+        T = Ts[f]
+        if kind == "body":
+            return se3.adjoint(se3.inverse(T)) @ J
+        p = T[..., :3, 3]
+        return torch.cat([J[..., :3, :] - so3.hat(p) @ J[..., 3:, :], J[..., 3:, :]], -2)
+
+
+def pose_error(T: Tensor, T_target: Tensor, frame: str = "world") -> Tensor:
+    """``(..., 4, 4), (..., 4, 4) -> (..., 6)`` twist from ``T`` to ``T_target``, [position part, rotation part].
+
+    ``frame="world"``: pytorch-kinematics' IK convention, [p_target − p, so3.log(R_target·Rᵀ)];
+    ``frame="body"``: se3.log(T⁻¹·T_target). Gradients are finite and exact at zero error and near π.
+    """
+    if frame == "world":
+        R, p = T[..., :3, :3], T[..., :3, 3]
+        Rt, pt = T_target[..., :3, :3], T_target[..., :3, 3]
+        return torch.cat([pt - p, so3.log(so3.compose(Rt, so3.inverse(R)))], -1)
+    if frame == "body":
+        return se3.minus(T_target, T)
+    raise ValueError(f"torchlie.kinematics.pose_error: frame must be 'world' or 'body', got {frame!r}")
+
+
+@dataclass
+class IKResult:
+    """Result of :func:`solve_ik` for a batch of targets ``(...)``.
+
+    q ``(..., n_joints)``; converged ``(...)`` bool; pos_err ``(...)`` metres; rot_err ``(...)`` radians;
+    iterations ``(...)``: iterations until the target was solved (or the limit); err_history
+    ``(iters + 1,)``: the median over targets of the best start's position error, per iteration.
+    """
+
+    q: Tensor
+    converged: Tensor
+    pos_err: Tensor
+    rot_err: Tensor
+    iterations: Tensor
+    err_history: Tensor
+
+
+def solve_ik(
+    chain_or_fk: Union["ForwardKinematics", object],
+    T_target: Tensor,
+    q0: Optional[Tensor] = None,
+    *,
+    frame: Optional[str] = None,
+    max_iters: int = 60,
+    tol_pos: float = 1e-4,
+    tol_rot: float = 1e-3,
+    num_retries: int = 8,
+    joint_limits: bool = True,
+    damping: float = 1e-2,
+    restart_after: int = 2,
+    generator: Optional[torch.Generator] = None,
+) -> IKResult:
+    """Batched Levenberg–Marquardt inverse kinematics on the SE(3) log error, with restarts.
+
+    ``T_target`` ``(..., 4, 4)`` world poses of ``frame`` (default: the last frame). Every target is
+    solved from ``num_retries`` starts at once (``q0`` ``(..., n_joints)`` for the first, if given; the
+    others uniform within the joint limits). Each step solves (JᵀJ + λ·(I + diag JᵀJ))·Δq = −Jᵀe for the
+    world pose error e = [p* − p, log(R*·Rᵀ)] with its exact Jacobian J = −[J_v; Jr⁻¹(e_rot)·J_ω]; a step
+    is kept only if it lowers ‖e‖ (then λ shrinks), else λ grows; q is clamped to the limits when
+    ``joint_limits``. A start whose step has been rejected ``restart_after`` times in a row (stuck at a
+    limit or in a local minimum) restarts from a new random configuration. A target is done as soon as one
+    of its starts has converged (‖e_pos‖ < tol_pos and ‖e_rot‖ < tol_rot) and leaves the batch; iteration
+    ends when all are done or after ``max_iters``. For each target the best start is returned.
+    """
+    fk = chain_or_fk if isinstance(chain_or_fk, ForwardKinematics) else ForwardKinematics(chain_or_fk)
+    dtype = fk.screws.dtype
+    batch = T_target.shape[:-2]
+    Tt_all = T_target.to(dtype).reshape(-1, 4, 4)
+    N, R, n = Tt_all.shape[0], num_retries, fk.n_joints
+    f = fk.frame_indices([frame if frame is not None else fk.frame_names[-1]])[0]
+    lo, hi = fk.lower, fk.upper
+    finite = torch.isfinite(lo) & torch.isfinite(hi)
+    lo_s = torch.where(finite, lo, torch.full_like(lo, -math.pi))
+    hi_s = torch.where(finite, hi, torch.full_like(hi, math.pi))
+    eye = torch.eye(n, dtype=dtype)
+
+    def sample(*shape):
+        return lo_s + torch.rand(*shape, n, generator=generator, dtype=dtype) * (hi_s - lo_s)
+
+    def clamp(x):
+        return torch.maximum(torch.minimum(x, hi), lo) if joint_limits else x
+
+    def errors(qq, Tt):
+        Ts = fk.world_transforms(qq)
+        return pose_error(Ts[f], Tt, "world"), Ts
+
+    q = sample(N, R)
+    if q0 is not None:
+        q[:, 0] = q0.to(dtype).reshape(-1, n).expand(N, n)
+    q = clamp(q)
+    # results, filled in as targets finish
+    out_q = q[:, 0].clone()
+    out_e = torch.full((N, 6), float("inf"), dtype=dtype)
+    out_it = torch.zeros(N, dtype=torch.long)
+    active = torch.arange(N)
+    Tt = Tt_all[:, None].expand(N, R, 4, 4)
+    lam = torch.full((N, R), damping, dtype=dtype)
+    rejected = torch.zeros((N, R), dtype=torch.long)
+    history = []
+    with torch.no_grad():
+        e, Ts = errors(q, Tt)
+        cost = (e * e).sum(-1)
+        for it in range(max_iters + 1):
+            conv = (e[..., :3].norm(dim=-1) < tol_pos) & (e[..., 3:].norm(dim=-1) < tol_rot)
+            # record every active target's best start so far; finished targets leave the batch
+            best = torch.where(conv, torch.zeros_like(cost), cost).argmin(-1)
+            idx = torch.arange(len(active))
+            out_q[active] = q[idx, best]
+            out_e[active] = e[idx, best]
+            out_it[active] = it
+            done = conv.any(-1)
+            history.append(torch.where(torch.isfinite(out_e[:, 0]), out_e[:, :3].norm(dim=-1), torch.zeros(())).median())
+            if it == max_iters or bool(done.all()):
+                break
+            if bool(done.any()):
+                keep = ~done
+                active, q, e, cost, lam, rejected, Tt = (x[keep] for x in (active, q, e, cost, lam, rejected, Tt))
+                Ts = [T[keep] for T in Ts]
+            Jpk = fk._jacobian(Ts, f, "pk")
+            Je = -torch.cat([Jpk[..., :3, :], so3.jac_right_inv(e[..., 3:]) @ Jpk[..., 3:, :]], -2)
+            H = Je.mT @ Je
+            g = (Je.mT @ e[..., None])[..., 0]
+            D = eye + torch.diag_embed(H.diagonal(dim1=-2, dim2=-1))
+            A = H + lam[..., None, None] * D
+            step = -torch.linalg.solve(A, g)
+            if joint_limits:
+                # active set: joints at a limit that the step pushes outward are held, the rest re-solved
+                held = ((q <= lo) & (step < 0)) | ((q >= hi) & (step > 0))
+                free = (~held).to(dtype)
+                A = A * free[..., :, None] * free[..., None, :] + torch.diag_embed(1.0 - free)
+                step = -torch.linalg.solve(A, g * free) * free
+            q_new = clamp(q + step)
+            stuck = rejected >= restart_after
+            q_new = torch.where(stuck[..., None], clamp(sample(*q.shape[:-1])), q_new)
+            e_new, Ts_new = errors(q_new, Tt)
+            cost_new = (e_new * e_new).sum(-1)
+            accept = (cost_new < cost) | stuck
+            q = torch.where(accept[..., None], q_new, q)
+            e = torch.where(accept[..., None], e_new, e)
+            cost = torch.where(accept, cost_new, cost)
+            Ts = [torch.where(accept[..., None, None], a, b) for a, b in zip(Ts_new, Ts)]
+            lam = torch.where(stuck, torch.full_like(lam, damping), torch.where(accept, lam / 3.0, lam * 4.0)).clamp(1e-9, 1e9)
+            rejected = torch.where(accept, torch.zeros_like(rejected), rejected + 1)
+    pos_err, rot_err = out_e[:, :3].norm(dim=-1), out_e[:, 3:].norm(dim=-1)
+    converged = (pos_err < tol_pos) & (rot_err < tol_rot)
+    return IKResult(
+        q=out_q.reshape(*batch, n), converged=converged.reshape(batch), pos_err=pos_err.reshape(batch),
+        rot_err=rot_err.reshape(batch), iterations=out_it.reshape(batch), err_history=torch.stack(history),
+    )
+
+
+def from_transform3d(tf) -> Tensor:
+    """``pk.Transform3d`` → ``(N, 4, 4)`` tensor (its ``get_matrix()``, column-vector convention)."""
+    return tf.get_matrix()
+
+
+def to_transform3d(T: Tensor):
+    """``(..., 4, 4)`` tensor → ``pk.Transform3d`` (leading dims flattened into its batch)."""
+    import pytorch_kinematics as pk
+
+    return pk.Transform3d(matrix=T.reshape(-1, 4, 4), dtype=T.dtype, device=T.device)
