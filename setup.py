@@ -10,6 +10,9 @@ setup(
     package_data={"torchlie": ["py.typed"]},
     python_requires=">=3.9",
     install_requires=["torch>=2.1"],
-    extras_require={"test": ["pytest>=7", "scipy>=1.8", "numpy"]},
+    extras_require={
+        "kinematics": ["pytorch-kinematics>=0.10"],
+        "test": ["pytest>=7", "scipy>=1.8", "numpy", "pytorch-kinematics>=0.10", "pybullet", "matplotlib"],
+    },
     license="MIT",
 )

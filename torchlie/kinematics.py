@@ -85,11 +85,11 @@ class ForwardKinematics(nn.Module):
                 continue
             j = self.joint_names.index(frame.joint.name)
             self.frame_joint.append(j)
-            axis = frame.joint.axis.to(dtype)
-            axis = axis / axis.norm()
-            screws[j] = torch.cat([torch.zeros(3, dtype=dtype), axis]) if jt == "revolute" else torch.cat(
-                [axis, torch.zeros(3, dtype=dtype)]
-            )
+            axis = frame.joint.axis.to(dtype)  # pk normalised it (in the dtype the chain was parsed in)
+            if jt == "revolute":  # a rotation by q needs a unit axis; a translation uses pk's axis as is
+                screws[j] = torch.cat([torch.zeros(3, dtype=dtype), axis / axis.norm()])
+            else:
+                screws[j] = torch.cat([axis, torch.zeros(3, dtype=dtype)])
         self.joint_types = [None] * len(self.joint_names)
         for (frame, _), j in zip(frames, self.frame_joint):
             if j >= 0:
