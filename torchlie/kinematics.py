@@ -22,8 +22,9 @@ from typing import List, Optional, Sequence, Union
 import torch
 from torch import nn
 
+from . import _common as _c
 from . import se3, so3
-from ._common import Tensor
+from ._common import Tensor, mv, skew3, wedge3
 
 __all__ = ["ForwardKinematics", "IKResult", "solve_ik", "pose_error", "from_transform3d", "to_transform3d"]
 
@@ -46,6 +47,120 @@ def _offset_matrix(t, dtype):
     if t is None:
         return torch.eye(4, dtype=dtype)
     return t.get_matrix().reshape(4, 4).to(dtype)
+
+
+def _joint_motions(q: Tensor, screws: Tensor) -> Tensor:
+    """exp(ξ_j·q_j) for unit screws, ``(..., n_joints) -> (..., n_joints, 4, 4)``.
+
+    Every screw is a pure rotation (ρ = 0, |ω| = 1) or a pure translation (ω = 0), so Rodrigues holds with
+    the angle q itself: R = I + sin q·ω^ + (1 − cos q)·ω^², t = q·ρ — exact, and with no small-angle branch
+    because the axis is a unit vector, not q·ω.
+    """
+    K = skew3(screws[:, 3:])
+    eye = torch.eye(3, dtype=q.dtype, device=q.device)
+    s, c = torch.sin(q)[..., None, None], torch.cos(q)[..., None, None]
+    R = eye + s * K + (1.0 - c) * (K @ K)
+    return _c.homogeneous(R, q[..., None] * screws[:, :3])
+
+
+def _local_terms(S: Tensor, screws: Tensor, frame_joint) -> Tensor:
+    """Constant matrices with S_f·exp(ξ_j q) = L0_f + a(q)·L1_f + b(q)·L2_f, ``(3, F, 3, 4)`` (top rows).
+
+    Revolute: exp = I + sin q·Ω + (1 − cos q)·Ω² with Ω = [[ω^, 0], [0, 0]], so L1 = S·Ω, L2 = S·Ω², a = sin q,
+    b = 1 − cos q. Prismatic: exp = I + q·[[0, ρ], [0, 0]], so L1 = S·[[0, ρ], [0, 0]], a = q, b = 0.
+    Fixed: L1 = L2 = 0.
+    """
+    F = S.shape[0]
+    L1, L2 = torch.zeros_like(S), torch.zeros_like(S)
+    for f, j in enumerate(frame_joint):
+        if j < 0:
+            continue
+        W = torch.zeros(4, 4, dtype=S.dtype, device=S.device)
+        W[:3, :3] = skew3(screws[j, 3:])
+        W[:3, 3] = screws[j, :3]
+        L1[f] = S[f] @ W
+        L2[f] = S[f] @ W @ W if bool(screws[j, 3:].any()) else 0.0
+    return torch.stack([S, L1, L2])[..., :3, :].contiguous()
+
+
+def _compose34(P: Tensor, L: Tensor) -> Tensor:
+    """[[P], [0 0 0 1]]·[[L], [0 0 0 1]] on the top 3×4 blocks, by broadcast multiply-adds (for small
+    matrices in large batches these beat batched matmul several times over)."""
+    out = P[..., :, 0:1] * L[..., 0:1, :] + P[..., :, 1:2] * L[..., 1:2, :] + P[..., :, 2:3] * L[..., 2:3, :]
+    return torch.cat([out[..., :3], out[..., 3:] + P[..., :, 3:]], -1)
+
+
+def _fk_forward(q: Tensor, terms: Tensor, screws: Tensor, struct) -> Tensor:
+    parents, frame_joint, revolute = struct
+    rev = torch.tensor(revolute, device=q.device)
+    a = torch.where(rev, torch.sin(q), q)
+    b = torch.where(rev, 1.0 - torch.cos(q), torch.zeros_like(q))
+    zero = torch.zeros_like(q[..., :1])
+    a, b = torch.cat([a, zero], -1), torch.cat([b, zero], -1)  # index −1 (fixed frames) → 0
+    fj = list(frame_joint)
+    local = terms[0] + a[..., fj, None, None] * terms[1] + b[..., fj, None, None] * terms[2]  # (..., F, 3, 4)
+    out: List[Tensor] = []
+    for f, parent in enumerate(parents):
+        out.append(local[..., f, :, :] if parent < 0 else _compose34(out[parent], local[..., f, :, :]))
+    top = torch.stack(out, -3)
+    bottom = torch.zeros_like(top[..., :1, :])
+    bottom[..., 0, 3] = 1.0
+    return torch.cat([top, bottom], -2)
+
+
+def _fk_setup(ctx, inputs, output):
+    ctx.struct = inputs[3]
+    ctx.save_for_backward(inputs[2], output)
+    ctx.save_for_forward(inputs[2], output)
+
+
+def _spatial_screws(T: Tensor, screws: Tensor, frame_joint) -> Tensor:
+    """World-frame twists Ad(T_f)·ξ_j of the joint screws, ``(..., n_joints, 6)`` in [v, ω] order."""
+    n = screws.shape[0]
+    fj = [0] * n
+    for f, j in enumerate(frame_joint):
+        if j >= 0:
+            fj[j] = f
+    Tj = T[..., fj, :3, :]
+    R, t = Tj[..., :3], Tj[..., 3]
+    w = (R * screws[:, None, 3:]).sum(-1)
+    v = (R * screws[:, None, :3]).sum(-1) + torch.linalg.cross(t, w)
+    return torch.cat([v, w], -1)
+
+
+def _fk_backward(ctx, G):
+    # dT_f/dq_j = hat(ξˢ_j)·T_f for every joint j above f, so q̄_j = ξˢ_j · Σ_{f below j} dual(Ḡ_f·T_fᵀ):
+    # one pass up the tree (the dual of the pairing ⟨M, hat(ξ)⟩ is [M₀₃, vee(M − Mᵀ)]).
+    screws, T = ctx.saved_tensors
+    parents, frame_joint, _ = ctx.struct
+    # top rows of M = Ḡ·Tᵀ (the bottom row of T is constant), as multiply-adds
+    M = sum(G[..., :3, k, None] * T[..., None, :, k] for k in range(4))  # (..., F, 3, 4)
+    w = torch.cat([M[..., :, 3], wedge3(M[..., :, :3])], -1)  # (..., F, 6)
+    W = list(w.unbind(-2))
+    for f in range(len(parents) - 1, 0, -1):
+        if parents[f] >= 0:
+            W[parents[f]] = W[parents[f]] + W[f]
+    xs = _spatial_screws(T, screws, frame_joint)
+    Wj = [None] * screws.shape[0]
+    for f, j in enumerate(frame_joint):
+        if j >= 0:
+            Wj[j] = W[f]
+    grad_q = (xs * torch.stack(Wj, -2)).sum(-1)
+    return grad_q, None, None, None
+
+
+def _fk_jvp(ctx, dq, dterms, dscrews, _):
+    screws, T = ctx.saved_tensors
+    parents, frame_joint, _ = ctx.struct
+    xs = _spatial_screws(T, screws, frame_joint) * dq[..., None]
+    V: List[Tensor] = []
+    for f, (parent, j) in enumerate(zip(parents, frame_joint)):
+        v = torch.zeros_like(xs[..., 0, :]) if parent < 0 else V[parent]
+        V.append(v if j < 0 else v + xs[..., j, :])
+    return se3.hat(torch.stack(V, -2)) @ T
+
+
+_fk_fn = _c.make_function("ForwardKinematicsFn", _fk_forward, _fk_setup, _fk_backward, _fk_jvp)
 
 
 class ForwardKinematics(nn.Module):
@@ -96,6 +211,7 @@ class ForwardKinematics(nn.Module):
                 self.joint_types[j] = frame.joint.joint_type
         self.register_buffer("static_offsets", torch.stack(offsets))  # (n_frames, 4, 4)
         self.register_buffer("screws", screws)  # (n_joints, 6), [ρ, φ]
+        self.register_buffer("local_terms", _local_terms(self.static_offsets, screws, self.frame_joint))
         low, high = chain.get_joint_limits()
         self.register_buffer("lower", torch.as_tensor(low, dtype=dtype).reshape(-1))
         self.register_buffer("upper", torch.as_tensor(high, dtype=dtype).reshape(-1))
@@ -112,6 +228,10 @@ class ForwardKinematics(nn.Module):
                     js.append(self.frame_joint[k])
                 k = self.parents[k]
             self.ancestor_joints.append(sorted(js))
+
+    def _struct(self):
+        revolute = tuple(t == "revolute" for t in self.joint_types)
+        return (tuple(self.parents), tuple(self.frame_joint), revolute)
 
     @property
     def n_joints(self) -> int:
@@ -139,16 +259,15 @@ class ForwardKinematics(nn.Module):
         """List over frames of ``(..., 4, 4)`` world transforms."""
         self._check_q(q)
         q = q.to(self.screws.dtype)
-        E = se3.exp(q[..., :, None] * self.screws)  # (..., n_joints, 4, 4)
-        S = self.static_offsets
-        if self.learnable:
-            S = se3.exp(self.xi_offsets) @ S
+        if not self.learnable:  # a Function whose backward is the screw Jacobian, one pass up the tree
+            return list(_fk_fn(q, self.local_terms, self.screws, self._struct()).unbind(-3))
+        E = _joint_motions(q, self.screws)
+        S = se3.exp(self.xi_offsets) @ self.static_offsets
         out: List[Tensor] = []
         for f, (parent, j) in enumerate(zip(self.parents, self.frame_joint)):
             local = S[f] if j < 0 else S[f] @ E[..., j, :, :]
             if parent < 0:
-                world = se3.exp(self.xi_base) @ local if self.learnable else local
-                world = world.expand(*q.shape[:-1], 4, 4)
+                world = (se3.exp(self.xi_base) @ local).expand(*q.shape[:-1], 4, 4)
             else:
                 world = out[parent] @ local
             out.append(world)
@@ -156,8 +275,13 @@ class ForwardKinematics(nn.Module):
 
     def forward(self, q: Tensor, frames: Optional[Sequence[str]] = None) -> Tensor:
         """``(..., n_joints) -> (..., n_frames, 4, 4)`` (or the named ``frames``)."""
+        idx = self.frame_indices(frames)
+        if not self.learnable:
+            self._check_q(q)
+            T = _fk_fn(q.to(self.screws.dtype), self.local_terms, self.screws, self._struct())
+            return T if frames is None else T[..., idx, :, :]
         Ts = self.world_transforms(q)
-        return torch.stack([Ts[i] for i in self.frame_indices(frames)], -3)
+        return torch.stack([Ts[i] for i in idx], -3)
 
     def jacobian(self, q: Tensor, frame: Optional[str] = None, kind: str = "space") -> Tensor:
         """``(..., n_joints) -> (..., 6, n_joints)`` geometric Jacobian of ``frame`` (default: the last).
