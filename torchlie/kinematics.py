@@ -90,7 +90,119 @@ def _compose34(P: Tensor, L: Tensor) -> Tensor:
     return torch.cat([out[..., :3], out[..., 3:] + P[..., :, 3:]], -1)
 
 
+# ---- large CPU batches: "structure of arrays" -------------------------------------------------------
+# For batches of many small matrices, batched matmul and broadcasting over (..., 4, 4) tensors are far from
+# the memory-bandwidth limit on the CPU. Above _SOA_MIN_BATCH elements the same formulas are evaluated on
+# one contiguous (N,) vector per matrix entry, with the chain's constant entries kept as Python floats (a
+# zero coefficient costs nothing). Eager CPU only: torch.compile fuses the matrix form by itself.
+_SOA_MIN_BATCH = 4096
+
+
+def _use_soa(x: Tensor, batch_numel: int) -> bool:
+    return (
+        x.device.type == "cpu"
+        and batch_numel >= _SOA_MIN_BATCH
+        and not torch.compiler.is_compiling()
+        and not torch._C._functorch.is_functorch_wrapped_tensor(x)
+    )
+
+
+def _lin(c0: float, pairs):
+    """c0 + Σ c·x over (float c, entry x), skipping zero coefficients; a float when nothing varies."""
+    out = c0
+    for c, x in pairs:
+        if c != 0.0 and not (isinstance(x, float) and x == 0.0):
+            term = c * x
+            out = term + out if not isinstance(out, float) or out != 0.0 else term
+    return out
+
+
+def _compose_soa(P, L):
+    """Top 3×4 blocks of [[P], [0, 1]]·[[L], [0, 1]], entry lists."""
+    return [
+        [_lin(P[i][3] if k == 3 else 0.0, [(1.0, _mul(P[i][m], L[m][k])) for m in range(3)]) for k in range(4)]
+        for i in range(3)
+    ]
+
+
+def _mul(x, y):
+    if isinstance(x, float) and isinstance(y, float):
+        return x * y
+    if isinstance(x, float):
+        return 0.0 if x == 0.0 else (y if x == 1.0 else x * y)
+    if isinstance(y, float):
+        return 0.0 if y == 0.0 else (x if y == 1.0 else y * x)
+    return x * y
+
+
+def _fk_forward_soa(q: Tensor, terms: Tensor, struct) -> Tensor:
+    parents, frame_joint, revolute = struct
+    n, F = q.shape[-1], len(parents)
+    qs = q.reshape(-1, n).T.contiguous()
+    N = qs.shape[1]
+    a = [torch.sin(qs[j]) if revolute[j] else qs[j] for j in range(n)]
+    b = [1.0 - torch.cos(qs[j]) if revolute[j] else 0.0 for j in range(n)]
+    c = terms.tolist()
+    world = []
+    for f, (parent, j) in enumerate(zip(parents, frame_joint)):
+        L = [
+            [_lin(c[0][f][i][k], [(c[1][f][i][k], a[j]), (c[2][f][i][k], b[j])] if j >= 0 else []) for k in range(4)]
+            for i in range(3)
+        ]
+        world.append(L if parent < 0 else _compose_soa(world[parent], L))
+    # one (F·16, N) block, entry-major, returned as a (..., F, 4, 4) view: a single pass over the output
+    out = torch.empty(F, 4, 4, N, dtype=q.dtype, device=q.device)
+    for f, W in enumerate(world):
+        for i in range(3):
+            for k in range(4):
+                e = W[i][k]
+                if isinstance(e, float):
+                    out[f, i, k].fill_(e)
+                else:
+                    out[f, i, k].copy_(e)
+        out[f, 3, :3].zero_()
+        out[f, 3, 3].fill_(1.0)
+    return out.permute(3, 0, 1, 2).reshape(*q.shape[:-1], F, 4, 4)
+
+
+def _fk_backward_soa(G: Tensor, T: Tensor, screws: Tensor, struct) -> Tensor:
+    parents, frame_joint, _ = struct
+    F, n = len(parents), screws.shape[0]
+    batch = T.shape[:-3]
+    Gs = G.reshape(-1, F, 4, 4)[:, :, :3, :].permute(1, 2, 3, 0).contiguous()  # (F, 3, 4, N)
+    Ts = T.reshape(-1, F, 4, 4)[:, :, :3, :].permute(1, 2, 3, 0).contiguous()
+
+    def M(f, i, j):  # (Ḡ_f·T_fᵀ)_ij for i, j < 3
+        return Gs[f, i, 0] * Ts[f, j, 0] + Gs[f, i, 1] * Ts[f, j, 1] + Gs[f, i, 2] * Ts[f, j, 2] + Gs[f, i, 3] * Ts[f, j, 3]
+
+    # dual(Ḡ_f·T_fᵀ): the translation column is Ḡ_f[:3, 3] since T's bottom row is [0, 0, 0, 1]
+    W = [[Gs[f, 0, 3], Gs[f, 1, 3], Gs[f, 2, 3], M(f, 2, 1) - M(f, 1, 2), M(f, 0, 2) - M(f, 2, 0),
+          M(f, 1, 0) - M(f, 0, 1)] for f in range(F)]
+    for f in range(F - 1, 0, -1):
+        p = parents[f]
+        if p >= 0:
+            W[p] = [x + y for x, y in zip(W[p], W[f])]
+    sc = screws.tolist()
+    grads = [None] * n
+    for f, j in enumerate(frame_joint):
+        if j < 0:
+            continue
+        rho, om = sc[j][:3], sc[j][3:]
+        R = [[Ts[f, i, m] for m in range(3)] for i in range(3)]
+        t = [Ts[f, i, 3] for i in range(3)]
+        w = [_lin(0.0, [(om[m], R[i][m]) for m in range(3)]) for i in range(3)]
+        v = [_lin(0.0, [(rho[m], R[i][m]) for m in range(3)]) for i in range(3)]
+        tw = [_lin(0.0, [(1.0, _mul(t[(i + 1) % 3], w[(i + 2) % 3])), (-1.0, _mul(t[(i + 2) % 3], w[(i + 1) % 3]))])
+              for i in range(3)]
+        xs = [_lin(0.0, [(1.0, v[i]), (1.0, tw[i])]) for i in range(3)] + w
+        g = _lin(0.0, [(1.0, _mul(x, y)) for x, y in zip(xs, W[f])])
+        grads[j] = g if not isinstance(g, float) else torch.full_like(Ts[0, 0, 0], g)
+    return torch.stack(grads, -1).reshape(*batch, n)
+
+
 def _fk_forward(q: Tensor, terms: Tensor, screws: Tensor, struct) -> Tensor:
+    if _use_soa(q, q.numel() // max(q.shape[-1], 1)):
+        return _fk_forward_soa(q, terms, struct)
     parents, frame_joint, revolute = struct
     rev = torch.tensor(revolute, device=q.device)
     a = torch.where(rev, torch.sin(q), q)
@@ -133,6 +245,8 @@ def _fk_backward(ctx, G):
     # one pass up the tree (the dual of the pairing ⟨M, hat(ξ)⟩ is [M₀₃, vee(M − Mᵀ)]).
     screws, T = ctx.saved_tensors
     parents, frame_joint, _ = ctx.struct
+    if _use_soa(T, T[..., 0, 0, 0].numel()):
+        return _fk_backward_soa(G, T, screws, ctx.struct), None, None, None
     # top rows of M = Ḡ·Tᵀ (the bottom row of T is constant), as multiply-adds
     M = sum(G[..., :3, k, None] * T[..., None, :, k] for k in range(4))  # (..., F, 3, 4)
     w = torch.cat([M[..., :, 3], wedge3(M[..., :, :3])], -1)  # (..., F, 6)
