@@ -1,10 +1,12 @@
 """torchlie: batched Lie-group maths for PyTorch with closed-form autograd.
 
-Modules: :mod:`torchlie.so2`, :mod:`torchlie.so3`, :mod:`torchlie.se2`, :mod:`torchlie.se3`.
+Modules: :mod:`torchlie.so2`, :mod:`torchlie.so3`, :mod:`torchlie.se2`, :mod:`torchlie.se3` (groups),
+:mod:`torchlie.linalg` (general matrices), :mod:`torchlie.kinematics` (pytorch-kinematics chains),
+:mod:`torchlie.nn` (layers and losses).
 """
 
 from ._common import get_checks, set_checks
-from . import linalg, so2, so3, se2, se3  # noqa: E402
+from . import kinematics, linalg, nn, so2, so3, se2, se3  # noqa: E402
 
 __version__ = "0.1.0"
-__all__ = ["linalg", "so2", "so3", "se2", "se3", "set_checks", "get_checks", "__version__"]
+__all__ = ["kinematics", "linalg", "nn", "so2", "so3", "se2", "se3", "set_checks", "get_checks", "__version__"]
