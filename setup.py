@@ -12,7 +12,8 @@ setup(
     install_requires=["torch>=2.1"],
     extras_require={
         "kinematics": ["pytorch-kinematics>=0.10"],
-        "test": ["pytest>=7", "scipy>=1.8", "numpy", "pytorch-kinematics>=0.10", "pybullet", "matplotlib"],
+        "examples": ["pytorch-kinematics>=0.10", "pybullet", "matplotlib", "tqdm"],
+        "test": ["pytest>=7", "scipy>=1.8", "numpy", "pytorch-kinematics>=0.10", "pybullet", "matplotlib", "tqdm"],
     },
     license="MIT",
 )
