@@ -14,7 +14,7 @@ import torch
 
 from torchlie import nn as tnn
 
-from _common import parser, progress
+from _common import parser, progress, pyplot, savefig
 from rotation_regression import make_cloud, model, sample
 
 
@@ -68,7 +68,15 @@ def main(argv=None):
         torch.allclose(a, b, atol=1e-5, rtol=1e-4) for a, b in zip(grads_e, grads_c))
     t_e = median_time(eager, x, R, n)
     t_c = median_time(compiled, x, R, n)
-    print(f"\nloss eager {loss_e.item():.6f}, compiled {loss_c.item():.6f}; max gradient difference {max_diff:.1e}")
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.bar(["eager", "torch.compile"], [t_e * 1e3, t_c * 1e3], color=["tab:blue", "tab:orange"])
+    ax.set_ylabel("median time per training step [ms]")
+    ax.set_title(f"6D rotation regression step, batch {args.batch}")
+    fig.tight_layout()
+    png = savefig(fig, args.out, "compile_workflow_step_time.png")
+    print(f"\nplot: {png}")
+    print(f"loss eager {loss_e.item():.6f}, compiled {loss_c.item():.6f}; max gradient difference {max_diff:.1e}")
     print(f"same loss and gradients: {same}")
     print(f"median step time over {n} steps (batch {args.batch}): eager {t_e * 1e3:.2f} ms, compiled {t_c * 1e3:.2f} ms"
           f" ({t_e / t_c:.2f}x); first compiled call {compile_time:.1f} s")

@@ -15,7 +15,7 @@ from torch.nn.parallel import DistributedDataParallel as DDP
 
 from torchlie import nn as tnn
 
-from _common import parser, progress
+from _common import parser, progress, pyplot, savefig
 from rotation_regression import make_cloud, model, sample
 
 
@@ -37,7 +37,7 @@ def main(argv=None):
     opt = torch.optim.SGD(ddp.parameters(), lr=0.05)
     opt_ref = torch.optim.SGD(ref.parameters(), lr=0.05)
     gen = torch.Generator().manual_seed(1)  # the same global batches on every rank
-    worst = 0.0
+    worst, per_step = 0.0, []
     for _ in progress(range(steps), desc=f"rank {rank}", disable=rank != 0):
         x, R = sample(cloud, args.batch, gen)
         x, R = x.double(), R.double()
@@ -49,16 +49,29 @@ def main(argv=None):
             loss_ref = tnn.geodesic_loss(ref(x), R)
             opt_ref.zero_grad()
             loss_ref.backward()
-            worst = max(worst, max((p.grad - q.grad).abs().max().item() for p, q in zip(net.parameters(), ref.parameters())))
+            diff = max((p.grad - q.grad).abs().max().item() for p, q in zip(net.parameters(), ref.parameters()))
+            per_step.append(diff)
+            worst = max(worst, diff)
             opt_ref.step()
         opt.step()
+    dist.barrier()
+    dist.destroy_process_group()  # before rank 0's reporting, so no process waits on another's plotting
     if rank == 0:
         params = max((p - q).abs().max().item() for p, q in zip(net.parameters(), ref.parameters()))
-        print(f"\n{world} processes, {steps} steps, global batch {args.batch}")
+        plt = pyplot()
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        ax.semilogy([max(d, 1e-18) for d in per_step], marker=".")
+        ax.axhline(1e-6, color="gray", linestyle="--", label="bar: 1e-6")
+        ax.set_xlabel("step")
+        ax.set_ylabel("max |DDP grad − single-process grad|")
+        ax.legend()
+        fig.tight_layout()
+        png = savefig(fig, args.out, "distributed_gradient_difference.png")
+        print(f"\nplot: {png}")
+        print(f"{world} processes, {steps} steps, global batch {args.batch}")
         print(f"max |DDP gradient - single-process gradient| over all steps: {worst:.1e}")
         print(f"max |DDP parameters - single-process parameters| at the end: {params:.1e}")
         print(f"gradients match single-process training to 1e-6: {worst < 1e-6}")
-    dist.destroy_process_group()
 
 
 if __name__ == "__main__":
