@@ -32,11 +32,14 @@ Tensor = torch.Tensor
 # terms:     how many Taylor terms (powers s^0 … s^(terms-1)) are evaluated.
 # pi_cos:    the SO(3) log takes the rotation axis from the symmetric part of R when
 #            cos θ < pi_cos (θ > 2π/3), where the skew part (the seed's eq. 7) loses accuracy.
-# check_atol: default tolerance of ``check``.
+# check_atol: default tolerance of ``check``, by the dtype of the input (float16/bfloat16 are computed in
+#            float32, but their own rounding, ~1e-3 and ~1e-2, sets what counts as a group element).
 # --------------------------------------------------------------------------------------------------
 THRESHOLDS: Dict[torch.dtype, Dict[str, float]] = {
     torch.float32: dict(small=1.0, terms=7, pi_cos=-0.5, check_atol=1e-4),
     torch.float64: dict(small=1.0, terms=11, pi_cos=-0.5, check_atol=1e-9),
+    torch.float16: dict(check_atol=1e-2),
+    torch.bfloat16: dict(check_atol=5e-2),
 }
 
 
@@ -236,12 +239,17 @@ def rotation_check(X: Tensor, tol: float) -> Tensor:
     return orth & ((torch.linalg.det(X) - 1.0).abs() <= tol)
 
 
+def default_check_atol(dtype: torch.dtype, atol) -> float:
+    return threshold(dtype, "check_atol") if atol is None else atol
+
+
 def rigid_check(X: Tensor, tol: float) -> Tensor:
     """Rotation block in SO(n) and bottom row [0, …, 0, 1] within ``tol``."""
     n = X.shape[-1] - 1
     bottom = torch.zeros(n + 1, dtype=X.dtype, device=X.device)
     bottom[n] = 1.0
-    return rotation_check(X[..., :n, :n], tol) & ((X[..., n, :] - bottom).abs().amax(-1) <= tol)
+    finite = torch.isfinite(X[..., :n, n]).all(-1)  # the rotation tests already fail on NaN
+    return rotation_check(X[..., :n, :n], tol) & ((X[..., n, :] - bottom).abs().amax(-1) <= tol) & finite
 
 
 def block_upper(A: Tensor, B: Tensor, D: Tensor) -> Tensor:
@@ -282,9 +290,17 @@ def make_function(name: str, forward, setup_context, backward, jvp) -> Callable[
     return apply
 
 
-def _save_io(ctx, inputs, output):
+def save_io(ctx, inputs, output):
+    """setup_context that saves the first input and the output."""
     ctx.save_for_backward(inputs[0], output)
     ctx.save_for_forward(inputs[0], output)
+
+
+def save_input_and_kind(ctx, inputs, output):
+    """setup_context for Functions ``f(x, kind)``: saves x, keeps the (string) kind on ctx."""
+    ctx.kind = inputs[1]
+    ctx.save_for_backward(inputs[0])
+    ctx.save_for_forward(inputs[0])
 
 
 def exp_log_functions(
@@ -304,9 +320,9 @@ def exp_log_functions(
           vector with ⟨M, hat(δ)⟩ = dual(M)·δ for every δ (for SO(3): vee(M − Mᵀ)).
     log:  on the group, dX = X·hat(δ) and dξ = Jr(ξ)⁻¹·δ. ``log_tangent(X, dX)`` reads δ off an
           ambient dX (the orthogonal projection of X⁻¹dX onto the algebra, rotation block only), and
-          ``log_cotangent(X, u)`` is its adjoint, so the gradient returned is the one of
-          log(project(X)): it lies in the tangent space of the group at X, and the chain rule is exact
-          along every differentiable path on the group.
+          ``log_cotangent(X, u)`` is its adjoint, so the gradient returned lies in the tangent space of
+          the group at X (for X on the group it is the gradient of log(project(X))), and the chain rule is
+          exact along every differentiable path on the group.
     """
 
     def exp_backward(ctx, grad):
@@ -325,8 +341,8 @@ def exp_log_functions(
         X, xi = ctx.saved_tensors
         return mv(jac_right_inv(xi), log_tangent(X, dX))
 
-    exp_fn = make_function(name + "Exp", exp_impl, _save_io, exp_backward, exp_jvp)
-    log_fn = make_function(name + "Log", log_impl, _save_io, log_backward, log_jvp)
+    exp_fn = make_function(name + "Exp", exp_impl, save_io, exp_backward, exp_jvp)
+    log_fn = make_function(name + "Log", log_impl, save_io, log_backward, log_jvp)
     return exp_fn, log_fn
 
 
@@ -385,7 +401,10 @@ def prep_matrix(fn: str, X: Tensor, shape: Tuple[int, int], arg: str, check, wha
 
 def identity_matrix(n: int, batch, dtype, device) -> Tensor:
     shape = batch_args(batch)
-    eye = torch.eye(n, dtype=default_dtype(dtype), device=device)
+    dtype = default_dtype(dtype)
+    if dtype not in _FLOATS:
+        raise TypeError(f"torchlie: identity needs a real floating dtype, got {dtype}")
+    eye = torch.eye(n, dtype=dtype, device=device)
     return eye.expand(*shape, n, n).clone()
 
 
@@ -394,6 +413,11 @@ def geodesic(plus, minus, X1: Tensor, X2: Tensor, t) -> Tensor:
     d = minus(X2, X1)
     t = torch.as_tensor(t, dtype=d.dtype, device=d.device)
     return plus(X1, t[..., None] * d)
+
+
+def same_dtype(fn: str, *xs: Tensor) -> None:
+    if len({x.dtype for x in xs}) > 1:
+        raise TypeError(f"torchlie.{fn}: inputs must have one dtype, got {', '.join(str(x.dtype) for x in xs)}")
 
 
 def broadcast_batch(fn: str, *shapes: torch.Size) -> torch.Size:

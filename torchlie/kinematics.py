@@ -24,7 +24,7 @@ from torch import nn
 
 from . import _common as _c
 from . import se3, so3
-from ._common import Tensor, mv, skew3, wedge3
+from ._common import Tensor, skew3, wedge3
 
 __all__ = ["ForwardKinematics", "IKResult", "solve_ik", "pose_error", "from_transform3d", "to_transform3d"]
 
@@ -43,10 +43,10 @@ def _frames_bfs(chain):
     return out
 
 
-def _offset_matrix(t, dtype):
+def _offset_matrix(t, dtype, device):
     if t is None:
-        return torch.eye(4, dtype=dtype)
-    return t.get_matrix().reshape(4, 4).to(dtype)
+        return torch.eye(4, dtype=dtype, device=device)
+    return t.get_matrix().reshape(4, 4).to(dtype=dtype, device=device)
 
 
 def _joint_motions(q: Tensor, screws: Tensor) -> Tensor:
@@ -79,7 +79,7 @@ def _local_terms(S: Tensor, screws: Tensor, frame_joint) -> Tensor:
         W[:3, :3] = skew3(screws[j, 3:])
         W[:3, 3] = screws[j, :3]
         L1[f] = S[f] @ W
-        L2[f] = S[f] @ W @ W if bool(screws[j, 3:].any()) else 0.0
+        L2[f] = S[f] @ W @ W  # zero for a prismatic screw (W² = 0)
     return torch.stack([S, L1, L2])[..., :3, :].contiguous()
 
 
@@ -295,12 +295,13 @@ class ForwardKinematics(nn.Module):
     def __init__(self, chain, learnable: bool = False):
         super().__init__()
         dtype = getattr(chain, "dtype", torch.float32)
+        device = torch.device(getattr(chain, "device", "cpu"))
         frames = _frames_bfs(chain)
         self.joint_names: List[str] = list(chain.get_joint_parameter_names())
         self.frame_names: List[str] = [f.name.strip("\n") for f, _ in frames]
         self.parents: List[int] = [p for _, p in frames]
         self.frame_joint: List[int] = []
-        offsets, screws = [], torch.zeros(len(self.joint_names), 6, dtype=dtype)
+        offsets, screws = [], torch.zeros(len(self.joint_names), 6, dtype=dtype, device=device)
         for frame, _ in frames:
             jt = frame.joint.joint_type
             if jt not in _SUPPORTED:
@@ -308,17 +309,18 @@ class ForwardKinematics(nn.Module):
                     f"torchlie.kinematics: joint {frame.joint.name!r} has type {jt!r}; supported types are"
                     f" {', '.join(_SUPPORTED)} (URDF 'continuous' joints arrive as revolute)"
                 )
-            offsets.append(_offset_matrix(frame.link.offset, dtype) @ _offset_matrix(frame.joint.offset, dtype))
+            offsets.append(_offset_matrix(frame.link.offset, dtype, device) @ _offset_matrix(frame.joint.offset, dtype, device))
             if jt == "fixed":
                 self.frame_joint.append(-1)
                 continue
             j = self.joint_names.index(frame.joint.name)
             self.frame_joint.append(j)
-            axis = frame.joint.axis.to(dtype)  # pk normalised it (in the dtype the chain was parsed in)
+            axis = frame.joint.axis.to(dtype=dtype, device=device)  # pk normalised it, in its parse dtype
+            zero = torch.zeros(3, dtype=dtype, device=device)
             if jt == "revolute":  # a rotation by q needs a unit axis; a translation uses pk's axis as is
-                screws[j] = torch.cat([torch.zeros(3, dtype=dtype), axis / axis.norm()])
+                screws[j] = torch.cat([zero, axis / axis.norm()])
             else:
-                screws[j] = torch.cat([axis, torch.zeros(3, dtype=dtype)])
+                screws[j] = torch.cat([axis, zero])
         self.joint_types = [None] * len(self.joint_names)
         for (frame, _), j in zip(frames, self.frame_joint):
             if j >= 0:
@@ -327,12 +329,12 @@ class ForwardKinematics(nn.Module):
         self.register_buffer("screws", screws)  # (n_joints, 6), [ρ, φ]
         self.register_buffer("local_terms", _local_terms(self.static_offsets, screws, self.frame_joint))
         low, high = chain.get_joint_limits()
-        self.register_buffer("lower", torch.as_tensor(low, dtype=dtype).reshape(-1))
-        self.register_buffer("upper", torch.as_tensor(high, dtype=dtype).reshape(-1))
+        self.register_buffer("lower", torch.as_tensor(low, dtype=dtype, device=device).reshape(-1))
+        self.register_buffer("upper", torch.as_tensor(high, dtype=dtype, device=device).reshape(-1))
         self.learnable = learnable
         if learnable:
-            self.xi_base = nn.Parameter(torch.zeros(6, dtype=dtype))
-            self.xi_offsets = nn.Parameter(torch.zeros(len(frames), 6, dtype=dtype))
+            self.xi_base = nn.Parameter(torch.zeros(6, dtype=dtype, device=device))
+            self.xi_offsets = nn.Parameter(torch.zeros(len(frames), 6, dtype=dtype, device=device))
         # ancestors[f]: the joints that move frame f (static, for the Jacobians)
         self.ancestor_joints: List[List[int]] = []
         for f in range(len(frames)):
@@ -432,6 +434,9 @@ def pose_error(T: Tensor, T_target: Tensor, frame: str = "world") -> Tensor:
     ``frame="world"``: pytorch-kinematics' IK convention, [p_target − p, so3.log(R_target·Rᵀ)];
     ``frame="body"``: se3.log(T⁻¹·T_target). Gradients are finite and exact at zero error and near π.
     """
+    _c.check_shape("kinematics.pose_error", T, (4, 4), "T")
+    _c.check_shape("kinematics.pose_error", T_target, (4, 4), "T_target")
+    _c.broadcast_batch("kinematics.pose_error", T.shape[:-2], T_target.shape[:-2])
     if frame == "world":
         R, p = T[..., :3, :3], T[..., :3, 3]
         Rt, pt = T_target[..., :3, :3], T_target[..., :3, 3]
@@ -447,7 +452,8 @@ class IKResult:
 
     q ``(..., n_joints)``; converged ``(...)`` bool; pos_err ``(...)`` metres; rot_err ``(...)`` radians;
     iterations ``(...)``: iterations until the target was solved (or the limit); err_history
-    ``(iters + 1,)``: the median over targets of the best start's position error, per iteration.
+    ``(k,)`` with k ≤ max_iters + 1 (shorter when all targets finish early): the median over targets of the
+    best start's position error, per iteration.
     """
 
     q: Tensor
@@ -486,19 +492,21 @@ def solve_ik(
     ends when all are done or after ``max_iters``. For each target the best start is returned.
     """
     fk = chain_or_fk if isinstance(chain_or_fk, ForwardKinematics) else ForwardKinematics(chain_or_fk)
-    dtype = fk.screws.dtype
+    dtype, device = fk.screws.dtype, fk.screws.device
     batch = T_target.shape[:-2]
-    Tt_all = T_target.to(dtype).reshape(-1, 4, 4)
+    Tt_all = T_target.to(dtype=dtype, device=device).reshape(-1, 4, 4)
     N, R, n = Tt_all.shape[0], num_retries, fk.n_joints
     f = fk.frame_indices([frame if frame is not None else fk.frame_names[-1]])[0]
     lo, hi = fk.lower, fk.upper
     finite = torch.isfinite(lo) & torch.isfinite(hi)
     lo_s = torch.where(finite, lo, torch.full_like(lo, -math.pi))
     hi_s = torch.where(finite, hi, torch.full_like(hi, math.pi))
-    eye = torch.eye(n, dtype=dtype)
+    eye = torch.eye(n, dtype=dtype, device=device)
 
-    def sample(*shape):
-        return lo_s + torch.rand(*shape, n, generator=generator, dtype=dtype) * (hi_s - lo_s)
+    def sample(*shape):  # drawn on the generator's device (the CPU by default), then moved
+        gdev = generator.device if generator is not None else "cpu"
+        u = torch.rand(*shape, n, generator=generator, dtype=dtype, device=gdev).to(device)
+        return lo_s + u * (hi_s - lo_s)
 
     def clamp(x):
         return torch.maximum(torch.minimum(x, hi), lo) if joint_limits else x
@@ -509,16 +517,16 @@ def solve_ik(
 
     q = sample(N, R)
     if q0 is not None:
-        q[:, 0] = q0.to(dtype).reshape(-1, n).expand(N, n)
+        q[:, 0] = q0.to(dtype=dtype, device=device).reshape(-1, n).expand(N, n)
     q = clamp(q)
     # results, filled in as targets finish
     out_q = q[:, 0].clone()
-    out_e = torch.full((N, 6), float("inf"), dtype=dtype)
-    out_it = torch.zeros(N, dtype=torch.long)
-    active = torch.arange(N)
+    out_e = torch.full((N, 6), float("inf"), dtype=dtype, device=device)
+    out_it = torch.zeros(N, dtype=torch.long, device=device)
+    active = torch.arange(N, device=device)
     Tt = Tt_all[:, None].expand(N, R, 4, 4)
-    lam = torch.full((N, R), damping, dtype=dtype)
-    rejected = torch.zeros((N, R), dtype=torch.long)
+    lam = torch.full((N, R), damping, dtype=dtype, device=device)
+    rejected = torch.zeros((N, R), dtype=torch.long, device=device)
     history = []
     with torch.no_grad():
         e, Ts = errors(q, Tt)
@@ -527,12 +535,12 @@ def solve_ik(
             conv = (e[..., :3].norm(dim=-1) < tol_pos) & (e[..., 3:].norm(dim=-1) < tol_rot)
             # record every active target's best start so far; finished targets leave the batch
             best = torch.where(conv, torch.zeros_like(cost), cost).argmin(-1)
-            idx = torch.arange(len(active))
+            idx = torch.arange(len(active), device=device)
             out_q[active] = q[idx, best]
             out_e[active] = e[idx, best]
             out_it[active] = it
             done = conv.any(-1)
-            history.append(torch.where(torch.isfinite(out_e[:, 0]), out_e[:, :3].norm(dim=-1), torch.zeros(())).median())
+            history.append(torch.where(torch.isfinite(out_e[:, 0]), out_e[:, :3].norm(dim=-1), 0.0).median())
             if it == max_iters or bool(done.all()):
                 break
             if bool(done.any()):

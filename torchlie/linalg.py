@@ -27,7 +27,6 @@ needs more gives NaN — in eager mode there is no such limit), and ``expm`` cal
 
 from __future__ import annotations
 
-import math
 from typing import Tuple
 
 import torch
@@ -348,5 +347,3 @@ def logm_series(A: Tensor, terms: int = 60) -> Tensor:
         P = P @ D
     return out.to(A.dtype)
 
-
-_ = math

@@ -13,8 +13,9 @@ Losses take predictions and targets with broadcasting batch dims and a ``reducti
 (default), ``"sum"`` or ``"none"``:
 
 * :func:`geodesic_loss` — the rotation angle of R_predᵀ·R_true in radians, from the accurate SO(3) log; its
-  gradient is finite everywhere: exact at every angle up to and at π, and zero at zero error (the
-  subgradient of the angle there), where arccos-based losses give NaN or infinite gradients.
+  gradient is finite everywhere: exact at every angle below π, one-sided at π (where the angle has a kink;
+  the side follows the log's choice of axis sign), and zero at zero error (the subgradient there), where
+  arccos-based losses give NaN or infinite gradients.
 * :func:`chordal_loss` — ‖R_pred − R_true‖²_F.
 * :func:`se3_loss` — ‖w ⊙ se3.log(T_pred⁻¹·T_true)‖², with per-component weights ``(6,)`` for [ρ, φ].
 """
@@ -32,7 +33,7 @@ from ._common import Tensor
 
 __all__ = [
     "SO2Exp", "SO3Exp", "SE2Exp", "SE3Exp", "SO3FromQuaternion", "SO3FromSixD", "SO3FromMatrix",
-    "geodesic_loss", "chordal_loss", "se3_loss", "sixd_to_matrix",
+    "geodesic_loss", "chordal_loss", "se3_loss", "sixd_to_matrix", "rotation_angle",
 ]
 
 
@@ -107,7 +108,7 @@ class SO3FromMatrix(nn.Module):
     """
 
     def forward(self, M: Tensor) -> Tensor:
-        if M.shape[-1] == 9 and (M.dim() < 2 or M.shape[-2:] != (3, 3)):
+        if M.dim() >= 1 and M.shape[-1] == 9:
             M = M.unflatten(-1, (3, 3))
         return so3.project(M)
 
@@ -140,6 +141,7 @@ def chordal_loss(R_pred: Tensor, R_true: Tensor, reduction: str = "mean") -> Ten
     """‖R_pred − R_true‖²_F; ``(..., 3, 3), (..., 3, 3) ->`` scalar or ``(...)``."""
     _c.check_shape("nn.chordal_loss", R_pred, (3, 3), "R_pred")
     _c.check_shape("nn.chordal_loss", R_true, (3, 3), "R_true")
+    _c.broadcast_batch("nn.chordal_loss", R_pred.shape[:-2], R_true.shape[:-2])
     return _reduce((R_pred - R_true).pow(2).sum((-1, -2)), reduction, "chordal_loss")
 
 

@@ -62,14 +62,14 @@ def _log_impl(T: Tensor) -> Tensor:
 # _pquv returns them and their θ-derivatives (d/dθ c(θ²) = 2θ·c'), written out by the product rule.
 def _pquv(theta: Tensor, kind: str):
     s = theta * theta
-    A, B, C, dA, dB, dC = coefs(s, "ABCabc")
     if kind == "r":
+        A, B, C, dA, dB, dC = coefs(s, "ABCabc")
         p, dp = A, 2.0 * theta * dA
         q, dq = theta * B, B + 2.0 * s * dB
         u, du = theta * C, C + 2.0 * s * dC
         v, dv = -B, -2.0 * theta * dB
         return (p, q, u, v), (dp, dq, du, dv)
-    D, dD = coefs(s, "Dd")
+    B, C, D, dB, dC, dD = coefs(s, "BCDbcd")
     P, dP = 1.0 - s * D, -2.0 * theta * (D + s * dD)
     q, dq = -0.5 * theta, torch.full_like(theta, -0.5)
     w = 0.5 * B - P * C  # u = θ·w
@@ -91,12 +91,6 @@ def _assemble(rho: Tensor, pquv) -> Tensor:
 def _jac_forward(xi: Tensor, kind: str) -> Tensor:
     vals, _ = _pquv(xi[..., 2], kind)
     return _assemble(xi[..., :2], vals)
-
-
-def _jac_setup(ctx, inputs, output):
-    ctx.kind = inputs[1]
-    ctx.save_for_backward(inputs[0])
-    ctx.save_for_forward(inputs[0])
 
 
 def _jac_backward(ctx, G):
@@ -127,7 +121,7 @@ def _jac_jvp(ctx, dxi, _):
     return torch.stack(rows, -1).unflatten(-1, (3, 3))
 
 
-_jac_fn = _c.make_function("SE2Jacobian", _jac_forward, _jac_setup, _jac_backward, _jac_jvp)
+_jac_fn = _c.make_function("SE2Jacobian", _jac_forward, _c.save_input_and_kind, _jac_backward, _jac_jvp)
 
 
 def _hat(xi: Tensor) -> Tensor:
@@ -193,7 +187,8 @@ def exp(xi: Tensor) -> Tensor:
 def log(T: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3)``: principal logarithm, θ ∈ [−π, π].
 
-    The gradient returned is that of log(project(T)) (zero on the bottom row, tangent to SE(2) at T).
+    The gradient returned is X·hat*(Jr⁻ᵀ·ḡ), tangent to SE(2) at T and zero on the bottom row; for T on the
+    group it equals the gradient of log(project(T)).
     """
     X = _prep_matrix("log", T)
     return _log_fn(X).to(T.dtype)
@@ -225,32 +220,33 @@ def jac_left_inv(xi: Tensor) -> Tensor:
 
 def compose(T1: Tensor, T2: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 3, 3) -> (..., 3, 3)``: T1·T2, batch dims broadcast."""
-    _prep_matrix("compose", T1, "T1")
-    _prep_matrix("compose", T2, "T2")
+    A = _prep_matrix("compose", T1, "T1")
+    B = _prep_matrix("compose", T2, "T2")
+    _c.same_dtype("se2.compose", T1, T2)
     _c.broadcast_batch("se2.compose", T1.shape[:-2], T2.shape[:-2])
-    return _c.rigid_compose(T1, T2)
+    return _c.rigid_compose(A, B).to(T1.dtype)
 
 
 def inverse(T: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3, 3)``: [[Rᵀ, −Rᵀt], [0, 1]]."""
-    _prep_matrix("inverse", T)
-    return _c.rigid_inverse(T)
+    A = _prep_matrix("inverse", T)
+    return _c.rigid_inverse(A).to(T.dtype)
 
 
 def act(T: Tensor, p: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 2) -> (..., 2)``: R·p + t, batch dims broadcast."""
-    _prep_matrix("act", T)
+    A = _prep_matrix("act", T)
     _c.check_shape("se2.act", p, (2,), "p")
+    _c.same_dtype("se2.act", T, p)
     _c.broadcast_batch("se2.act", T.shape[:-2], p.shape[:-1])
-    return _c.rigid_act(T, p)
+    return _c.rigid_act(A, _c.upcast(p)).to(p.dtype)
 
 
 def adjoint(T: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3, 3)``: Ad(T) = [[R, (ty, −tx)ᵀ], [0, 1]] in the [ρx, ρy, θ] order."""
-    _prep_matrix("adjoint", T)
-    R, t = _rt(T)
+    R, t = _rt(_prep_matrix("adjoint", T))
     col = torch.stack([t[..., 1], -t[..., 0]], -1)
-    return _c.homogeneous(R, col)
+    return _c.homogeneous(R, col).to(T.dtype)
 
 
 def plus(T: Tensor, delta: Tensor) -> Tensor:
@@ -292,5 +288,5 @@ def check(T: Tensor, atol: Optional[float] = None) -> Tensor:
     """``(..., 3, 3) -> (...)`` bool: rotation block in SO(2) and bottom row [0, 0, 1] within ``atol``."""
     _c.check_shape("se2.check", T, (3, 3), "T")
     X = _c.upcast(T)
-    tol = _c.threshold(X.dtype, "check_atol") if atol is None else atol
+    tol = _c.default_check_atol(T.dtype, atol)
     return _c.rigid_check(X, tol)

@@ -222,7 +222,7 @@ def exp(xi: Tensor) -> Tensor:
 def log(T: Tensor) -> Tensor:
     """``(..., 4, 4) -> (..., 6)``: principal logarithm [Jl(φ)⁻¹t, log(R)], |φ| ≤ π, accurate at π.
 
-    The gradient returned is that of log(project(T)): it is zero on the bottom row and lies in the
+    The gradient returned (for T on the group, that of log(project(T))) is zero on the bottom row and lies in the
     tangent space of SE(3) at T; on the group, d log(T·exp(δ))/dδ = Jr(ξ)⁻¹ exactly.
     """
     X = _prep_matrix("log", T)
@@ -255,31 +255,32 @@ def jac_left_inv(xi: Tensor) -> Tensor:
 
 def compose(T1: Tensor, T2: Tensor) -> Tensor:
     """``(..., 4, 4), (..., 4, 4) -> (..., 4, 4)``: T1·T2, batch dims broadcast."""
-    _prep_matrix("compose", T1, "T1")
-    _prep_matrix("compose", T2, "T2")
+    A = _prep_matrix("compose", T1, "T1")
+    B = _prep_matrix("compose", T2, "T2")
+    _c.same_dtype("se3.compose", T1, T2)
     _c.broadcast_batch("se3.compose", T1.shape[:-2], T2.shape[:-2])
-    return _c.rigid_compose(T1, T2)
+    return _c.rigid_compose(A, B).to(T1.dtype)
 
 
 def inverse(T: Tensor) -> Tensor:
     """``(..., 4, 4) -> (..., 4, 4)``: [[Rᵀ, −Rᵀt], [0, 1]]."""
-    _prep_matrix("inverse", T)
-    return _c.rigid_inverse(T)
+    A = _prep_matrix("inverse", T)
+    return _c.rigid_inverse(A).to(T.dtype)
 
 
 def act(T: Tensor, p: Tensor) -> Tensor:
     """``(..., 4, 4), (..., 3) -> (..., 3)``: R·p + t, batch dims broadcast."""
-    _prep_matrix("act", T)
+    A = _prep_matrix("act", T)
     _c.check_shape("se3.act", p, (3,), "p")
+    _c.same_dtype("se3.act", T, p)
     _c.broadcast_batch("se3.act", T.shape[:-2], p.shape[:-1])
-    return _c.rigid_act(T, p)
+    return _c.rigid_act(A, _c.upcast(p)).to(p.dtype)
 
 
 def adjoint(T: Tensor) -> Tensor:
     """``(..., 4, 4) -> (..., 6, 6)``: Ad(T) = [[R, t^R], [0, R]] in the [ρ, φ] order."""
-    _prep_matrix("adjoint", T)
-    R, t = _rt(T)
-    return _c.block_upper(R, skew3(t) @ R, R)
+    R, t = _rt(_prep_matrix("adjoint", T))
+    return _c.block_upper(R, skew3(t) @ R, R).to(T.dtype)
 
 
 def plus(T: Tensor, delta: Tensor) -> Tensor:
@@ -322,5 +323,5 @@ def check(T: Tensor, atol: Optional[float] = None) -> Tensor:
     """``(..., 4, 4) -> (...)`` bool: rotation block in SO(3) and bottom row [0, 0, 0, 1] within ``atol``."""
     _c.check_shape("se3.check", T, (4, 4), "T")
     X = _c.upcast(T)
-    tol = _c.threshold(X.dtype, "check_atol") if atol is None else atol
+    tol = _c.default_check_atol(T.dtype, atol)
     return _c.rigid_check(X, tol)

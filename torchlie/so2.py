@@ -96,7 +96,7 @@ def exp(theta: Tensor) -> Tensor:
 def log(R: Tensor) -> Tensor:
     """``(..., 2, 2) -> (..., 1)``: principal angle in [−π, π].
 
-    The gradient returned is that of log(project(R)), tangent to SO(2) at R.
+    The gradient returned is tangent to SO(2) at R; for R on the group it equals that of log(project(R)).
     """
     X = _prep_matrix("log", R)
     return _log_fn(X).to(R.dtype)
@@ -124,24 +124,26 @@ def jac_left_inv(theta: Tensor) -> Tensor:
 
 def compose(R1: Tensor, R2: Tensor) -> Tensor:
     """``(..., 2, 2), (..., 2, 2) -> (..., 2, 2)``: R1·R2, batch dims broadcast."""
-    _prep_matrix("compose", R1, "R1")
-    _prep_matrix("compose", R2, "R2")
+    A = _prep_matrix("compose", R1, "R1")
+    B = _prep_matrix("compose", R2, "R2")
+    _c.same_dtype("so2.compose", R1, R2)
     _c.broadcast_batch("so2.compose", R1.shape[:-2], R2.shape[:-2])
-    return R1 @ R2
+    return (A @ B).to(R1.dtype)
 
 
 def inverse(R: Tensor) -> Tensor:
     """``(..., 2, 2) -> (..., 2, 2)``: Rᵀ."""
-    _prep_matrix("inverse", R)
-    return R.mT.contiguous()
+    A = _prep_matrix("inverse", R)
+    return A.mT.contiguous().to(R.dtype)
 
 
 def act(R: Tensor, p: Tensor) -> Tensor:
     """``(..., 2, 2), (..., 2) -> (..., 2)``: R·p, batch dims broadcast."""
-    _prep_matrix("act", R)
+    A = _prep_matrix("act", R)
     _c.check_shape("so2.act", p, (2,), "p")
+    _c.same_dtype("so2.act", R, p)
     _c.broadcast_batch("so2.act", R.shape[:-2], p.shape[:-1])
-    return mv(R, p)
+    return mv(A, _c.upcast(p)).to(p.dtype)
 
 
 def adjoint(R: Tensor) -> Tensor:
@@ -173,8 +175,9 @@ def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor
 def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device=None) -> Tensor:
     """``rand(*batch) -> (*batch, 2, 2)``: uniform angle in [−π, π)."""
     shape = _c.batch_args(batch)
-    u = torch.rand(*shape, 1, generator=generator, dtype=_c.default_dtype(dtype), device=device)
-    return _exp_impl((2.0 * u - 1.0) * math.pi)
+    dtype = _c.default_dtype(dtype)
+    u = torch.rand(*shape, 1, generator=generator, dtype=dtype, device=device)
+    return _exp_impl((2.0 * _c.upcast(u) - 1.0) * math.pi).to(dtype)
 
 
 def project(M: Tensor) -> Tensor:
@@ -199,5 +202,5 @@ def check(R: Tensor, atol: Optional[float] = None) -> Tensor:
     """``(..., 2, 2) -> (...)`` bool: RᵀR = I and det R = 1 within ``atol`` (default per dtype)."""
     _c.check_shape("so2.check", R, (2, 2), "R")
     X = _c.upcast(R)
-    tol = _c.threshold(X.dtype, "check_atol") if atol is None else atol
+    tol = _c.default_check_atol(R.dtype, atol)
     return _c.rotation_check(X, tol)

@@ -13,7 +13,6 @@ compositions, exact and cheap to differentiate as they stand.
 
 from __future__ import annotations
 
-import math
 from typing import Optional
 
 import torch
@@ -99,12 +98,6 @@ def _jac_forward(omega: Tensor, kind: str) -> Tensor:
     return eye + a[..., None, None] * H + b[..., None, None] * (H @ H)
 
 
-def _jac_setup(ctx, inputs, output):
-    ctx.kind = inputs[1]
-    ctx.save_for_backward(inputs[0])
-    ctx.save_for_forward(inputs[0])
-
-
 def _jac_backward(ctx, G):
     # J = I + a·H + b·H², H = ω^, s = |ω|²:  ∂J/∂ω_k = 2ω_k(a'H + b'H²) + a·E_k + b·(E_k H + H E_k)
     # with E_k = hat(e_k); ⟨G, E_k⟩ = wedge3(G)_k and ⟨G, E_k H + H E_k⟩ = −wedge3(GH + HG)_k.
@@ -132,7 +125,7 @@ def _jac_jvp(ctx, domega, _):
     )
 
 
-_jac_fn = _c.make_function("SO3Jacobian", _jac_forward, _jac_setup, _jac_backward, _jac_jvp)
+_jac_fn = _c.make_function("SO3Jacobian", _jac_forward, _c.save_input_and_kind, _jac_backward, _jac_jvp)
 
 
 def _dual(M: Tensor) -> Tensor:
@@ -213,7 +206,7 @@ def exp(omega: Tensor) -> Tensor:
 def log(R: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3)``: principal logarithm, |ω| ≤ π, accurate up to and at θ = π.
 
-    The gradient returned is that of log(project(R)) (it lies in the tangent space R·so(3));
+    The gradient returned lies in the tangent space R·so(3) (for R on the group: that of log(project(R)));
     on the group it is exact: d log(R·exp(δ))/dδ = Jr(ω)⁻¹.
     """
     X = _prep_matrix("log", R)
@@ -222,24 +215,26 @@ def log(R: Tensor) -> Tensor:
 
 def compose(R1: Tensor, R2: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 3, 3) -> (..., 3, 3)``: R1·R2, batch dims broadcast."""
-    _prep_matrix("compose", R1, "R1")
-    _prep_matrix("compose", R2, "R2")
+    A = _prep_matrix("compose", R1, "R1")
+    B = _prep_matrix("compose", R2, "R2")
+    _c.same_dtype("so3.compose", R1, R2)
     _c.broadcast_batch("so3.compose", R1.shape[:-2], R2.shape[:-2])
-    return R1 @ R2
+    return (A @ B).to(R1.dtype)
 
 
 def inverse(R: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3, 3)``: Rᵀ."""
-    _prep_matrix("inverse", R)
-    return R.mT.contiguous()
+    A = _prep_matrix("inverse", R)
+    return A.mT.contiguous().to(R.dtype)
 
 
 def act(R: Tensor, p: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 3) -> (..., 3)``: R·p, batch dims broadcast."""
-    _prep_matrix("act", R)
+    A = _prep_matrix("act", R)
     _c.check_shape("so3.act", p, (3,), "p")
+    _c.same_dtype("so3.act", R, p)
     _c.broadcast_batch("so3.act", R.shape[:-2], p.shape[:-1])
-    return mv(R, p)
+    return mv(A, _c.upcast(p)).to(p.dtype)
 
 
 def adjoint(R: Tensor) -> Tensor:
@@ -275,51 +270,55 @@ def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device
     return from_quaternion(q)
 
 
-def _project_setup(ctx, inputs, output):
-    ctx.save_for_backward(inputs[0], output)
-    ctx.save_for_forward(inputs[0], output)
-
-
 def _project_forward(M: Tensor) -> Tensor:
-    U, _, Vh = torch.linalg.svd(M)
+    # SVD raises on non-finite input: such batch elements get the identity here and NaN below
+    finite = torch.isfinite(M).all(-1).all(-1)[..., None, None]
+    U, _, Vh = torch.linalg.svd(torch.where(finite, M, torch.eye(3, dtype=M.dtype, device=M.device)))
     d = torch.linalg.det(U @ Vh)
     ones = torch.ones_like(d)
-    return (U * torch.stack([ones] * (M.shape[-1] - 1) + [d], -1)[..., None, :]) @ Vh
+    R = (U * torch.stack([ones] * (M.shape[-1] - 1) + [d], -1)[..., None, :]) @ Vh
+    return torch.where(finite, R, torch.full_like(R, float("nan")))
 
 
 def _project_system(M: Tensor, R: Tensor) -> Tensor:
     # R = polar factor of M (det-fixed), S = RᵀM symmetric. Differentiating RᵀM = S gives
     # Ω·S + S·Ω = RᵀdM − dMᵀR for dR = R·Ω, Ω = hat(ω) skew, and for symmetric S
-    # S·hat(ω) + hat(ω)·S = hat((tr S·I − S)·ω). So ω solves a 3×3 system whose eigenvalues are
-    # σ_i + σ_j > 0: no division by σ_i − σ_j (where SVD's backward fails at repeated singular values).
+    # S·hat(ω) + hat(ω)·S = hat((tr S·I − S)·ω). So ω solves a 3×3 system whose eigenvalues are the
+    # pairwise sums of S's eigenvalues: σ_i + σ_j (det M > 0; with the determinant fix, σ_i − σ_3 for the
+    # pairs with the smallest). They vanish only where the nearest rotation is not unique (rank ≤ 1, or
+    # det M < 0 with σ_2 = σ_3); there the derivative is NaN. No division by σ_i − σ_j, where SVD's
+    # backward fails at repeated singular values.
     S = R.mT @ M
     S = 0.5 * (S + S.mT)
     eye = torch.eye(3, dtype=M.dtype, device=M.device)
     return S.diagonal(dim1=-2, dim2=-1).sum(-1)[..., None, None] * eye - S
 
 
+def _solve_or_nan(A: Tensor, b: Tensor) -> Tensor:
+    x, info = torch.linalg.solve_ex(A, b)
+    return torch.where((info == 0)[..., None], x, torch.full_like(x, float("nan")))
+
+
 def _project_backward(ctx, G):
     M, R = ctx.saved_tensors
     # ⟨G, R·hat(A⁻¹·vee(K))⟩ = ⟨R·hat(y), dM⟩ with y = A⁻¹·wedge3(RᵀG) (A symmetric)
-    y = torch.linalg.solve(_project_system(M, R), wedge3(R.mT @ G))
-    return R @ skew3(y)
+    return R @ skew3(_solve_or_nan(_project_system(M, R), wedge3(R.mT @ G)))
 
 
 def _project_jvp(ctx, dM):
     M, R = ctx.saved_tensors
-    K = R.mT @ dM
-    omega = torch.linalg.solve(_project_system(M, R), 0.5 * wedge3(K - K.mT))
-    return R @ skew3(omega)
+    return R @ skew3(_solve_or_nan(_project_system(M, R), wedge3(R.mT @ dM)))
 
 
-_project_fn = _c.make_function("SO3Project", _project_forward, _project_setup, _project_backward, _project_jvp)
+_project_fn = _c.make_function("SO3Project", _project_forward, _c.save_io, _project_backward, _project_jvp)
 
 
 def project(M: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3, 3)``: nearest rotation in the Frobenius norm (SVD with determinant fix).
 
     A Function whose derivative is the closed-form derivative of the polar factor, finite also where
-    singular values repeat (e.g. at rotations themselves).
+    singular values repeat (e.g. at rotations themselves); NaN only where the nearest rotation is not
+    unique (rank ≤ 1, or det M < 0 with σ₂ = σ₃). Non-finite input gives NaN for that batch element.
     """
     _c.check_shape("so3.project", M, (3, 3), "M")
     return _project_fn(_c.upcast(M)).to(M.dtype)
@@ -329,7 +328,7 @@ def check(R: Tensor, atol: Optional[float] = None) -> Tensor:
     """``(..., 3, 3) -> (...)`` bool: RᵀR = I and det R = 1 within ``atol`` (default per dtype)."""
     _c.check_shape("so3.check", R, (3, 3), "R")
     X = _c.upcast(R)
-    tol = _c.threshold(X.dtype, "check_atol") if atol is None else atol
+    tol = _c.default_check_atol(R.dtype, atol)
     return _c.rotation_check(X, tol)
 
 
@@ -361,10 +360,11 @@ def to_quaternion(R: Tensor) -> Tensor:
 
 
 def from_quaternion(q: Tensor) -> Tensor:
-    """``(..., 4) -> (..., 3, 3)``: rotation of the quaternion wxyz, normalised first."""
+    """``(..., 4) -> (..., 3, 3)``: rotation of the quaternion wxyz, normalised first (0 ↦ identity)."""
     _c.check_shape("so3.from_quaternion", q, (4,), "q")
     x = _c.upcast(q)
-    x = x / torch.linalg.vector_norm(x, dim=-1, keepdim=True)
+    # a zero quaternion (a network output, say) maps to the identity instead of 0/0
+    x = x / torch.linalg.vector_norm(x, dim=-1, keepdim=True).clamp_min(torch.finfo(x.dtype).tiny)
     w, a, b, c = x.unbind(-1)
     R = torch.stack(
         [
@@ -376,6 +376,3 @@ def from_quaternion(q: Tensor) -> Tensor:
     ).unflatten(-1, (3, 3))
     return R.to(q.dtype)
 
-
-# kept for SE(3): θ² and the A, B coefficients of Rodrigues
-_ = math
