@@ -85,3 +85,32 @@ def test_fullgraph_quaternions():
     ref = f(w)
     (ref_grad,) = torch.autograd.grad(ref, w)
     assert torch.allclose(out, ref, atol=1e-12) and torch.allclose(grad, ref_grad, atol=1e-12)
+
+
+@each_group()
+def test_every_public_function_traces_with_no_graph_break(g):
+    """Dynamo alone (backend="eager"): fullgraph=True raises on any graph break, in any public function;
+    dynamic=True, checked at two batch sizes against eager (static shapes: the tests above)."""
+    k = g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0)
+
+    def everything(xi, X, Y, p, t):
+        out = [g.exp(xi), g.log(X), g.hat(xi), g.vee(g.hat(xi)), g.compose(X, Y), g.inverse(X), g.act(X, p),
+               g.adjoint(X), g.plus(X, xi), g.minus(Y, X), g.interpolate(X, Y, t), g.project(X + 0.01),
+               g.jac_right(xi), g.jac_left(xi), g.jac_right_inv(xi), g.jac_left_inv(xi),
+               g.identity(3, dtype=xi.dtype), g.rand(3, dtype=xi.dtype) * 0, g.check(X).to(xi.dtype)]
+        if name(g) == "so3":
+            out += [g.to_quaternion(X), g.from_quaternion(g.to_quaternion(X))]
+        return sum(o.sum() for o in out)
+
+    compiled = torch.compile(everything, fullgraph=True, backend="eager", dynamic=True)
+    for n in (3, 4):
+        xi = sample_tangent(g, (n,), "random", seed=n).requires_grad_()
+        X = g.exp(sample_tangent(g, (n,), "near_pi", seed=n + 1))
+        Y = g.exp(sample_tangent(g, (n,), "near_identity", seed=n + 2))
+        p = torch.randn(n, k, dtype=torch.float64)
+        t = torch.rand(n, dtype=torch.float64)
+        out = compiled(xi, X, Y, p, t)
+        (grad,) = torch.autograd.grad(out, xi)
+        ref = everything(xi, X, Y, p, t)
+        (ref_grad,) = torch.autograd.grad(ref, xi)
+        assert torch.allclose(out, ref, atol=1e-9) and torch.allclose(grad, ref_grad, atol=1e-9)

@@ -251,16 +251,25 @@ def adjoint(T: Tensor) -> Tensor:
 
 def plus(T: Tensor, delta: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 3) -> (..., 3, 3)``: T·exp(δ)."""
+    _prep_matrix("plus", T, "T")
+    _prep_tangent("plus", delta)
+    _c.broadcast_batch("se2.plus", T.shape[:-2], delta.shape[:-1])
     return compose(T, exp(delta))
 
 
 def minus(T2: Tensor, T1: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 3, 3) -> (..., 3)``: log(T1⁻¹·T2)."""
+    _prep_matrix("minus", T2, "T2")
+    _prep_matrix("minus", T1, "T1")
+    _c.broadcast_batch("se2.minus", T2.shape[:-2], T1.shape[:-2])
     return log(compose(inverse(T1), T2))
 
 
 def interpolate(T1: Tensor, T2: Tensor, t) -> Tensor:
     """Geodesic T1·exp(t·log(T1⁻¹T2)); ``t`` is a float or a tensor broadcasting with the batch."""
+    _prep_matrix("interpolate", T1, "T1")
+    _prep_matrix("interpolate", T2, "T2")
+    _c.broadcast_batch("se2.interpolate", T1.shape[:-2], T2.shape[:-2])
     return _c.geodesic(plus, minus, T1, T2, t)
 
 

@@ -154,16 +154,25 @@ def adjoint(R: Tensor) -> Tensor:
 
 def plus(R: Tensor, delta: Tensor) -> Tensor:
     """``(..., 2, 2), (..., 1) -> (..., 2, 2)``: R·exp(δ)."""
+    _prep_matrix("plus", R, "R")
+    _prep_tangent("plus", delta)
+    _c.broadcast_batch("so2.plus", R.shape[:-2], delta.shape[:-1])
     return compose(R, exp(delta))
 
 
 def minus(R2: Tensor, R1: Tensor) -> Tensor:
     """``(..., 2, 2), (..., 2, 2) -> (..., 1)``: log(R1ᵀ·R2)."""
+    _prep_matrix("minus", R2, "R2")
+    _prep_matrix("minus", R1, "R1")
+    _c.broadcast_batch("so2.minus", R2.shape[:-2], R1.shape[:-2])
     return log(compose(inverse(R1), R2))
 
 
 def interpolate(R1: Tensor, R2: Tensor, t) -> Tensor:
     """Geodesic R1·exp(t·log(R1ᵀR2)); ``t`` is a float or a tensor broadcasting with the batch."""
+    _prep_matrix("interpolate", R1, "R1")
+    _prep_matrix("interpolate", R2, "R2")
+    _c.broadcast_batch("so2.interpolate", R1.shape[:-2], R2.shape[:-2])
     return _c.geodesic(plus, minus, R1, R2, t)
 
 
