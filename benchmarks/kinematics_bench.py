@@ -13,7 +13,6 @@ import argparse
 import os
 import platform
 import re
-import statistics
 import time
 
 import pybullet_data
@@ -21,6 +20,7 @@ import pytorch_kinematics as pk
 import torch
 
 import torchlie
+from _timing import median_time
 from torchlie.kinematics import ForwardKinematics, solve_ik
 
 MODELS = {"iiwa": ("kuka_iiwa/model.urdf", "lbr_iiwa_link_7"), "panda": ("franka_panda/panda.urdf", "panda_hand")}
@@ -31,15 +31,6 @@ def load(model, dtype):
     text = re.sub(r"<transmission.*?</transmission>", "", text, flags=re.S)
     return pk.build_serial_chain_from_urdf(text.encode(), MODELS[model][1]).to(dtype=dtype)
 
-
-def median_time(fn, repeats):
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def fmt(t):

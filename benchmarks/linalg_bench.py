@@ -10,7 +10,6 @@ torch.linalg.matrix_exp on the same B. Median wall times; prints a markdown tabl
 import argparse
 import os
 import platform
-import statistics
 import time
 
 import numpy as np
@@ -19,17 +18,9 @@ import scipy.linalg
 import torch
 
 import torchlie
+from _timing import median_time
 from torchlie import linalg
 
-
-def median_time(fn, repeats):
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main():
