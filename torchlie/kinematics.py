@@ -326,6 +326,9 @@ class ForwardKinematics(nn.Module):
             if j >= 0:
                 self.joint_types[j] = frame.joint.joint_type
         self.register_buffer("static_offsets", torch.stack(offsets))  # (n_frames, 4, 4)
+        # the tree as hashable constants for the FK Function: parents, driving joint, revolute flags
+        self._fk_struct = (tuple(self.parents), tuple(self.frame_joint),
+                           tuple(t == "revolute" for t in self.joint_types))
         self.register_buffer("screws", screws)  # (n_joints, 6), [ρ, φ]
         self.register_buffer("local_terms", _local_terms(self.static_offsets, screws, self.frame_joint))
         low, high = chain.get_joint_limits()
@@ -344,10 +347,6 @@ class ForwardKinematics(nn.Module):
                     js.append(self.frame_joint[k])
                 k = self.parents[k]
             self.ancestor_joints.append(sorted(js))
-
-    def _struct(self):
-        revolute = tuple(t == "revolute" for t in self.joint_types)
-        return (tuple(self.parents), tuple(self.frame_joint), revolute)
 
     @property
     def n_joints(self) -> int:
@@ -371,12 +370,12 @@ class ForwardKinematics(nn.Module):
                 f" got {shape}"
             )
 
-    def world_transforms(self, q: Tensor) -> List[Tensor]:
-        """List over frames of ``(..., 4, 4)`` world transforms."""
+    def _all_frames(self, q: Tensor) -> Tensor:
+        """``(..., n_joints) -> (..., n_frames, 4, 4)``, every frame's world transform."""
         self._check_q(q)
         q = q.to(self.screws.dtype)
         if not self.learnable:  # a Function whose backward is the screw Jacobian, one pass up the tree
-            return list(_fk_fn(q, self.local_terms, self.screws, self._struct()).unbind(-3))
+            return _fk_fn(q, self.local_terms, self.screws, self._fk_struct)
         E = _joint_motions(q, self.screws)
         S = se3.exp(self.xi_offsets) @ self.static_offsets
         out: List[Tensor] = []
@@ -387,17 +386,17 @@ class ForwardKinematics(nn.Module):
             else:
                 world = out[parent] @ local
             out.append(world)
-        return out
+        return torch.stack(out, -3)
+
+    def world_transforms(self, q: Tensor) -> List[Tensor]:
+        """List over frames of ``(..., 4, 4)`` world transforms."""
+        return list(self._all_frames(q).unbind(-3))
 
     def forward(self, q: Tensor, frames: Optional[Sequence[str]] = None) -> Tensor:
         """``(..., n_joints) -> (..., n_frames, 4, 4)`` (or the named ``frames``)."""
         idx = self.frame_indices(frames)
-        if not self.learnable:
-            self._check_q(q)
-            T = _fk_fn(q.to(self.screws.dtype), self.local_terms, self.screws, self._struct())
-            return T if frames is None else T[..., idx, :, :]
-        Ts = self.world_transforms(q)
-        return torch.stack([Ts[i] for i in idx], -3)
+        T = self._all_frames(q)
+        return T if frames is None else T[..., idx, :, :]
 
     def jacobian(self, q: Tensor, frame: Optional[str] = None, kind: str = "space") -> Tensor:
         """``(..., n_joints) -> (..., 6, n_joints)`` geometric Jacobian of ``frame`` (default: the last).
