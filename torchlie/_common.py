@@ -343,7 +343,32 @@ def exp_log_functions(
 
     exp_fn = make_function(name + "Exp", exp_impl, save_io, exp_backward, exp_jvp)
     log_fn = make_function(name + "Log", log_impl, save_io, log_backward, log_jvp)
+    # the C++ backend differentiates its backward ops with these formulas (double backward)
+    exp_fn.impl, exp_fn.backward_formula = exp_impl, exp_backward
+    log_fn.impl, log_fn.backward_formula = log_impl, log_backward
     return exp_fn, log_fn
+
+
+# --------------------------------------------------------------------------------------------------
+# Backend switch (set by torchlie._cpp.set_backend)
+# --------------------------------------------------------------------------------------------------
+_BACKEND = {"cpp": False, "cuda": False}
+CPP_OPS: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.default, filled by _cpp
+_peek_functorch = torch._C._functorch.peek_interpreter_stack
+from torch.autograd import forward_ad as _forward_ad  # noqa: E402
+
+
+def use_cpp(x: Tensor) -> bool:
+    """Whether exp/log of ``x`` go to the C++ ops: the backend is "cpp", the device has kernels, and
+    neither forward-mode AD nor a torch.func transform is active (the C++ ops have reverse-mode
+    derivatives only; under those the Python Functions, with their jvp and vmap rules, are used)."""
+    if not _BACKEND["cpp"]:
+        return False
+    if not (x.is_cpu or (x.is_cuda and _BACKEND["cuda"])):
+        return False
+    if torch.compiler.is_compiling():
+        return True
+    return _forward_ad._current_level < 0 and _peek_functorch() is None
 
 
 # --------------------------------------------------------------------------------------------------

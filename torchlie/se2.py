@@ -181,6 +181,8 @@ def exp(xi: Tensor) -> Tensor:
     Backward: ξ̄ = Jr(ξ)ᵀ·[M₀₂, M₁₂, M₁₀ − M₀₁] with M = Tᵀ·T̄ (closed form).
     """
     x = _prep_tangent("exp", xi)
+    if _c.use_cpp(x):
+        return _c.CPP_OPS["se2_exp"](x).to(xi.dtype)
     return _exp_fn(x).to(xi.dtype)
 
 
@@ -191,6 +193,8 @@ def log(T: Tensor) -> Tensor:
     group it equals the gradient of log(project(T)).
     """
     X = _prep_matrix("log", T)
+    if _c.use_cpp(X):
+        return _c.CPP_OPS["se2_log"](X).to(T.dtype)
     return _log_fn(X).to(T.dtype)
 
 

@@ -216,6 +216,8 @@ def exp(xi: Tensor) -> Tensor:
     Backward: ξ̄ = Jr(ξ)ᵀ·[M₀₃, vee(M_rr − M_rrᵀ)] with M = Tᵀ·T̄ (closed form).
     """
     x = _prep_tangent("exp", xi)
+    if _c.use_cpp(x):
+        return _c.CPP_OPS["se3_exp"](x).to(xi.dtype)
     return _exp_fn(x).to(xi.dtype)
 
 
@@ -226,6 +228,8 @@ def log(T: Tensor) -> Tensor:
     tangent space of SE(3) at T; on the group, d log(T·exp(δ))/dδ = Jr(ξ)⁻¹ exactly.
     """
     X = _prep_matrix("log", T)
+    if _c.use_cpp(X):
+        return _c.CPP_OPS["se3_log"](X).to(T.dtype)
     return _log_fn(X).to(T.dtype)
 
 

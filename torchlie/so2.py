@@ -90,6 +90,8 @@ def vee(M: Tensor) -> Tensor:
 def exp(theta: Tensor) -> Tensor:
     """``(..., 1) -> (..., 2, 2)``: rotation by θ. Backward: θ̄ = (RᵀR̄)₁₀ − (RᵀR̄)₀₁."""
     x = _prep_tangent("exp", theta)
+    if _c.use_cpp(x):
+        return _c.CPP_OPS["so2_exp"](x).to(theta.dtype)
     return _exp_fn(x).to(theta.dtype)
 
 
@@ -99,6 +101,8 @@ def log(R: Tensor) -> Tensor:
     The gradient returned is tangent to SO(2) at R; for R on the group it equals that of log(project(R)).
     """
     X = _prep_matrix("log", R)
+    if _c.use_cpp(X):
+        return _c.CPP_OPS["so2_log"](X).to(R.dtype)
     return _log_fn(X).to(R.dtype)
 
 

@@ -200,6 +200,8 @@ def exp(omega: Tensor) -> Tensor:
     Backward: ω̄ = Jr(ω)ᵀ·vee(M − Mᵀ), M = Rᵀ·R̄ (closed form).
     """
     x = _prep_tangent("exp", omega)
+    if _c.use_cpp(x):
+        return _c.CPP_OPS["so3_exp"](x).to(omega.dtype)
     return _exp_fn(x).to(omega.dtype)
 
 
@@ -210,6 +212,8 @@ def log(R: Tensor) -> Tensor:
     on the group it is exact: d log(R·exp(δ))/dδ = Jr(ω)⁻¹.
     """
     X = _prep_matrix("log", R)
+    if _c.use_cpp(X):
+        return _c.CPP_OPS["so3_log"](X).to(R.dtype)
     return _log_fn(X).to(R.dtype)
 
 

@@ -1,0 +1,44 @@
+// Device-agnostic part of every torchlie op: input checks, dtype handling, (N, K) views and the output.
+#pragma once
+
+#include <ATen/ATen.h>
+
+#include <initializer_list>
+
+namespace torchlie {
+
+// One input seen as an (N, K) matrix: element k of batch element i is ptr[i * s0 + k * s1].
+struct Arg {
+  const void* ptr;
+  int64_t s0, s1;
+};
+
+// Loops Op::apply over N batch elements of dtype float or double; out is (N, Op::kout) contiguous.
+using Kernel = void (*)(int64_t n, const Arg* args, void* out, at::ScalarType dtype);
+
+enum class Kind { Exp, Log, ExpBackward, LogBackward };
+
+// Runs `kernel` on the inputs of the op `name` of a group with `dof` tangent entries and n×n matrices:
+//   exp(x (..., dof)) -> (..., n, n)                 log(X (..., n, n)) -> (..., dof)
+//   exp_backward(grad (..., n, n), x (..., dof)) -> (..., dof)
+//   log_backward(grad (..., dof), X (..., n, n), xi (..., dof)) -> (..., n, n)
+// float16/bfloat16 inputs are computed in float32 and the result cast back.
+at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_list<at::Tensor> inputs,
+                  Kernel kernel);
+
+// m.impl of the four ops of a group, for one device ; KERNEL is the device's kernel template
+#define TORCHLIE_IMPL_GROUP(m, grp, Grp, DOF, N, KERNEL)                                                     \
+  m.impl(#grp "_exp", [](const at::Tensor& x) {                                                              \
+    return launch(#grp "_exp", DOF, N, Kind::Exp, {x}, &KERNEL<Grp##Exp>);                                   \
+  });                                                                                                        \
+  m.impl(#grp "_log", [](const at::Tensor& X) {                                                              \
+    return launch(#grp "_log", DOF, N, Kind::Log, {X}, &KERNEL<Grp##Log>);                                   \
+  });                                                                                                        \
+  m.impl(#grp "_exp_backward", [](const at::Tensor& g, const at::Tensor& x) {                                \
+    return launch(#grp "_exp_backward", DOF, N, Kind::ExpBackward, {g, x}, &KERNEL<Grp##ExpBackward>);       \
+  });                                                                                                        \
+  m.impl(#grp "_log_backward", [](const at::Tensor& g, const at::Tensor& X, const at::Tensor& xi) {          \
+    return launch(#grp "_log_backward", DOF, N, Kind::LogBackward, {g, X, xi}, &KERNEL<Grp##LogBackward>);   \
+  });
+
+}  // namespace torchlie
