@@ -354,21 +354,33 @@ def exp_log_functions(
 # --------------------------------------------------------------------------------------------------
 _BACKEND = {"cpp": False, "cuda": False}
 CPP_OPS: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.default, filled by _cpp
+CPP_EAGER: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.default._op
 _peek_functorch = torch._C._functorch.peek_interpreter_stack
 from torch.autograd import forward_ad as _forward_ad  # noqa: E402
 
 
-def use_cpp(x: Tensor) -> bool:
-    """Whether exp/log of ``x`` go to the C++ ops: the backend is "cpp", the device has kernels, and
-    neither forward-mode AD nor a torch.func transform is active (the C++ ops have reverse-mode
-    derivatives only; under those the Python Functions, with their jvp and vmap rules, are used)."""
+def cpp_ops(x: Tensor):
+    """The table of C++ ops that exp/log of ``x`` call, or None for the Python Functions.
+
+    None unless the backend is "cpp" and the device has kernels; None also under forward-mode AD and
+    torch.func transforms (the C++ ops have reverse-mode derivatives only; the Python Functions have
+    jvp and vmap rules). Eagerly the table holds the ops' C++ entry points (``OpOverload._op``, one
+    Python call less); under torch.compile the ``OpOverload``s, which Dynamo traces.
+    """
     if not _BACKEND["cpp"]:
-        return False
+        return None
     if not (x.is_cpu or (x.is_cuda and _BACKEND["cuda"])):
-        return False
+        return None
     if torch.compiler.is_compiling():
-        return True
-    return _forward_ad._current_level < 0 and _peek_functorch() is None
+        return CPP_OPS
+    if _forward_ad._current_level >= 0 or _peek_functorch() is not None:
+        return None
+    return CPP_EAGER
+
+
+def cast(y: Tensor, dtype: torch.dtype) -> Tensor:
+    """``y.to(dtype)``, skipping the call when it is a no-op (it costs ~2 µs at batch 1)."""
+    return y if y.dtype == dtype else y.to(dtype)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -393,6 +405,8 @@ def get_checks() -> bool:
 
 
 _FLOATS = (torch.float16, torch.bfloat16, torch.float32, torch.float64)
+_FLOAT_SET = frozenset(_FLOATS)
+_HALF_SET = frozenset((torch.float16, torch.bfloat16))
 
 
 def check_dtype(fn: str, x: Tensor, arg: str = "input") -> None:
@@ -406,9 +420,10 @@ def check_dtype(fn: str, x: Tensor, arg: str = "input") -> None:
 
 
 def check_shape(fn: str, x: Tensor, trailing: Tuple[int, ...], arg: str = "input") -> None:
-    check_dtype(fn, x, arg)
+    if not (isinstance(x, torch.Tensor) and x.dtype in _FLOAT_SET):
+        check_dtype(fn, x, arg)
     k = len(trailing)
-    if x.dim() < k or tuple(x.shape[x.dim() - k:]) != trailing:
+    if x.dim() < k or x.shape[-k:] != trailing:
         want = "(..., " + ", ".join(str(t) for t in trailing) + ")"
         raise ValueError(f"torchlie.{fn}: {arg} must have shape {want}, got {tuple(x.shape)}")
 
@@ -456,7 +471,7 @@ def broadcast_batch(fn: str, *shapes: torch.Size) -> torch.Size:
 
 def upcast(x: Tensor) -> Tensor:
     """float16/bfloat16 are computed in float32 (the caller casts the result back)."""
-    if x.dtype in (torch.float16, torch.bfloat16):
+    if x.dtype in _HALF_SET:
         return x.float()
     return x
 

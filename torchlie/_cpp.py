@@ -10,8 +10,9 @@ a failed build, a library that no longer loads) leaves the Python backend in use
 an ImportError. ``TORCHLIE_NO_EXT=1`` skips the build.
 
 Registered from Python here, following pytorch/extension-cpp: the fake (meta) kernels of every op, and
-the derivatives of the backward ops (so double backward works), taken from the Python backend's
-closed-form backward formulas. The forward ops' autograd is a C++ kernel (``csrc/ops.cpp`` says why).
+the derivatives of the backward ops (``<g>_exp_backward_vjp``, ``<g>_log_backward_vjp``: double backward
+and higher), taken from the Python backend's closed-form backward formulas. The autograd kernels of the
+forward and backward ops are C++ (``csrc/ops.cpp`` says why).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ GROUPS = ("so2", "so3", "se2", "se3")
 _SHAPES = {"so2": (1, 2), "so3": (3, 3), "se2": (3, 3), "se3": (6, 4)}  # (dof, n)
 _CPU_SOURCES = ("ops.cpp", "launch.cpp", "cpu.cpp")
 _CUDA_SOURCES = ("cuda.cu",)
-_CFLAGS = ("-O3", "-fno-math-errno", "-DNDEBUG")
+_CFLAGS = ("-O3", "-fno-math-errno", "-fopenmp", "-DNDEBUG")  # at::parallel_for is OpenMP, inline in its header
 _LIB_NAME = "torchlie_ext"
 
 _STATE: Dict[str, object] = {"loaded": False, "reason": "not loaded yet", "path": None, "cuda": False}
@@ -144,7 +145,7 @@ def _load_extension() -> None:
         try:
             cpp_extension.load(
                 _LIB_NAME, sources, extra_cflags=list(_CFLAGS), extra_cuda_cflags=["-O3"],
-                extra_include_paths=[str(src)], build_directory=str(d / "build"),
+                extra_ldflags=["-fopenmp"], extra_include_paths=[str(src)], build_directory=str(d / "build"),
                 is_python_module=False, verbose=False,
             )
         except Exception as e:  # noqa: BLE001 - any failure means: use the Python backend
@@ -191,28 +192,26 @@ def _register(groups) -> None:
             return log_fn.backward_formula(SimpleNamespace(saved_tensors=(X, xi)), grad)
 
         for op, ref in ((f"{name}_exp_backward", exp_bwd_ref), (f"{name}_log_backward", log_bwd_ref)):
-            torch.library.register_autograd(f"torchlie::{op}", _vjp_of(ref), setup_context=_save_inputs)
+            torch.library.impl(f"torchlie::{op}_vjp", "CompositeImplicitAutograd")(_vjp_of(ref))
         for op in ("exp", "log", "exp_backward", "log_backward"):
-            OPS[f"{name}_{op}"] = getattr(getattr(torch.ops.torchlie, f"{name}_{op}"), "default")
-
-
-def _save_inputs(ctx, inputs, output):
-    ctx.save_for_backward(*inputs)
+            overload = getattr(torch.ops.torchlie, f"{name}_{op}").default
+            OPS[f"{name}_{op}"] = overload
+            _c.CPP_EAGER[f"{name}_{op}"] = overload._op
 
 
 def _vjp_of(ref: Callable) -> Callable:
-    """The backward of a backward op: the vector-Jacobian product of its Python formula ``ref``.
+    """``<op>_vjp(grad_out, *inputs)``: the vector-Jacobian product of a backward op, from its Python formula.
 
     ``torch.func.vjp`` takes the partial derivatives with respect to the op's own inputs only (autograd
-    on the inputs would also run through the graph that made them, counting those paths twice), and
-    its result is itself differentiable, so every higher order works too.
+    on the inputs would also run through the graph that made them, counting those paths twice); the
+    result is made of differentiable ops, so every higher order works too.
     """
 
-    def backward(ctx, grad_out):
-        _, vjp = torch.func.vjp(ref, *ctx.saved_tensors)
-        return vjp(grad_out)
+    def vjp(grad_out, *inputs):
+        _, pullback = torch.func.vjp(ref, *inputs)
+        return pullback(grad_out)
 
-    return backward
+    return vjp
 
 
 OPS = _c.CPP_OPS

@@ -181,8 +181,9 @@ def exp(xi: Tensor) -> Tensor:
     Backward: ξ̄ = Jr(ξ)ᵀ·[M₀₂, M₁₂, M₁₀ − M₀₁] with M = Tᵀ·T̄ (closed form).
     """
     x = _prep_tangent("exp", xi)
-    if _c.use_cpp(x):
-        return _c.CPP_OPS["se2_exp"](x).to(xi.dtype)
+    ops = _c.cpp_ops(x)
+    if ops is not None:
+        return _c.cast(ops["se2_exp"](x), xi.dtype)
     return _exp_fn(x).to(xi.dtype)
 
 
@@ -193,8 +194,9 @@ def log(T: Tensor) -> Tensor:
     group it equals the gradient of log(project(T)).
     """
     X = _prep_matrix("log", T)
-    if _c.use_cpp(X):
-        return _c.CPP_OPS["se2_log"](X).to(T.dtype)
+    ops = _c.cpp_ops(X)
+    if ops is not None:
+        return _c.cast(ops["se2_log"](X), T.dtype)
     return _log_fn(X).to(T.dtype)
 
 

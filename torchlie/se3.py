@@ -216,8 +216,9 @@ def exp(xi: Tensor) -> Tensor:
     Backward: ξ̄ = Jr(ξ)ᵀ·[M₀₃, vee(M_rr − M_rrᵀ)] with M = Tᵀ·T̄ (closed form).
     """
     x = _prep_tangent("exp", xi)
-    if _c.use_cpp(x):
-        return _c.CPP_OPS["se3_exp"](x).to(xi.dtype)
+    ops = _c.cpp_ops(x)
+    if ops is not None:
+        return _c.cast(ops["se3_exp"](x), xi.dtype)
     return _exp_fn(x).to(xi.dtype)
 
 
@@ -228,8 +229,9 @@ def log(T: Tensor) -> Tensor:
     tangent space of SE(3) at T; on the group, d log(T·exp(δ))/dδ = Jr(ξ)⁻¹ exactly.
     """
     X = _prep_matrix("log", T)
-    if _c.use_cpp(X):
-        return _c.CPP_OPS["se3_log"](X).to(T.dtype)
+    ops = _c.cpp_ops(X)
+    if ops is not None:
+        return _c.cast(ops["se3_log"](X), T.dtype)
     return _log_fn(X).to(T.dtype)
 
 

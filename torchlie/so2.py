@@ -90,8 +90,9 @@ def vee(M: Tensor) -> Tensor:
 def exp(theta: Tensor) -> Tensor:
     """``(..., 1) -> (..., 2, 2)``: rotation by θ. Backward: θ̄ = (RᵀR̄)₁₀ − (RᵀR̄)₀₁."""
     x = _prep_tangent("exp", theta)
-    if _c.use_cpp(x):
-        return _c.CPP_OPS["so2_exp"](x).to(theta.dtype)
+    ops = _c.cpp_ops(x)
+    if ops is not None:
+        return _c.cast(ops["so2_exp"](x), theta.dtype)
     return _exp_fn(x).to(theta.dtype)
 
 
@@ -101,8 +102,9 @@ def log(R: Tensor) -> Tensor:
     The gradient returned is tangent to SO(2) at R; for R on the group it equals that of log(project(R)).
     """
     X = _prep_matrix("log", R)
-    if _c.use_cpp(X):
-        return _c.CPP_OPS["so2_log"](X).to(R.dtype)
+    ops = _c.cpp_ops(X)
+    if ops is not None:
+        return _c.cast(ops["so2_log"](X), R.dtype)
     return _log_fn(X).to(R.dtype)
 
 

@@ -200,8 +200,9 @@ def exp(omega: Tensor) -> Tensor:
     Backward: ω̄ = Jr(ω)ᵀ·vee(M − Mᵀ), M = Rᵀ·R̄ (closed form).
     """
     x = _prep_tangent("exp", omega)
-    if _c.use_cpp(x):
-        return _c.CPP_OPS["so3_exp"](x).to(omega.dtype)
+    ops = _c.cpp_ops(x)
+    if ops is not None:
+        return _c.cast(ops["so3_exp"](x), omega.dtype)
     return _exp_fn(x).to(omega.dtype)
 
 
@@ -212,8 +213,9 @@ def log(R: Tensor) -> Tensor:
     on the group it is exact: d log(R·exp(δ))/dδ = Jr(ω)⁻¹.
     """
     X = _prep_matrix("log", R)
-    if _c.use_cpp(X):
-        return _c.CPP_OPS["so3_log"](X).to(R.dtype)
+    ops = _c.cpp_ops(X)
+    if ops is not None:
+        return _c.cast(ops["so3_log"](X), R.dtype)
     return _log_fn(X).to(R.dtype)
 
 
