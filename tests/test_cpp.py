@@ -1,0 +1,274 @@
+"""The C++ backend: its ops (opcheck), agreement with the Python backend, compile capture, backend
+selection and every fallback path (no extension, failed build, stale library).
+
+The rest of the core suite also runs under both backends (tests/conftest.py).
+"""
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+import torch
+from torch.library import opcheck
+
+import torchlie as tl
+from torchlie import _cpp
+
+from helpers import GROUPS, GROUP_IDS, KINDS, THETAS, name, sample_tangent, tangent_with_angle
+
+needs_cpp = pytest.mark.skipif(not tl.cpp_available(), reason=f"C++ backend {tl.cpp_status()}")
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_constants_header_is_generated_from_the_python_tables():
+    assert (REPO / "csrc" / "constants.h").read_text(encoding="utf-8") == _cpp.constants_header()
+
+
+def _op(group, kind):
+    return getattr(torch.ops.torchlie, f"{name(group)}_{kind}").default
+
+
+def _op_inputs(g, batch, dtype, seed=0):
+    xi = sample_tangent(g, batch, "random", seed=seed, dtype=dtype)
+    X = g.exp(xi)
+    gen = torch.Generator().manual_seed(seed + 1)
+    return {
+        "exp": (xi,),
+        "log": (X,),
+        "exp_backward": (torch.randn(X.shape, generator=gen, dtype=dtype), xi),
+        "log_backward": (torch.randn(xi.shape, generator=gen, dtype=dtype), X, g.log(X)),
+    }
+
+
+@needs_cpp
+@pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+@pytest.mark.parametrize("requires_grad", [False, True])
+@pytest.mark.parametrize("batch", [(4,), (), (2, 0)])
+def test_opcheck_every_op(g, requires_grad, batch):
+    for kind, args in _op_inputs(g, batch, torch.float64).items():
+        args = tuple(a.detach().clone().requires_grad_(requires_grad) for a in args)
+        result = opcheck(_op(g, kind), args)
+        assert all(v == "SUCCESS" for v in result.values()), (kind, result)
+
+
+def _values_and_grads(g, xi, X, seed=3):
+    """exp, log, their gradients and a second derivative of each, as one list."""
+    x = xi.detach().clone().requires_grad_()
+    Xr = X.detach().clone().requires_grad_()
+    E, L = g.exp(x), g.log(Xr)
+    gen = torch.Generator().manual_seed(seed)
+    GE = torch.randn(E.shape, generator=gen, dtype=E.dtype)
+    GL = torch.randn(L.shape, generator=gen, dtype=L.dtype)
+    (gx,) = torch.autograd.grad(E, x, GE, create_graph=True)
+    (gX,) = torch.autograd.grad(L, Xr, GL, create_graph=True)
+    (ggx,) = torch.autograd.grad((gx * gx).sum(), x)
+    (ggX,) = torch.autograd.grad((gX * gX).sum(), Xr)
+    return [E, L, gx, gX, ggx, ggX]
+
+
+@needs_cpp
+@pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+def test_backends_agree_on_the_angle_sweep_float64(g):
+    # every angle of the sweep, 16 axes each, plus the three sample kinds of the harness
+    gen = torch.Generator().manual_seed(0)
+    xi = torch.cat([tangent_with_angle(g, (16,), t, gen) for t in THETAS]
+                   + [sample_tangent(g, (16,), k, seed=1) for k in KINDS])
+    with tl.use_backend("python"):
+        X = g.exp(xi)
+        ref = _values_and_grads(g, xi, X)
+    with tl.use_backend("cpp"):
+        got = _values_and_grads(g, xi, X)
+    for what, a, b in zip(["exp", "log", "exp grad", "log grad", "exp 2nd", "log 2nd"], ref, got):
+        assert torch.isfinite(b).all(), what
+        scale = 1.0 + a.abs().amax().item()
+        assert (a - b).abs().max().item() <= 1e-12 * scale, what
+
+
+@needs_cpp
+@pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+def test_backends_agree_float32(g):
+    xi = torch.cat([sample_tangent(g, (64,), k, seed=2, dtype=torch.float32) for k in KINDS])
+    with tl.use_backend("python"):
+        X = g.exp(xi)
+        ref = _values_and_grads(g, xi, X)[:4]
+    with tl.use_backend("cpp"):
+        got = _values_and_grads(g, xi, X)[:4]
+    for a, b in zip(ref, got):
+        # both backends round differently in float32 (the same formulas, in another order)
+        assert (a - b).abs().max().item() <= 2e-5 * (1.0 + a.abs().amax().item())
+
+
+@needs_cpp
+@pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+def test_gradcheck_and_gradgradcheck_through_the_ops(g):
+    xi = sample_tangent(g, (3,), "random", seed=4).requires_grad_()
+    exp, log = _op(g, "exp"), _op(g, "log")
+    # log's gradient is the one tangent to the group (as in the Python backend), so log is checked along
+    # group paths: exact there, not for ambient perturbations of a matrix
+    X = exp(xi).detach()
+    for f in (exp, lambda x: log(exp(x)), lambda x: log(X @ exp(x))):
+        assert torch.autograd.gradcheck(f, (xi,))
+        assert torch.autograd.gradgradcheck(f, (xi,))
+    # the backward ops on their own, and third order through the whole chain
+    grads = [a.detach().clone().requires_grad_() for a in _op_inputs(g, (3,), torch.float64)["exp_backward"]]
+    assert torch.autograd.gradcheck(_op(g, "exp_backward"), tuple(grads))
+    assert torch.autograd.gradgradcheck(_op(g, "exp_backward"), tuple(grads))
+
+
+@needs_cpp
+def test_third_derivative_matches_python():
+    w = torch.randn(3, 3, dtype=torch.float64, generator=torch.Generator().manual_seed(5), requires_grad=True)
+
+    def third(backend):
+        with tl.use_backend(backend):
+            y = tl.se3.log(tl.se3.exp(torch.cat([w, w], -1))).pow(2).sum()
+            (g1,) = torch.autograd.grad(y, w, create_graph=True)
+            (g2,) = torch.autograd.grad(g1.sum(), w, create_graph=True)
+            (g3,) = torch.autograd.grad(g2.sum(), w)
+            return g3
+
+    torch.testing.assert_close(third("cpp"), third("python"), rtol=1e-11, atol=1e-11)
+
+
+@needs_cpp
+@pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+def test_ops_accept_strided_expanded_and_half_inputs(g):
+    xi = sample_tangent(g, (6, 5), "random", seed=6)
+    X = g.exp(xi)
+    exp, log = _op(g, "exp"), _op(g, "log")
+    torch.testing.assert_close(exp(xi.mT.contiguous().mT), exp(xi))  # same values, other strides
+    torch.testing.assert_close(log(X.transpose(0, 1)), log(X).transpose(0, 1))
+    G = torch.ones(()).double().expand(X.shape)  # the zero-stride gradient of .sum()
+    torch.testing.assert_close(_op(g, "exp_backward")(G, xi), _op(g, "exp_backward")(G.contiguous(), xi))
+    for dtype in (torch.float16, torch.bfloat16):
+        out = exp(xi.to(dtype))
+        assert out.dtype == dtype
+        torch.testing.assert_close(out.double(), exp(xi.to(dtype).double()), atol=2e-2, rtol=2e-2)
+
+
+@needs_cpp
+def test_op_errors_name_the_op_and_shapes():
+    with pytest.raises(RuntimeError, match=r"torchlie::so3_exp: input 0 must have shape"):
+        torch.ops.torchlie.so3_exp(torch.zeros(4, 2))
+    with pytest.raises(RuntimeError, match="floating"):
+        torch.ops.torchlie.so3_exp(torch.zeros(4, 3, dtype=torch.int64))
+    with pytest.raises(RuntimeError, match="one dtype"):
+        torch.ops.torchlie.so3_exp_backward(torch.zeros(4, 3, 3), torch.zeros(4, 3, dtype=torch.float64))
+
+
+@needs_cpp
+def test_compiled_graph_calls_the_cpp_ops():
+    graphs = []
+
+    def capture(gm, example_inputs):
+        graphs.append(gm.code)
+        return gm
+
+    def f(w):
+        return tl.se3.log(tl.se3.exp(w)).sum()
+
+    w = torch.randn(5, 6, requires_grad=True)
+    with tl.use_backend("cpp"):
+        out = torch.compile(f, fullgraph=True, backend=capture)(w)
+        out.backward()
+        (ref,) = torch.autograd.grad(f(w), w)
+    assert "torchlie.se3_exp" in graphs[0] and "torchlie.se3_log" in graphs[0]
+    torch.testing.assert_close(w.grad, ref)
+    with tl.use_backend("python"):
+        torch._dynamo.reset()
+        graphs.clear()
+        torch.compile(f, fullgraph=True, backend=capture)(w)
+        assert "torchlie" not in graphs[0]
+
+
+@needs_cpp
+def test_forward_ad_and_functorch_use_the_python_functions():
+    w = torch.randn(4, 3, dtype=torch.float64)
+    v = torch.randn(4, 3, dtype=torch.float64)
+    with tl.use_backend("cpp"):
+        _, jvp = torch.func.jvp(tl.so3.exp, (w,), (v,))
+        jac = torch.func.vmap(torch.func.jacfwd(tl.so3.log))(tl.so3.exp(w))
+    with tl.use_backend("python"):
+        _, jvp_ref = torch.func.jvp(tl.so3.exp, (w,), (v,))
+        jac_ref = torch.func.vmap(torch.func.jacfwd(tl.so3.log))(tl.so3.exp(w))
+    torch.testing.assert_close(jvp, jvp_ref)
+    torch.testing.assert_close(jac, jac_ref)
+
+
+def test_backend_selection_api():
+    start = tl.get_backend()
+    assert start == ("cpp" if tl.cpp_available() else "python")
+    with tl.use_backend("python"):
+        assert tl.get_backend() == "python"
+    assert tl.get_backend() == start
+    with pytest.raises(ValueError, match="one of"):
+        tl.set_backend("cuda")
+    with pytest.raises(ValueError):
+        with tl.use_backend("fortran"):
+            pass
+    assert tl.get_backend() == start
+    assert isinstance(tl.cpp_status(), str)
+
+
+# --------------------------------------------------------------------------------------------------
+# fallback paths, each in a fresh interpreter
+# --------------------------------------------------------------------------------------------------
+_PROBE = textwrap.dedent("""
+    import warnings
+    warnings.simplefilter("always")
+    import torch, torchlie as tl
+    R = tl.so3.exp(torch.tensor([[0.0, 0.0, 3.0]]))
+    assert abs(tl.so3.log(R)[0, 2].item() - 3.0) < 1e-6
+    print("BACKEND", tl.get_backend(), tl.cpp_available())
+""")
+
+
+def _run(env_extra, code=_PROBE):
+    env = dict(os.environ, **env_extra)
+    env.pop("TORCHLIE_BACKEND", None) if "TORCHLIE_BACKEND" not in env_extra else None
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    return p.stdout, p.stderr
+
+
+def test_no_ext_environment_variable_gives_the_python_backend():
+    out, err = _run({"TORCHLIE_NO_EXT": "1"})
+    assert "BACKEND python False" in out
+    assert "Warning" not in err  # a deliberate choice, not a failure
+
+
+def test_failed_build_falls_back_with_a_warning(tmp_path):
+    # no compiler: the build fails, import still works, and the failure is remembered
+    env = {"TORCHLIE_BUILD_DIR": str(tmp_path), "CXX": str(tmp_path / "no-such-compiler")}
+    out, err = _run(env)
+    assert "BACKEND python False" in out
+    assert "C++ backend is not available" in err and "build failed" in err
+    assert list(tmp_path.glob("*/FAILED"))
+    out, err = _run(env)  # second import: no second build attempt, the same warning
+    assert "BACKEND python False" in out and "earlier build failed" in err
+
+
+@needs_cpp
+def test_library_that_no_longer_loads_falls_back_with_a_warning(tmp_path, monkeypatch):
+    # what an extension built for another torch looks like to the loader: a library that fails to load
+    monkeypatch.setenv("TORCHLIE_BUILD_DIR", str(tmp_path))
+    d = _cpp._build_dir(_cpp.source_dir(), _cpp._with_cuda())
+    (d / "build").mkdir(parents=True)
+    (d / "build" / "torchlie_ext.so").write_bytes(b"not a shared library")
+    (d / "BUILT").write_text("stale\n")
+    out, err = _run({"TORCHLIE_BUILD_DIR": str(tmp_path)})
+    assert "BACKEND python False" in out
+    assert "C++ backend is not available" in err
+
+
+@needs_cpp
+def test_backend_environment_variable():
+    out, _ = _run({"TORCHLIE_BACKEND": "python"})
+    assert "BACKEND python True" in out
+    out, err = _run({"TORCHLIE_BACKEND": "rust"})
+    assert "BACKEND cpp True" in out and "TORCHLIE_BACKEND='rust'" in err
+    out, err = _run({"TORCHLIE_BACKEND": "cpp", "TORCHLIE_NO_EXT": "1"})
+    assert "BACKEND python False" in out and "not available" in err
