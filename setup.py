@@ -6,10 +6,13 @@ setup(
     description="Batched Lie-group maths (SO(2), SO(3), SE(2), SE(3)) for PyTorch with closed-form autograd",
     long_description=open("README.md", encoding="utf-8").read(),
     long_description_content_type="text/markdown",
-    packages=find_packages(include=["torchlie", "torchlie.*"]),
-    package_data={"torchlie": ["py.typed"]},
+    # csrc/ is compiled on first import (torchlie/_cpp.py) against the torch that is installed, so it
+    # ships as package data: torchlie/_csrc in a regular install, csrc/ itself in an editable one
+    packages=find_packages(include=["torchlie", "torchlie.*"]) + ["torchlie._csrc"],
+    package_dir={"torchlie._csrc": "csrc"},
+    package_data={"torchlie": ["py.typed"], "torchlie._csrc": ["*.h", "*.cpp", "*.cu"]},
     python_requires=">=3.9",
-    install_requires=["torch>=2.1"],
+    install_requires=["torch>=2.1", "ninja"],  # ninja: torch.utils.cpp_extension builds with it
     extras_require={
         "kinematics": ["pytorch-kinematics>=0.10"],
         "examples": ["pytorch-kinematics>=0.10", "pybullet", "matplotlib", "tqdm"],

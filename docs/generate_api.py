@@ -24,7 +24,11 @@ def signature(obj):
 def render():
     lines = ["# torchlie API reference", "",
              "Generated from the docstrings by `python docs/generate_api.py`; conventions are in the README.", "",
-             "Top level: `torchlie.set_checks(enabled)`, `torchlie.get_checks()`, `torchlie.__version__`.", ""]
+             "Top level: `torchlie.set_checks(enabled)`, `torchlie.get_checks()`, `torchlie.__version__`, and the",
+             "backend selection below.", "", "## Backends", ""]
+    for item in ("get_backend", "set_backend", "use_backend", "cpp_available", "cpp_status"):
+        obj = getattr(torchlie, item)
+        lines += [f"### `torchlie.{item}{signature(obj)}`", "", inspect.getdoc(obj) or "(no docstring)", ""]
     for name in MODULES:
         mod = getattr(torchlie, name)
         lines += [f"## `torchlie.{name}`", "", inspect.cleandoc(mod.__doc__ or ""), ""]

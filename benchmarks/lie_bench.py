@@ -1,0 +1,310 @@
+"""exp and log of every group: torchlie's C++ and Python backends against the peers and two floors.
+
+    python benchmarks/lie_bench.py [--quick] [--no-compile] [--dtypes float32,float64]
+
+For each group (so2, so3, se2, se3), map (exp, log), mode (forward; forward+backward = ``y.sum()``
+backward to the input with ``torch.autograd.grad``), batch (1, 100, 10⁴, 10⁶) and dtype: the median
+time per call of
+
+* ``cpp``: torchlie with the C++ backend; ``python``: the Python backend; ``compiled``: the Python
+  backend under ``torch.compile(dynamic=True)``;
+* the peers installed here: RoMa (so3), PyPose (so3, se3), kornia.geometry.liegroup (all four),
+  pytorch-kinematics' transforms (so3), ``torch.linalg.matrix_exp`` of the hat matrix (exp only);
+* two floors measured in the same run: ``bandwidth``, the bytes the op must move (forward: read the
+  input, write the output; forward+backward adds the sum's read of the output, the backward's reads of
+  its saved tensors and the write of the gradient) divided by the copy bandwidth measured on a 256 MB
+  clone; ``dispatch``, one ``torch.sin(x)`` (forward) or ``torch.sin(x).sum()`` backward (forward+backward)
+  on the op's input.
+
+Prints markdown tables (ns per element, or µs per call at batch 1), then the issue's targets with the
+measured ratios, and writes benchmarks/output/lie_bench.png. The peers' conventions differ (PyPose and
+kornia store poses as quaternion + translation and build the matrix after; PyTorch3D-style transforms
+in pytorch-kinematics are transposed), so each peer is timed on its own way of getting the same matrix
+or tangent; values are not compared here (tests/ and benchmarks/accuracy.py check ours).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+import warnings
+
+import torch
+
+import torchlie as tl
+
+warnings.filterwarnings("ignore")
+GROUPS = {"so2": tl.so2, "so3": tl.so3, "se2": tl.se2, "se3": tl.se3}
+DOF = {"so2": 1, "so3": 3, "se2": 3, "se3": 6}
+MAT = {"so2": 2, "so3": 3, "se2": 3, "se3": 4}
+
+
+# --------------------------------------------------------------------------------------------------
+# the peers: name -> {(group, map): f(input) -> output}
+# --------------------------------------------------------------------------------------------------
+def peers():
+    out = {}
+    try:
+        import roma
+
+        out["RoMa"] = {("so3", "exp"): roma.rotvec_to_rotmat, ("so3", "log"): roma.rotmat_to_rotvec}
+    except ImportError:
+        pass
+    try:
+        import pypose as pp
+
+        out["PyPose"] = {
+            ("so3", "exp"): lambda w: pp.so3(w).Exp().matrix(),
+            ("so3", "log"): lambda R: pp.mat2SO3(R, check=False).Log().tensor(),
+            ("se3", "exp"): lambda x: pp.se3(x).Exp().matrix(),
+            ("se3", "log"): lambda T: pp.mat2SE3(T, check=False).Log().tensor(),
+        }
+    except ImportError:
+        pass
+    try:
+        from kornia.geometry import liegroup as K
+
+        out["kornia"] = {
+            ("so2", "exp"): lambda t: K.So2.exp(t[..., 0]).matrix(),
+            ("so2", "log"): lambda R: K.So2.from_matrix(R).log(),
+            ("so3", "exp"): lambda w: K.So3.exp(w).matrix(),
+            ("so3", "log"): lambda R: K.So3.from_matrix(R).log(),
+            ("se2", "exp"): lambda x: K.Se2.exp(x).matrix(),
+            ("se2", "log"): lambda T: K.Se2.from_matrix(T).log(),
+            ("se3", "exp"): lambda x: K.Se3.exp(x).matrix(),
+            ("se3", "log"): lambda T: K.Se3.from_matrix(T).log(),
+        }
+    except ImportError:
+        pass
+    try:
+        from pytorch_kinematics import transforms as pkt
+
+        out["pk"] = {("so3", "exp"): pkt.so3_exp_map, ("so3", "log"): lambda R: pkt.so3_log_map(R)}
+    except ImportError:
+        pass
+    out["matrix_exp"] = {(g, "exp"): (lambda x, g=g: torch.linalg.matrix_exp(GROUPS[g].hat(x))) for g in GROUPS}
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# timing
+# --------------------------------------------------------------------------------------------------
+def timed(fn, budget=0.6, max_reps=2000):
+    """Median seconds per call: warm-up, then repeats filling ~``budget`` seconds (at least 3)."""
+    fn()
+    t0 = time.perf_counter()
+    fn()
+    once = max(time.perf_counter() - t0, 1e-7)
+    reps = int(min(max_reps, max(3, budget / once)))
+    inner = max(1, int(2e-4 / once))  # very short calls are timed in groups
+    times = []
+    for _ in range(max(3, reps // inner)):
+        t0 = time.perf_counter()
+        for _ in range(inner):
+            fn()
+        times.append((time.perf_counter() - t0) / inner)
+    return statistics.median(times)
+
+
+def make_call(f, x, mode):
+    if mode == "fwd":  # x does not require grad: nothing is recorded
+        return lambda: f(x)
+    xg = x.detach().clone().requires_grad_()
+
+    def call():
+        torch.autograd.grad(f(xg).sum(), xg)
+    return call
+
+
+def inputs(group, mapname, batch, dtype):
+    gen = torch.Generator().manual_seed(0)
+    xi = torch.randn(batch, DOF[group], generator=gen, dtype=dtype)
+    if group in ("so3", "se3"):
+        xi[:, -3:] *= 1.5
+    with tl.use_backend("python"):
+        return xi if mapname == "exp" else GROUPS[group].exp(xi)
+
+
+def bandwidth(dtype):
+    x = torch.empty(64 * 2 ** 20 // (2 if dtype == torch.float64 else 1), dtype=dtype).uniform_()  # 256 MB
+    t = timed(lambda: x.clone(), budget=1.0)
+    return 2 * x.numel() * x.element_size() / t  # bytes read + written per second
+
+
+def floor_bytes(group, mapname, mode, batch, dtype):
+    esize = torch.finfo(dtype).bits // 8
+    tangent, matrix = DOF[group] * esize, MAT[group] ** 2 * esize
+    inp, out = (tangent, matrix) if mapname == "exp" else (matrix, tangent)
+    if mode == "fwd":
+        return batch * (inp + out)
+    saved = inp if mapname == "exp" else inp + out  # log saves its output too
+    return batch * (inp + out + out + saved + inp)  # forward, sum, backward reads, gradient
+
+
+# --------------------------------------------------------------------------------------------------
+def run(args):
+    torch.manual_seed(0)
+    dtypes = [getattr(torch, d) for d in args.dtypes.split(",")]
+    batches = [1, 100, 10 ** 4] + ([] if args.quick else [10 ** 6])
+    if args.quick:
+        batches.append(10 ** 5)
+    groups = ["so3", "se3"] if args.quick else list(GROUPS)
+    peer_fns = peers()
+    impls = ["cpp", "python"] + ([] if args.no_compile else ["compiled"]) + list(peer_fns)
+    results = {}  # (dtype, group, map, mode, batch, impl) -> seconds
+    bw = {d: bandwidth(d) for d in dtypes}
+    for dtype in dtypes:
+        for group in groups:
+            g = GROUPS[group]
+            for mapname in ("exp", "log"):
+                ours = getattr(g, mapname)
+                compiled = None
+                if not args.no_compile:
+                    torch._dynamo.reset()
+                    compiled = torch.compile(ours, dynamic=True)
+                for batch in batches:
+                    x = inputs(group, mapname, batch, dtype)
+                    for mode in ("fwd", "fb"):
+                        key = (dtype, group, mapname, mode, batch)
+                        budget = 0.4 if batch < 10 ** 6 else 1.5
+                        for impl in impls:
+                            if impl == "cpp":
+                                if not tl.cpp_available():
+                                    continue
+                                tl.set_backend("cpp")
+                                f = ours
+                            elif impl in ("python", "compiled"):
+                                tl.set_backend("python")
+                                f = ours if impl == "python" else compiled
+                            else:
+                                f = peer_fns[impl].get((group, mapname))
+                                if f is None:
+                                    continue
+                            try:
+                                results[key + (impl,)] = timed(make_call(f, x, mode), budget)
+                            except Exception as e:  # a peer without this dtype/shape/derivative
+                                print(f"  ({impl} {group} {mapname} {mode} {batch} {dtype}: {type(e).__name__})")
+                        tl.set_backend("cpp" if tl.cpp_available() else "python")
+                        results[key + ("bandwidth",)] = floor_bytes(group, mapname, mode, batch, dtype) / bw[dtype]
+                        xs = x.reshape(batch, -1)
+                        results[key + ("dispatch",)] = timed(make_call(torch.sin, xs, mode), budget)
+                    print(f"done {dtype} {group} {mapname}", flush=True)
+    return results, impls, dtypes, groups, batches, bw
+
+
+def fmt(t, batch):
+    return f"{t * 1e6:.1f} µs" if batch == 1 else f"{t / batch * 1e9:.1f}"
+
+
+def report(results, impls, dtypes, groups, batches, bw):
+    cols = impls + ["bandwidth", "dispatch"]
+    print(f"\nMachine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"torch {torch.__version__} ({torch.get_num_threads()} threads); copy bandwidth "
+          + ", ".join(f"{d}: {b / 1e9:.1f} GB/s" for d, b in bw.items()))
+    print(f"torchlie C++ backend: {tl.cpp_status()}\n")
+    print("Batch 1: µs per call; larger batches: ns per element. fb = forward + backward.\n")
+    for dtype in dtypes:
+        for group in groups:
+            for mapname in ("exp", "log"):
+                present = [c for c in cols if any(k[:3] == (dtype, group, mapname) and k[-1] == c for k in results)]
+                print(f"#### {group}.{mapname}, {str(dtype).replace('torch.', '')}\n")
+                print("| batch | mode | " + " | ".join(present) + " |")
+                print("|---|---|" + "---|" * len(present))
+                for batch in batches:
+                    for mode in ("fwd", "fb"):
+                        key = (dtype, group, mapname, mode, batch)
+                        row = [fmt(results[key + (c,)], batch) if key + (c,) in results else "–" for c in present]
+                        print(f"| {batch:,} | {mode} | " + " | ".join(row) + " |")
+                print()
+
+
+def targets(results, impls, batches):
+    """The issue's targets, float32, with the measured ratios."""
+    f32 = torch.float32
+    peer_names = [i for i in impls if i not in ("cpp", "python", "compiled")]
+    big = max(batches)
+    lines = []
+
+    def best_peer(key):
+        ts = [(results[key + (p,)], p) for p in peer_names if key + (p,) in results]
+        return min(ts) if ts else (None, None)
+
+    for group in ("so3", "se3"):
+        for mapname in ("exp", "log"):
+            for mode in ("fwd", "fb"):
+                key = (f32, group, mapname, mode, big)
+                if key + ("cpp",) not in results:
+                    continue
+                cpp = results[key + ("cpp",)]
+                peer, who = best_peer(key)
+                floor = results[key + ("bandwidth",)]
+                py = results.get(key + ("python",))
+                s = f"| {group}.{mapname} {mode} at {big:,} | {cpp / big * 1e9:.1f} ns | "
+                s += f"{peer / cpp:.1f}× vs {who} ({peer / big * 1e9:.0f} ns) | " if peer else "– | "
+                s += f"{cpp / floor:.1f}× the floor | "
+                s += f"{peer / py:.2f}× |" if peer and py else "– |"
+                lines.append(s)
+    print(f"\n### Targets (float32)\n\n| op | C++ | C++ speed-up over the fastest peer (≥ 10×) | "
+          f"C++ ÷ bandwidth floor (≤ 4×) | Python backend speed-up over the fastest peer (≥ 2×) |")
+    print("|---|---|---|---|---|")
+    print("\n".join(lines))
+    print("\n| op at batch 1 | C++ | dispatch floor | ratio (fwd ≤ 3×, fb ≤ 1.5×) | fastest peer | speed-up (≥ 5×) |")
+    print("|---|---|---|---|---|---|")
+    for group in ("so2", "so3", "se2", "se3"):
+        for mapname in ("exp", "log"):
+            for mode in ("fwd", "fb"):
+                key = (f32, group, mapname, mode, 1)
+                if key + ("cpp",) not in results:
+                    continue
+                cpp, floor = results[key + ("cpp",)], results[key + ("dispatch",)]
+                peer, who = best_peer(key)
+                print(f"| {group}.{mapname} {mode} | {cpp * 1e6:.1f} µs | {floor * 1e6:.1f} µs | {cpp / floor:.2f}× | "
+                      + (f"{who} {peer * 1e6:.0f} µs | {peer / cpp:.1f}× |" if peer else "– | – |"))
+
+
+def plot(results, impls, batches, path):
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    fig, axes = plt.subplots(2, 4, figsize=(18, 8), sharex=True)
+    for row, mode in enumerate(("fwd", "fb")):
+        for col, (group, mapname) in enumerate([("so3", "exp"), ("so3", "log"), ("se3", "exp"), ("se3", "log")]):
+            ax = axes[row][col]
+            for impl in impls + ["bandwidth", "dispatch"]:
+                pts = [(b, results[(torch.float32, group, mapname, mode, b, impl)] / b * 1e9) for b in batches
+                       if (torch.float32, group, mapname, mode, b, impl) in results]
+                if pts:
+                    style = "--" if impl in ("bandwidth", "dispatch") else "-o"
+                    ax.loglog(*zip(*pts), style, label=impl, ms=3)
+            ax.set_title(f"{group}.{mapname} {'forward' if mode == 'fwd' else 'forward+backward'}, float32")
+            ax.set_xlabel("batch")
+            ax.set_ylabel("ns per element")
+            ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    fig.savefig(path, dpi=110)
+    print(f"\nPlot: {path}")
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--quick", action="store_true", help="so3 and se3 only, batches up to 10⁵")
+    p.add_argument("--no-compile", action="store_true", help="skip the torch.compile'd Python backend")
+    p.add_argument("--dtypes", default="float32,float64")
+    args = p.parse_args()
+    results, impls, dtypes, groups, batches, bw = run(args)
+    report(results, impls, dtypes, groups, batches, bw)
+    targets(results, impls, batches)
+    plot(results, impls, batches, os.path.join(os.path.dirname(os.path.abspath(__file__)), "output", "lie_bench.png"))
+
+
+if __name__ == "__main__":
+    main()
