@@ -38,8 +38,9 @@ def test_logm_matches_scipy_float64(n):
 @pytest.mark.parametrize("n", SIZES + [16])
 def test_expm_matches_torch(n):
     _, B = well_conditioned(20, n, max_norm=2.0, seed=n)
-    big = 15 * torch.randn(5, n, n, dtype=torch.float64)  # exercises scaling and squaring
-    tiny = 1e-3 * torch.randn(5, n, n, dtype=torch.float64)  # the low-degree approximants
+    gen = torch.Generator().manual_seed(100 + n)  # not the global RNG: the result must not depend on test order
+    big = 15 * torch.randn(5, n, n, dtype=torch.float64, generator=gen)  # exercises scaling and squaring
+    tiny = 1e-3 * torch.randn(5, n, n, dtype=torch.float64, generator=gen)  # the low-degree approximants
     for X in (B, big, tiny, torch.cat([B[:3], big[:2], tiny[:2]])):
         assert rel(linalg.expm(X), torch.linalg.matrix_exp(X)) < 1e-13
 
