@@ -94,10 +94,12 @@ def peers():
 # --------------------------------------------------------------------------------------------------
 def timed(fn, budget=0.6, max_reps=2000):
     """Median seconds per call: warm-up, then repeats filling ~``budget`` seconds (at least 3)."""
-    fn()
     t0 = time.perf_counter()
-    fn()
+    fn()  # warm-up, also the estimate of one call
     once = max(time.perf_counter() - t0, 1e-7)
+    if once > 0.05:  # slow calls (peers at 10⁶): a second warm-up is a real cost; time 3
+        return statistics.median(_once(fn) for _ in range(3))
+    fn()
     reps = int(min(max_reps, max(3, budget / once)))
     inner = max(1, int(2e-4 / once))  # very short calls are timed in groups
     times = []
@@ -107,6 +109,12 @@ def timed(fn, budget=0.6, max_reps=2000):
             fn()
         times.append((time.perf_counter() - t0) / inner)
     return statistics.median(times)
+
+
+def _once(fn):
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
 
 
 def make_call(f, x, mode):

@@ -50,7 +50,7 @@ struct Coefs {
       ch = cos_(T(0.5) * theta);
     }
   }
-  C10_HOST_DEVICE T A() const { return small ? series_A(s) : T(2) * sh * ch / theta; }
+  C10_HOST_DEVICE T A() const { return small ? series_A(s) : T(2) * sh * ch / theta; }  // sin θ = 2 sh ch
   C10_HOST_DEVICE T B() const {
     if (small) return series_B(s);
     T r = sh / theta;
@@ -149,10 +149,10 @@ C10_HOST_DEVICE inline void so2_log_backward(const T* g, const T* R, const T* /*
 // SO(3) (torchlie/so3.py)
 // ------------------------------------------------------------------------------------------------
 // Rodrigues: R = cos θ·I + A·ω^ + B·ωωᵀ with cos θ = 1 − B·θ² (so3._exp_impl); rs = row stride of R
+// k = Coefs(|ω|²), computed once by callers that also need other coefficients of the same angle
 template <typename T>
-C10_HOST_DEVICE inline void so3_exp_rs(const T* w, T* R, int rs) {
-  T s = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
-  Coefs<T> k(s);
+C10_HOST_DEVICE inline void so3_exp_rs(const T* w, const Coefs<T>& k, T* R, int rs) {
+  T s = k.s;
   T A = k.A(), B = k.B();
   T c = T(1) - B * s;
   T Bx = B * w[0], By = B * w[1], Bz = B * w[2];
@@ -163,7 +163,10 @@ C10_HOST_DEVICE inline void so3_exp_rs(const T* w, T* R, int rs) {
 }
 
 template <typename T>
-C10_HOST_DEVICE inline void so3_exp(const T* w, T* R) { so3_exp_rs(w, R, 3); }
+C10_HOST_DEVICE inline T norm2(const T* v) { return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]; }
+
+template <typename T>
+C10_HOST_DEVICE inline void so3_exp(const T* w, T* R) { so3_exp_rs(w, Coefs<T>(norm2(w)), R, 3); }
 
 // Principal logarithm (so3._log_impl): θ = atan2(|v|/2, (tr R − 1)/2), v = wedge3(R); ω = v/(2A) away
 // from π; near π (cos θ < pi_cos) the axis from the largest column of (R + Rᵀ)/2 − cos θ·I, signed by v.
@@ -202,10 +205,10 @@ C10_HOST_DEVICE inline void so3_log(const T* R, T* w) { so3_log_rs(R, 3, w); }
 template <typename T>
 C10_HOST_DEVICE inline void so3_exp_backward(const T* G, const T* w, T* gw) {
   T R[9], M[9], u[3];
-  so3_exp(w, R);
+  Coefs<T> k(norm2(w));
+  so3_exp_rs(w, k, R, 3);
   tmatmul3(R, 3, G, 3, M);
   wedge3(M, u);
-  Coefs<T> k(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
   jac_apply(w, k.B(), k.C(), u, gw);
 }
 
@@ -213,7 +216,7 @@ C10_HOST_DEVICE inline void so3_exp_backward(const T* G, const T* w, T* gw) {
 template <typename T>
 C10_HOST_DEVICE inline void so3_log_backward(const T* g, const T* R, const T* w, T* GR) {
   T u[3], H[9];
-  Coefs<T> k(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+  Coefs<T> k(norm2(w));
   jac_apply(w, T(-0.5), k.D(), g, u);
   for (int i = 0; i < 3; ++i) u[i] *= T(0.5);
   hat3(u, H);
@@ -311,8 +314,8 @@ template <typename T>
 C10_HOST_DEVICE inline void se3_exp(const T* xi, T* X) {
   const T* rho = xi;
   const T* phi = xi + 3;
-  so3_exp_rs(phi, X, 4);
-  Coefs<T> k(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]);
+  Coefs<T> k(norm2(phi));
+  so3_exp_rs(phi, k, X, 4);
   T t[3];
   jac_apply(phi, k.B(), k.C(), rho, t);
   X[3] = t[0]; X[7] = t[1]; X[11] = t[2];
@@ -324,7 +327,7 @@ template <typename T>
 C10_HOST_DEVICE inline void se3_log(const T* X, T* xi) {
   T* phi = xi + 3;
   so3_log_rs(X, 4, phi);
-  Coefs<T> k(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]);
+  Coefs<T> k(norm2(phi));
   T t[3] = {X[3], X[7], X[11]};
   jac_apply(phi, T(-0.5), k.D(), t, xi);
 }
@@ -335,11 +338,11 @@ C10_HOST_DEVICE inline void se3_exp_backward(const T* G, const T* xi, T* gxi) {
   const T* rho = xi;
   const T* phi = xi + 3;
   T R[9], M[9], d_rho[3], d_phi[3];
-  so3_exp(phi, R);
+  Coefs<T> k(norm2(phi));
+  so3_exp_rs(phi, k, R, 3);
   for (int i = 0; i < 3; ++i) d_rho[i] = R[i] * G[3] + R[3 + i] * G[7] + R[6 + i] * G[11];  // Rᵀ·Ḡ_t
   tmatmul3(R, 3, G, 4, M);                                                                 // Rᵀ·Ḡ_R
   wedge3(M, d_phi);
-  Coefs<T> k(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]);
   T B = k.B(), C = k.C();
   jac_apply(phi, B, C, d_rho, gxi);  // Jr(φ)ᵀ·d_ρ
   T Q[9], mrho[3] = {-rho[0], -rho[1], -rho[2]}, mphi[3] = {-phi[0], -phi[1], -phi[2]};
@@ -355,7 +358,7 @@ template <typename T>
 C10_HOST_DEVICE inline void se3_log_backward(const T* g, const T* X, const T* xi, T* GX) {
   const T* rho = xi;
   const T* phi = xi + 3;
-  Coefs<T> k(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]);
+  Coefs<T> k(norm2(phi));
   T D = k.D();
   T u_rho[3], u_phi[3], Q[9], e[3];
   jac_apply(phi, T(-0.5), D, g, u_rho);
