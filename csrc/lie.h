@@ -1,6 +1,8 @@
 // torchlie C++ backend: the per-element maths of exp, log and their first-order backward passes for
-// SO(2), SO(3), SE(2), SE(3), written once as inline scalar functions usable from a CPU loop and from a
-// CUDA kernel (C10_HOST_DEVICE).
+// SO(2), SO(3), SE(2), SE(3), written once as inline functions of a scalar type T usable from a CPU loop
+// and from a CUDA kernel (C10_HOST_DEVICE). T is float or double, or on the CPU a SIMD pack of floats
+// (simd.h) that carries 8 batch elements at once, so the code is branch-free: both sides of every
+// branch are computed and the lanes chosen with select(), as the Python backend does with torch.where.
 //
 // The Python backend (torchlie/so2.py … se3.py and torchlie/_common.py) is the readable reference: every
 // function here names the Python function it mirrors, and uses the same formulas, the same thresholds and
@@ -30,6 +32,10 @@ C10_HOST_DEVICE inline double sqrt_(double x) { return sqrt(x); }
 C10_HOST_DEVICE inline float atan2_(float y, float x) { return atan2f(y, x); }
 C10_HOST_DEVICE inline double atan2_(double y, double x) { return atan2(y, x); }
 
+// select(m, a, b) = m ? a : b, per lane for SIMD packs (simd.h overloads it)
+template <typename T>
+C10_HOST_DEVICE inline T select(bool m, T a, T b) { return m ? a : b; }
+
 // ------------------------------------------------------------------------------------------------
 // Coefficient functions of s = θ² (torchlie/_common.py: coefs, _Large):
 //   A = sin θ/θ, B = (1 − cos θ)/θ², C = (θ − sin θ)/θ³, D = (1 − (θ/2)cot(θ/2))/θ²,
@@ -39,27 +45,29 @@ C10_HOST_DEVICE inline double atan2_(double y, double x) { return atan2(y, x); }
 // ------------------------------------------------------------------------------------------------
 template <typename T>
 struct Coefs {
+  using Mask = decltype(T(0) < T(0));
   T s;
-  bool small;
-  T theta, sh, ch;  // θ, sin(θ/2), cos(θ/2): the closed-form branch only
+  Mask small;
+  T sc, theta, sh, ch;  // s, θ, sin(θ/2), cos(θ/2) of the closed forms: at s, or at 2·small where unused
 
-  C10_HOST_DEVICE explicit Coefs(T s_) : s(s_), small(s_ < T(Threshold<T>::small)), theta(0), sh(0), ch(1) {
-    if (!small) {
-      theta = sqrt_(s);
-      sh = sin_(T(0.5) * theta);
-      ch = cos_(T(0.5) * theta);
-    }
+  C10_HOST_DEVICE explicit Coefs(T s_) : s(s_), small(s_ < T(Threshold<typename Real<T>::type>::small)) {
+    sc = select(small, T(2 * Threshold<typename Real<T>::type>::small), s);  // "safe where"
+    theta = sqrt_(sc);
+    sh = sin_(T(0.5) * theta);
+    ch = cos_(T(0.5) * theta);
   }
-  C10_HOST_DEVICE T A() const { return small ? series_A(s) : T(2) * sh * ch / theta; }  // sin θ = 2 sh ch
-  C10_HOST_DEVICE T B() const {
-    if (small) return series_B(s);
-    T r = sh / theta;
+  C10_HOST_DEVICE T a() const { return T(2) * sh * ch / theta; }  // closed-form A: sin θ = 2 sh ch
+  C10_HOST_DEVICE T b() const {                                   // closed-form B = 2 sin²(θ/2)/θ²
+    const T r = sh / theta;
     return T(2) * r * r;
   }
-  C10_HOST_DEVICE T C() const { return small ? series_C(s) : (T(1) - A()) / s; }
-  C10_HOST_DEVICE T D() const { return small ? series_D(s) : (T(1) - T(0.5) * theta * ch / sh) / s; }
-  C10_HOST_DEVICE T E() const { return small ? series_E(s) : (T(0.5) - B()) / s; }
-  C10_HOST_DEVICE T F() const { return small ? series_F(s) : (T(3) * C() - B()) / (T(2) * s); }
+  C10_HOST_DEVICE T c() const { return (T(1) - a()) / sc; }
+  C10_HOST_DEVICE T A() const { return select(small, series_A(s), a()); }
+  C10_HOST_DEVICE T B() const { return select(small, series_B(s), b()); }
+  C10_HOST_DEVICE T C() const { return select(small, series_C(s), c()); }
+  C10_HOST_DEVICE T D() const { return select(small, series_D(s), (T(1) - T(0.5) * theta * ch / sh) / sc); }
+  C10_HOST_DEVICE T E() const { return select(small, series_E(s), (T(0.5) - b()) / sc); }
+  C10_HOST_DEVICE T F() const { return select(small, series_F(s), (T(3) * c() - b()) / (T(2) * sc)); }
 };
 
 // ------------------------------------------------------------------------------------------------
@@ -175,27 +183,31 @@ C10_HOST_DEVICE inline void so3_log_rs(const T* R, int rs, T* w) {
   const T* r0 = R;
   const T* r1 = R + rs;
   const T* r2 = R + 2 * rs;
-  T v[3] = {r2[1] - r1[2], r0[2] - r2[0], r1[0] - r0[1]};
-  T c = T(0.5) * (r0[0] + r1[1] + r2[2] - T(1));
-  T sn = T(0.5) * sqrt_(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-  T theta = atan2_(sn, c);
-  if (!(c < T(Threshold<T>::pi_cos))) {  // generic branch (NaN input lands here, as in Python)
-    T A = Coefs<T>(theta * theta).A();
-    for (int i = 0; i < 3; ++i) w[i] = v[i] / (T(2) * A);
-    return;
-  }
-  T d[3] = {r0[0] - c, r1[1] - c, r2[2] - c};  // diagonal of S = (R + Rᵀ)/2 − cos θ·I
-  int k = 0;                                   // first index of the largest (torch.argmax)
-  if (d[1] > d[k]) k = 1;
-  if (d[2] > d[k]) k = 2;
+  const T v[3] = {r2[1] - r1[2], r0[2] - r2[0], r1[0] - r0[1]};
+  const T c = T(0.5) * (r0[0] + r1[1] + r2[2] - T(1));
+  const T sn = T(0.5) * sqrt_(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+  const T theta = atan2_(sn, c);
+  const auto near_pi = c < T(Threshold<typename Real<T>::type>::pi_cos);
+  // generic branch (NaN input lands here, as in Python); A is evaluated at 0 where it is not used
+  const T A = Coefs<T>(select(near_pi, T(0), theta * theta)).A();
+  // near-π branch: the column of S = (R + Rᵀ)/2 − cos θ·I with the largest diagonal (torch.argmax: the
+  // first of equals), normalised, signed by v
+  const T d[3] = {r0[0] - c, r1[1] - c, r2[2] - c};
+  const auto k1 = d[1] > d[0];
+  const auto k2 = d[2] > select(k1, d[1], d[0]);
   const T* rows[3] = {r0, r1, r2};
   T col[3];
-  for (int i = 0; i < 3; ++i) col[i] = (i == k) ? d[i] : T(0.5) * (rows[i][k] + rows[k][i]);
-  T norm = sqrt_(col[0] * col[0] + col[1] * col[1] + col[2] * col[2]);
-  T dot = 0;
-  for (int i = 0; i < 3; ++i) dot += (col[i] / norm) * v[i];
-  T scale = (dot < T(0) ? -theta : theta) / norm;
-  for (int i = 0; i < 3; ++i) w[i] = scale * col[i];
+  for (int i = 0; i < 3; ++i) {
+    const T s0 = i == 0 ? d[0] : T(0.5) * (rows[i][0] + r0[i]);
+    const T s1 = i == 1 ? d[1] : T(0.5) * (rows[i][1] + r1[i]);
+    const T s2 = i == 2 ? d[2] : T(0.5) * (rows[i][2] + r2[i]);
+    col[i] = select(k2, s2, select(k1, s1, s0));
+  }
+  const T norm = select(near_pi, sqrt_(col[0] * col[0] + col[1] * col[1] + col[2] * col[2]), T(1));
+  T dot = T(0);
+  for (int i = 0; i < 3; ++i) dot = dot + (col[i] / norm) * v[i];
+  const T scale = select(dot < T(0), -theta, theta) / norm;
+  for (int i = 0; i < 3; ++i) w[i] = select(near_pi, scale * col[i], v[i] / (T(2) * A));
 }
 
 template <typename T>
@@ -218,7 +230,7 @@ C10_HOST_DEVICE inline void so3_log_backward(const T* g, const T* R, const T* w,
   T u[3], H[9];
   Coefs<T> k(norm2(w));
   jac_apply(w, T(-0.5), k.D(), g, u);
-  for (int i = 0; i < 3; ++i) u[i] *= T(0.5);
+  for (int i = 0; i < 3; ++i) u[i] = T(0.5) * u[i];
   hat3(u, H);
   matmul3(R, H, GR);
 }

@@ -55,26 +55,42 @@ def constants_header() -> str:
         "",
         "namespace torchlie {",
         "",
+        "// the real type of a scalar or of a SIMD pack (simd.h specialises it for its packs)",
+        "template <typename T>",
+        "struct Real {",
+        "  using type = T;",
+        "};",
+        "",
         "template <typename T>",
         "struct Threshold;",
     ]
+    terms = {}
     for dtype, ctype in ((torch.float32, "float"), (torch.float64, "double")):
         t = _c.THRESHOLDS[dtype]
+        terms[ctype] = int(t["terms"])
         out += [
             "",
-            f"// {dtype}: Taylor branch below s = θ² = small, {int(t['terms'])} terms; SO(3) log near π below cos θ = pi_cos",
+            f"// {dtype}: Taylor branch below s = θ² = small, {terms[ctype]} terms; SO(3) log near π below cos θ = pi_cos",
             "template <>",
             f"struct Threshold<{ctype}> {{",
             f"  static constexpr double small = {t['small']!r};",
             f"  static constexpr double pi_cos = {t['pi_cos']!r};",
             "};",
         ]
-        for key in "ABCDEF":
-            c = _c._TAYLOR[key][: int(t["terms"])]
-            body = [f"  {ctype} r = static_cast<{ctype}>({c[-1]!r});"]
-            body += [f"  r = r * s + static_cast<{ctype}>({ck!r});" for ck in reversed(c[:-1])]
-            out += [f"C10_HOST_DEVICE inline {ctype} series_{key}({ctype} s) {{", *body, "  return r;", "}"]
-    out += ["", "}  // namespace torchlie", ""]
+    out.append("")
+    for key in "ABCDEF":
+        out += ["// Horner form of the Taylor series of " + key + "(s), in the precision of T",
+                "template <typename T>", f"C10_HOST_DEVICE inline T series_{key}(T s) {{",
+                "  if constexpr (sizeof(typename Real<T>::type) == sizeof(double)) {"]
+        for ctype, indent in (("double", "    "), ("float", "    ")):
+            if ctype == "float":
+                out.append("  } else {")
+            c = _c._TAYLOR[key][: terms[ctype]]
+            out.append(f"{indent}T r = T({c[-1]!r});")
+            out += [f"{indent}r = r * s + T({ck!r});" for ck in reversed(c[:-1])]
+            out.append(f"{indent}return r;")
+        out += ["  }", "}", ""]
+    out += ["}  // namespace torchlie", ""]
     return "\n".join(out)
 
 
@@ -105,12 +121,26 @@ def _with_cuda() -> bool:
     return CUDA_HOME is not None
 
 
+def _cflags():
+    """Compiler flags; on x86-64 CPUs with AVX2 and FMA the float32 SIMD packs use them (the build is
+    for this machine, and the CPU's features are part of the build directory's name)."""
+    flags = list(_CFLAGS)
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            cpu = next((line.split() for line in f if line.startswith("flags")), [])
+    except OSError:
+        cpu = []
+    if "avx2" in cpu and "fma" in cpu:
+        flags += ["-mavx2", "-mfma"]
+    return flags
+
+
 def _build_dir(src: Path, cuda: bool) -> Path:
     sources = _CPU_SOURCES + (_CUDA_SOURCES if cuda else ())
     h = hashlib.sha256()
-    for name in sorted(sources + ("lie.h", "launch.h", "constants.h")):
+    for name in sorted(sources + ("lie.h", "launch.h", "constants.h", "simd.h")):
         h.update(name.encode() + b"\0" + (src / name).read_bytes())
-    h.update(repr((_CFLAGS, cuda, torch.__version__, sys.platform)).encode())
+    h.update(repr((_cflags(), cuda, torch.__version__, sys.platform)).encode())
     tag = f"torch{torch.__version__.replace('+', '_')}-{'cuda' if cuda else 'cpu'}-{h.hexdigest()[:12]}"
     env = os.environ.get("TORCHLIE_BUILD_DIR")
     if env:
@@ -144,7 +174,7 @@ def _load_extension() -> None:
         sources = [str(src / s) for s in _CPU_SOURCES + (_CUDA_SOURCES if cuda else ())]
         try:
             cpp_extension.load(
-                _LIB_NAME, sources, extra_cflags=list(_CFLAGS), extra_cuda_cflags=["-O3"],
+                _LIB_NAME, sources, extra_cflags=_cflags(), extra_cuda_cflags=["-O3"],
                 extra_ldflags=["-fopenmp"], extra_include_paths=[str(src)], build_directory=str(d / "build"),
                 is_python_module=False, verbose=False,
             )
