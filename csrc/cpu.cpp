@@ -42,6 +42,12 @@ template <int K>
 inline void load_packs(const Arg& a, int64_t i, int m, F8* packs) {
   if (K == 0) return;
   const float* p = static_cast<const float*>(a.ptr);
+  if (m == 8 && a.s1 == 1 && a.s0 == K) {  // contiguous: fixed strides, so the transpose vectorises
+    const float* q = p + i * K;
+    for (int k = 0; k < K; ++k)
+      for (int l = 0; l < 8; ++l) packs[k].x[l] = q[l * K + k];
+    return;
+  }
   for (int l = 0; l < 8; ++l) {
     const int64_t e = i + (l < m ? l : 0);
     for (int k = 0; k < K; ++k) packs[k].x[l] = p[e * a.s0 + k * a.s1];
@@ -59,8 +65,13 @@ void cpu_loop_simd(int64_t n, const Arg* args, float* out) {
       load_packs<(Op::nin > 2 ? Op::k2 : 0)>(args[2], i, m, x2);
       Op::template apply<F8>(x0, x1, x2, y);
       float* o = out + i * Op::kout;
-      for (int l = 0; l < m; ++l)
-        for (int k = 0; k < Op::kout; ++k) o[l * Op::kout + k] = y[k].x[l];
+      if (m == 8) {
+        for (int l = 0; l < 8; ++l)
+          for (int k = 0; k < Op::kout; ++k) o[l * Op::kout + k] = y[k].x[l];
+      } else {
+        for (int l = 0; l < m; ++l)
+          for (int k = 0; k < Op::kout; ++k) o[l * Op::kout + k] = y[k].x[l];
+      }
     }
   });
 }
