@@ -1,7 +1,7 @@
 // CUDA kernels: one thread per batch element, on the current stream of the input's device. Built only
 // when torch is a CUDA build and nvcc is found (torchlie/_cpp.py); shares lie.h with the CPU kernels.
 #include <ATen/Dispatch.h>
-#include <ATen/cuda/CUDAContext.h>
+#include <c10/cuda/CUDAStream.h>
 #include <c10/cuda/CUDAException.h>
 #include <torch/library.h>
 
@@ -35,7 +35,7 @@ void cuda_kernel(int64_t n, const Arg* args, void* out, at::ScalarType dtype) {
   AT_DISPATCH_FLOATING_TYPES(dtype, "torchlie_cuda", [&] {
     constexpr int threads = 128;
     const int64_t blocks = (n + threads - 1) / threads;
-    cuda_loop<Op, scalar_t><<<blocks, threads, 0, at::cuda::getCurrentCUDAStream()>>>(
+    cuda_loop<Op, scalar_t><<<blocks, threads, 0, c10::cuda::getCurrentCUDAStream()>>>(
         n, args[0], args[1], args[2], static_cast<scalar_t*>(out));
     C10_CUDA_KERNEL_LAUNCH_CHECK();
   });

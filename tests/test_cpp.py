@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 import torch
+import torch.utils.cpp_extension
 from torch.library import opcheck
 
 import torchlie as tl
@@ -35,11 +36,16 @@ def _op_inputs(g, batch, dtype, seed=0):
     xi = sample_tangent(g, batch, "random", seed=seed, dtype=dtype)
     X = g.exp(xi)
     gen = torch.Generator().manual_seed(seed + 1)
+    gX = torch.randn(X.shape, generator=gen, dtype=dtype)
+    gxi = torch.randn(xi.shape, generator=gen, dtype=dtype)
     return {
         "exp": (xi,),
         "log": (X,),
-        "exp_backward": (torch.randn(X.shape, generator=gen, dtype=dtype), xi),
-        "log_backward": (torch.randn(xi.shape, generator=gen, dtype=dtype), X, g.log(X)),
+        "exp_backward": (gX, xi),
+        "log_backward": (gxi, X, g.log(X)),
+        # the derivatives of the backward ops (double backward), implemented in Python
+        "exp_backward_vjp": (torch.randn(xi.shape, generator=gen, dtype=dtype), gX, xi),
+        "log_backward_vjp": (torch.randn(X.shape, generator=gen, dtype=dtype), gxi, X, g.log(X)),
     }
 
 
@@ -196,6 +202,21 @@ def test_forward_ad_and_functorch_use_the_python_functions():
         jac_ref = torch.func.vmap(torch.func.jacfwd(tl.so3.log))(tl.so3.exp(w))
     torch.testing.assert_close(jvp, jvp_ref)
     torch.testing.assert_close(jac, jac_ref)
+
+
+@pytest.mark.skipif(__import__("shutil").which("nvcc") is None, reason="nvcc not installed")
+def test_cuda_source_compiles_with_nvcc(tmp_path):
+    # No GPU here: the CUDA kernels (csrc/cuda.cu, on lie.h) are at least compiled, against this torch's
+    # headers. A CPU build of torch lacks one generated CUDA header, stubbed for the check.
+    stub = tmp_path / "c10" / "cuda" / "impl"
+    stub.mkdir(parents=True)
+    (stub / "cuda_cmake_macros.h").write_text("#pragma once\n")
+    inc = Path(torch.utils.cpp_extension.include_paths()[0])
+    cmd = ["nvcc", "-std=c++17", "--expt-relaxed-constexpr", f"-I{tmp_path}", f"-I{inc}",
+           f"-I{inc / 'torch' / 'csrc' / 'api' / 'include'}", f"-I{REPO / 'csrc'}", "-c",
+           str(REPO / "csrc" / "cuda.cu"), "-o", str(tmp_path / "cuda.o")]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr[-4000:]
 
 
 def test_backend_selection_api():

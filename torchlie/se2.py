@@ -8,6 +8,9 @@ Built on SO(2): exp(ξ) = [[exp(θ), V(θ)·ρ], [0, 1]] with V = [[A, −θB], 
 B = (1 − cos θ)/θ²) and log(T) = [V⁻¹·t, log(R)] with V⁻¹ = [[1 − θ²D, θ/2], [−θ/2, 1 − θ²D]]
 (no division by B). ``exp``, ``log`` and the Jacobians are ``torch.autograd.Function``s with
 closed-form derivatives; everything else is a plain torch composition.
+
+With the C++ backend (the default where it built; ``torchlie.get_backend()``), ``exp`` and ``log`` run
+as the C++ ops ``torch.ops.torchlie.se2_exp`` / ``se2_log``, with the same values and derivatives.
 """
 
 from __future__ import annotations

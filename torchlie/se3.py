@@ -9,6 +9,9 @@ Built on SO(3)'s pieces: exp(ξ) = [[exp(φ), Jl(φ)·ρ], [0, 1]] (the seed's B
 log(T) = [Jl(φ)⁻¹·t, log(R)] (the seed's B⁻¹(X) is Jl(φ)⁻¹). ``exp``, ``log`` and the Q block of the
 Jacobians are ``torch.autograd.Function``s with closed-form derivatives; the Jacobians are block
 assemblies of SO(3)'s Jacobian Functions and Q; everything else is a plain torch composition.
+
+With the C++ backend (the default where it built; ``torchlie.get_backend()``), ``exp`` and ``log`` run
+as the C++ ops ``torch.ops.torchlie.se3_exp`` / ``se3_log``, with the same values and derivatives.
 """
 
 from __future__ import annotations

@@ -5,6 +5,9 @@ Tangent ``theta``: shape ``(..., 1)``, the angle. Group element ``R``: shape ``(
 
 ``exp`` and ``log`` are ``torch.autograd.Function``s with closed-form derivatives; the rest are plain
 torch compositions, exact as they stand.
+
+With the C++ backend (the default where it built; ``torchlie.get_backend()``), ``exp`` and ``log`` run
+as the C++ ops ``torch.ops.torchlie.so2_exp`` / ``so2_log``, with the same values and derivatives.
 """
 
 from __future__ import annotations

@@ -9,6 +9,9 @@ Quaternions are ``(..., 4)`` in wxyz order with w ≥ 0.
 ``torch.autograd.Function``s with closed-form backward and forward-mode derivatives. ``project`` is a
 Function with the closed-form derivative of the polar factor. The other functions are plain torch
 compositions, exact and cheap to differentiate as they stand.
+
+With the C++ backend (the default where it built; ``torchlie.get_backend()``), ``exp`` and ``log`` run
+as the C++ ops ``torch.ops.torchlie.so3_exp`` / ``so3_log``, with the same values and derivatives.
 """
 
 from __future__ import annotations
