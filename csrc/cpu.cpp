@@ -12,15 +12,6 @@
 namespace torchlie {
 namespace {
 
-// element i of an (N, K) input: a pointer into the tensor when contiguous, else gathered into buf
-template <typename T, int K>
-inline const T* element(const Arg& a, int64_t i, T* buf) {
-  const T* p = static_cast<const T*>(a.ptr);
-  if (a.s1 == 1 && a.s0 == K) return p + i * K;
-  for (int k = 0; k < K; ++k) buf[k] = p[i * a.s0 + k * a.s1];
-  return buf;
-}
-
 constexpr int64_t kGrain = 1024;  // ~20–200 ns per element: chunks of 1024 elements per thread
 
 template <typename Op, typename T>
@@ -87,11 +78,6 @@ void cpu_kernel(int64_t n, const Arg* args, void* out, at::ScalarType dtype) {
 
 }  // namespace
 
-TORCH_LIBRARY_IMPL(torchlie, CPU, m) {
-  TORCHLIE_IMPL_GROUP(m, so2, SO2, 1, 2, cpu_kernel)
-  TORCHLIE_IMPL_GROUP(m, so3, SO3, 3, 3, cpu_kernel)
-  TORCHLIE_IMPL_GROUP(m, se2, SE2, 3, 3, cpu_kernel)
-  TORCHLIE_IMPL_GROUP(m, se3, SE3, 6, 4, cpu_kernel)
-}
+TORCH_LIBRARY_IMPL(torchlie, CPU, m) { TORCHLIE_IMPL_ALL(m, cpu_kernel) }
 
 }  // namespace torchlie

@@ -11,14 +11,6 @@
 namespace torchlie {
 namespace {
 
-template <typename T, int K>
-__device__ inline const T* element(const Arg& a, int64_t i, T* buf) {
-  const T* p = static_cast<const T*>(a.ptr);
-  if (a.s1 == 1 && a.s0 == K) return p + i * K;
-  for (int k = 0; k < K; ++k) buf[k] = p[i * a.s0 + k * a.s1];
-  return buf;
-}
-
 template <typename Op, typename T>
 __global__ void cuda_loop(int64_t n, Arg a0, Arg a1, Arg a2, T* out) {
   const int64_t i = blockIdx.x * static_cast<int64_t>(blockDim.x) + threadIdx.x;
@@ -43,11 +35,6 @@ void cuda_kernel(int64_t n, const Arg* args, void* out, at::ScalarType dtype) {
 
 }  // namespace
 
-TORCH_LIBRARY_IMPL(torchlie, CUDA, m) {
-  TORCHLIE_IMPL_GROUP(m, so2, SO2, 1, 2, cuda_kernel)
-  TORCHLIE_IMPL_GROUP(m, so3, SO3, 3, 3, cuda_kernel)
-  TORCHLIE_IMPL_GROUP(m, se2, SE2, 3, 3, cuda_kernel)
-  TORCHLIE_IMPL_GROUP(m, se3, SE3, 6, 4, cuda_kernel)
-}
+TORCH_LIBRARY_IMPL(torchlie, CUDA, m) { TORCHLIE_IMPL_ALL(m, cuda_kernel) }
 
 }  // namespace torchlie

@@ -41,4 +41,20 @@ at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_
     return launch(#grp "_log_backward", DOF, N, Kind::LogBackward, {g, X, xi}, &KERNEL<Grp##LogBackward>);   \
   });
 
+// element i of an (N, K) input: a pointer into the tensor when contiguous, else gathered into buf
+template <typename T, int K>
+C10_HOST_DEVICE inline const T* element(const Arg& a, int64_t i, T* buf) {
+  const T* p = static_cast<const T*>(a.ptr);
+  if (a.s1 == 1 && a.s0 == K) return p + i * K;
+  for (int k = 0; k < K; ++k) buf[k] = p[i * a.s0 + k * a.s1];
+  return buf;
+}
+
+// the ops of every group, for one device
+#define TORCHLIE_IMPL_ALL(m, KERNEL)               \
+  TORCHLIE_IMPL_GROUP(m, so2, SO2, 1, 2, KERNEL)   \
+  TORCHLIE_IMPL_GROUP(m, so3, SO3, 3, 3, KERNEL)   \
+  TORCHLIE_IMPL_GROUP(m, se2, SE2, 3, 3, KERNEL)   \
+  TORCHLIE_IMPL_GROUP(m, se3, SE3, 6, 4, KERNEL)
+
 }  // namespace torchlie

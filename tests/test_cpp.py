@@ -55,6 +55,8 @@ def _op_inputs(g, batch, dtype, seed=0):
 @pytest.mark.parametrize("batch", [(4,), (), (2, 0)])
 def test_opcheck_every_op(g, requires_grad, batch):
     for kind, args in _op_inputs(g, batch, torch.float64).items():
+        if kind.endswith("_vjp") and (requires_grad or batch != (4,)):
+            continue  # the Python-implemented derivative ops: once per group (tracing them is slow)
         args = tuple(a.detach().clone().requires_grad_(requires_grad) for a in args)
         result = opcheck(_op(g, kind), args)
         assert all(v == "SUCCESS" for v in result.values()), (kind, result)
@@ -249,7 +251,8 @@ _PROBE = textwrap.dedent("""
 
 def _run(env_extra, code=_PROBE):
     env = dict(os.environ, **env_extra)
-    env.pop("TORCHLIE_BACKEND", None) if "TORCHLIE_BACKEND" not in env_extra else None
+    if "TORCHLIE_BACKEND" not in env_extra:
+        env.pop("TORCHLIE_BACKEND", None)
     p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
     return p.stdout, p.stderr
@@ -279,7 +282,7 @@ def test_library_that_no_longer_loads_falls_back_with_a_warning(tmp_path, monkey
     d = _cpp._build_dir(_cpp.source_dir(), _cpp._with_cuda())
     (d / "build").mkdir(parents=True)
     (d / "build" / "torchlie_ext.so").write_bytes(b"not a shared library")
-    (d / "BUILT").write_text("stale\n")
+    (d / "BUILT").write_text(str(d / "build" / "torchlie_ext.so") + "\n")
     out, err = _run({"TORCHLIE_BUILD_DIR": str(tmp_path)})
     assert "BACKEND python False" in out
     assert "C++ backend is not available" in err

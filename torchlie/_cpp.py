@@ -159,10 +159,10 @@ def _load_extension() -> None:
         raise RuntimeError("the C++ sources (csrc/) are not installed")
     cuda = _with_cuda()
     d = _build_dir(src, cuda)
-    lib = d / "build" / f"{_LIB_NAME}.so"
-    built, failed = d / "BUILT", d / "FAILED"
+    built, failed = d / "BUILT", d / "FAILED"  # BUILT holds the library's path
     if built.is_file():
-        torch.ops.load_library(str(lib))
+        lib = built.read_text(encoding="utf-8").strip()
+        torch.ops.load_library(lib)
     elif failed.is_file():
         raise RuntimeError(f"an earlier build failed (log: {failed}; delete {d} to build again)")
     else:
@@ -173,7 +173,7 @@ def _load_extension() -> None:
                          "(first import only)...\n")
         sources = [str(src / s) for s in _CPU_SOURCES + (_CUDA_SOURCES if cuda else ())]
         try:
-            cpp_extension.load(
+            lib = cpp_extension.load(
                 _LIB_NAME, sources, extra_cflags=_cflags(), extra_cuda_cflags=["-O3"],
                 extra_ldflags=["-fopenmp"], extra_include_paths=[str(src)], build_directory=str(d / "build"),
                 is_python_module=False, verbose=False,
