@@ -214,7 +214,7 @@ def test_cuda_source_compiles_with_nvcc(tmp_path):
     stub.mkdir(parents=True)
     (stub / "cuda_cmake_macros.h").write_text("#pragma once\n")
     inc = Path(torch.utils.cpp_extension.include_paths()[0])
-    cmd = ["nvcc", "-std=c++17", "--expt-relaxed-constexpr", f"-I{tmp_path}", f"-I{inc}",
+    cmd = ["nvcc", "-std=c++17", *_cpp._CUDA_FLAGS, f"-I{tmp_path}", f"-I{inc}",
            f"-I{inc / 'torch' / 'csrc' / 'api' / 'include'}", f"-I{REPO / 'csrc'}", "-c",
            str(REPO / "csrc" / "cuda.cu"), "-o", str(tmp_path / "cuda.o")]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=900)

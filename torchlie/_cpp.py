@@ -35,6 +35,7 @@ _SHAPES = {"so2": (1, 2), "so3": (3, 3), "se2": (3, 3), "se3": (6, 4)}  # (dof, 
 _CPU_SOURCES = ("ops.cpp", "launch.cpp", "cpu.cpp")
 _CUDA_SOURCES = ("cuda.cu",)
 _CFLAGS = ("-O3", "-fno-math-errno", "-fopenmp", "-DNDEBUG")  # at::parallel_for is OpenMP, inline in its header
+_CUDA_FLAGS = ("-O3", "--expt-relaxed-constexpr")
 _LIB_NAME = "torchlie_ext"
 
 _STATE: Dict[str, object] = {"loaded": False, "reason": "not loaded yet", "path": None, "cuda": False}
@@ -140,7 +141,7 @@ def _build_dir(src: Path, cuda: bool) -> Path:
     h = hashlib.sha256()
     for name in sorted(sources + ("lie.h", "launch.h", "constants.h", "simd.h")):
         h.update(name.encode() + b"\0" + (src / name).read_bytes())
-    h.update(repr((_cflags(), cuda, torch.__version__, sys.platform)).encode())
+    h.update(repr((_cflags(), _CUDA_FLAGS if cuda else (), torch.__version__, sys.platform)).encode())
     tag = f"torch{torch.__version__.replace('+', '_')}-{'cuda' if cuda else 'cpu'}-{h.hexdigest()[:12]}"
     env = os.environ.get("TORCHLIE_BUILD_DIR")
     if env:
@@ -174,7 +175,7 @@ def _load_extension() -> None:
         sources = [str(src / s) for s in _CPU_SOURCES + (_CUDA_SOURCES if cuda else ())]
         try:
             lib = cpp_extension.load(
-                _LIB_NAME, sources, extra_cflags=_cflags(), extra_cuda_cflags=["-O3"],
+                _LIB_NAME, sources, extra_cflags=_cflags(), extra_cuda_cflags=list(_CUDA_FLAGS),
                 extra_ldflags=["-fopenmp"], extra_include_paths=[str(src)], build_directory=str(d / "build"),
                 is_python_module=False, verbose=False,
             )
