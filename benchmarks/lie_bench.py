@@ -13,7 +13,7 @@ time per call of
 * two floors measured in the same run: ``bandwidth``, the bytes the op must move (forward: read the
   input, write the output; forward+backward adds the sum's read of the output, the backward's reads of
   its saved tensors and the write of the gradient) divided by the copy bandwidth measured on a 256 MB
-  clone; ``dispatch``, one ``torch.sin(x)`` (forward) or ``torch.sin(x).sum()`` backward (forward+backward)
+  clone (the best of five medians); ``dispatch``, one ``torch.sin(x)`` (forward) or ``torch.sin(x).sum()`` backward (forward+backward)
   on the op's input.
 
 Prints markdown tables (ns per element, or µs per call at batch 1), then the issue's targets with the
@@ -136,10 +136,12 @@ def inputs(group, mapname, batch, dtype):
         return xi if mapname == "exp" else GROUPS[group].exp(xi)
 
 
-def bandwidth(dtype):
-    x = torch.empty(64 * 2 ** 20 // (2 if dtype == torch.float64 else 1), dtype=dtype).uniform_()  # 256 MB
-    t = timed(lambda: x.clone(), budget=1.0)
-    return 2 * x.numel() * x.element_size() / t  # bytes read + written per second
+def bandwidth():
+    """Copy bandwidth (bytes read + written per second) of a 256 MB clone: the best of five medians, as
+    the floor is what the machine can do (one run here measured 2.0 GB/s at start-up against 7.4 GB/s
+    later in the same process)."""
+    x = torch.empty(64 * 2 ** 20).uniform_()
+    return max(2 * x.numel() * x.element_size() / timed(lambda: x.clone(), budget=1.0) for _ in range(5))
 
 
 def floor_bytes(group, mapname, mode, batch, dtype):
@@ -163,7 +165,8 @@ def run(args):
     peer_fns = peers()
     impls = ["cpp", "python"] + ([] if args.no_compile else ["compiled"]) + list(peer_fns)
     results = {}  # (dtype, group, map, mode, batch, impl) -> seconds
-    bw = {d: bandwidth(d) for d in dtypes}
+    bw_all = bandwidth()  # the same for every dtype: bytes are bytes
+    bw = {d: bw_all for d in dtypes}
     for dtype in dtypes:
         for group in groups:
             g = GROUPS[group]
