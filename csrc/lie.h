@@ -390,43 +390,73 @@ C10_HOST_DEVICE inline void se3_log_backward(const T* g, const T* X, const T* xi
 }
 
 // ------------------------------------------------------------------------------------------------
+// Non-finite input (README.md, "Non-finite input"; the Python backend: _common.nonfinite):
+// a batch element with a NaN or ±Inf in the entries an op reads gets NaN in every output entry.
+// x − x is 0 for a finite x and NaN for NaN or ±Inf (no -ffast-math: the compiler keeps it).
+// ------------------------------------------------------------------------------------------------
+template <int K, typename T>
+C10_HOST_DEVICE inline T nonfinite(const T* x) {
+  T p = x[0] - x[0];
+  for (int k = 1; k < K; ++k) p = p + (x[k] - x[k]);
+  return p;
+}
+
+template <int K, typename T>
+C10_HOST_DEVICE inline void add_to(T* out, T p) {
+  for (int k = 0; k < K; ++k) out[k] = out[k] + p;
+}
+
+// ------------------------------------------------------------------------------------------------
 // Op table: each op is apply(inputs…, output) on one batch element, with its per-element sizes.
 // The device drivers (cpu.cpp, cuda.cu) loop over the batch and call Op::apply.
+// READ: how many leading entries of the group input (x of exp, X of log) the maps read: all of a
+// tangent or a rotation; the top rows of a homogeneous matrix (its last row is constant). exp and log
+// put the non-finite marker of those entries into every output entry; their backward passes into every
+// entry of the gradient the forward read (the gradient of an unread last row stays 0).
 // ------------------------------------------------------------------------------------------------
-#define TORCHLIE_OP1(NAME, FN, K0, KOUT)                                                  \
+#define TORCHLIE_OP1(NAME, FN, K0, KOUT, READ)                                            \
   struct NAME {                                                                           \
     static constexpr int nin = 1, k0 = K0, k1 = 0, k2 = 0, kout = KOUT;                   \
     template <typename T>                                                                 \
-    C10_HOST_DEVICE static void apply(const T* a, const T*, const T*, T* out) { FN(a, out); } \
+    C10_HOST_DEVICE static void apply(const T* a, const T*, const T*, T* out) {           \
+      FN(a, out);                                                                         \
+      add_to<KOUT>(out, nonfinite<READ>(a));                                              \
+    }                                                                                     \
   };
 #define TORCHLIE_OP2(NAME, FN, K0, K1, KOUT)                                                 \
   struct NAME {                                                                              \
     static constexpr int nin = 2, k0 = K0, k1 = K1, k2 = 0, kout = KOUT;                     \
     template <typename T>                                                                    \
-    C10_HOST_DEVICE static void apply(const T* a, const T* b, const T*, T* out) { FN(a, b, out); } \
+    C10_HOST_DEVICE static void apply(const T* a, const T* b, const T*, T* out) {            \
+      FN(a, b, out);                                                                         \
+      add_to<KOUT>(out, nonfinite<K1>(b));                                                   \
+    }                                                                                        \
   };
-#define TORCHLIE_OP3(NAME, FN, K0, K1, K2, KOUT)                                                    \
+#define TORCHLIE_OP3(NAME, FN, K0, K1, K2, KOUT, READ)                                              \
   struct NAME {                                                                                     \
     static constexpr int nin = 3, k0 = K0, k1 = K1, k2 = K2, kout = KOUT;                           \
     template <typename T>                                                                           \
-    C10_HOST_DEVICE static void apply(const T* a, const T* b, const T* c, T* out) { FN(a, b, c, out); } \
+    C10_HOST_DEVICE static void apply(const T* a, const T* b, const T* c, T* out) {                 \
+      FN(a, b, c, out);                                                                             \
+      add_to<READ>(out, nonfinite<READ>(b));                                                        \
+    }                                                                                               \
   };
 
-TORCHLIE_OP1(SO2Exp, so2_exp, 1, 4)
-TORCHLIE_OP1(SO2Log, so2_log, 4, 1)
+TORCHLIE_OP1(SO2Exp, so2_exp, 1, 4, 1)
+TORCHLIE_OP1(SO2Log, so2_log, 4, 1, 4)
 TORCHLIE_OP2(SO2ExpBackward, so2_exp_backward, 4, 1, 1)
-TORCHLIE_OP3(SO2LogBackward, so2_log_backward, 1, 4, 1, 4)
-TORCHLIE_OP1(SO3Exp, so3_exp, 3, 9)
-TORCHLIE_OP1(SO3Log, so3_log, 9, 3)
+TORCHLIE_OP3(SO2LogBackward, so2_log_backward, 1, 4, 1, 4, 4)
+TORCHLIE_OP1(SO3Exp, so3_exp, 3, 9, 3)
+TORCHLIE_OP1(SO3Log, so3_log, 9, 3, 9)
 TORCHLIE_OP2(SO3ExpBackward, so3_exp_backward, 9, 3, 3)
-TORCHLIE_OP3(SO3LogBackward, so3_log_backward, 3, 9, 3, 9)
-TORCHLIE_OP1(SE2Exp, se2_exp, 3, 9)
-TORCHLIE_OP1(SE2Log, se2_log, 9, 3)
+TORCHLIE_OP3(SO3LogBackward, so3_log_backward, 3, 9, 3, 9, 9)
+TORCHLIE_OP1(SE2Exp, se2_exp, 3, 9, 3)
+TORCHLIE_OP1(SE2Log, se2_log, 9, 3, 6)
 TORCHLIE_OP2(SE2ExpBackward, se2_exp_backward, 9, 3, 3)
-TORCHLIE_OP3(SE2LogBackward, se2_log_backward, 3, 9, 3, 9)
-TORCHLIE_OP1(SE3Exp, se3_exp, 6, 16)
-TORCHLIE_OP1(SE3Log, se3_log, 16, 6)
+TORCHLIE_OP3(SE2LogBackward, se2_log_backward, 3, 9, 3, 9, 6)
+TORCHLIE_OP1(SE3Exp, se3_exp, 6, 16, 6)
+TORCHLIE_OP1(SE3Log, se3_log, 16, 6, 12)
 TORCHLIE_OP2(SE3ExpBackward, se3_exp_backward, 16, 6, 6)
-TORCHLIE_OP3(SE3LogBackward, se3_log_backward, 6, 16, 6, 16)
+TORCHLIE_OP3(SE3LogBackward, se3_log_backward, 6, 16, 6, 16, 12)
 
 }  // namespace torchlie

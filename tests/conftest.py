@@ -7,7 +7,7 @@ import torchlie as tl
 
 CORE_MODULES = {
     "test_properties", "test_numerics", "test_gradients", "test_func_transforms", "test_compile",
-    "test_errors", "test_review_regressions", "test_nn",
+    "test_errors", "test_review_regressions", "test_nn", "test_nonfinite",
 }
 BACKENDS = ["cpp", "python"]
 

@@ -182,7 +182,7 @@ def coefs(s: Tensor, names: str) -> Tuple[Tensor, ...]:
 def skew3(v: Tensor) -> Tensor:
     """(..., 3) -> (..., 3, 3), the cross-product matrix."""
     x, y, z = v.unbind(-1)
-    o = torch.zeros_like(x)
+    o = x * 0.0
     return torch.stack([o, -z, y, z, o, -x, -y, x, o], dim=-1).unflatten(-1, (3, 3))
 
 
@@ -204,7 +204,11 @@ def mv(M: Tensor, v: Tensor) -> Tensor:
 
 
 def homogeneous(R: Tensor, t: Tensor) -> Tensor:
-    """Assemble ``[[R, t], [0, 1]]`` from ``R (..., n, n)`` and ``t (..., n)``."""
+    """Assemble ``[[R, t], [0, 1]]`` from ``R (..., n, n)`` and ``t (..., n)``.
+
+    The last row is computed as 0·(first row) + [0, …, 0, 1], so it is NaN where the first row is (the
+    rule for non-finite input, README "Non-finite input").
+    """
     n = R.shape[-1]
     top = torch.cat([R, t.unsqueeze(-1)], dim=-1)
     bottom = torch.zeros_like(top[..., :1, :])
@@ -255,8 +259,40 @@ def rigid_check(X: Tensor, tol: float) -> Tensor:
 def block_upper(A: Tensor, B: Tensor, D: Tensor) -> Tensor:
     """``[[A, B], [0, D]]`` from square blocks."""
     top = torch.cat([A, B], dim=-1)
-    bottom = torch.cat([torch.zeros_like(D), D], dim=-1)
+    bottom = torch.cat([D * 0.0, D], dim=-1)  # D·0: NaN where D is
     return torch.cat([top, bottom], dim=-2)
+
+
+# --------------------------------------------------------------------------------------------------
+# Non-finite input (README "Non-finite input"): one rule for every function and both backends. A batch
+# element with a NaN or ±Inf in the part of an input a function reads gets NaN in every output entry,
+# and NaN in every entry of the gradient with respect to that part; the other elements are untouched
+# (bit for bit). x·0 is 0 for a finite x and NaN for NaN or ±Inf, so
+#   nonfinite(x) = Σ x·0      (0 or NaN per batch element; its own gradient is 0 or NaN)
+#   poison(x) = x·(1 + nonfinite(x))
+# is x where the element is finite and all-NaN where it is not, in value and in gradient (∂/∂x = 1 + NaN).
+# --------------------------------------------------------------------------------------------------
+_TRAILING = {1: (-1,), 2: (-2, -1)}
+
+
+def nonfinite(x: Tensor, dims: int) -> Tensor:
+    """0 per batch element whose last ``dims`` dims are finite, NaN where any entry is NaN or ±Inf.
+
+    Shape: x's with the last ``dims`` dims kept as size 1.
+    """
+    return (x * 0.0).sum(_TRAILING[dims], keepdim=True)
+
+
+def poison(x: Tensor, dims: int) -> Tensor:
+    """``x``, with every entry of a batch element NaN (value and gradient) where any of its last ``dims``
+    dims is NaN or ±Inf."""
+    return x * (nonfinite(x, dims) + 1.0)
+
+
+def poison_rigid(T: Tensor) -> Tensor:
+    """The top rows ``(..., n, n + 1)`` of a homogeneous ``(..., n + 1, n + 1)`` matrix, poisoned: the part
+    of an SE(n) element that the functions read (the last row [0, …, 0, 1] is never read)."""
+    return poison(T[..., :-1, :], 2)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -313,8 +349,14 @@ def exp_log_functions(
     log_cotangent: Callable[[Tensor, Tensor], Tensor],
     jac_right: Callable[[Tensor], Tensor],
     jac_right_inv: Callable[[Tensor], Tensor],
+    read: Callable[[Tensor], Tensor] = lambda X: X,
 ):
     """The closed-form derivatives of exp and log, written once for every group.
+
+    Non-finite input (README "Non-finite input"): ``read(X)`` is the part of a group element the log
+    reads (all of a rotation, the top rows of a homogeneous matrix). A batch element with a NaN or ±Inf
+    there, or in a tangent given to exp, gets NaN in every output entry and in every entry of the
+    gradient with respect to what was read, as the C++ kernels do (csrc/lie.h: nonfinite).
 
     exp:  dX = X·hat(Jr(ξ)·dξ), so the gradient is ξ̄ = Jr(ξ)ᵀ·dual(Xᵀ·Ḡ), where ``dual(M)`` is the
           vector with ⟨M, hat(δ)⟩ = dual(M)·δ for every δ (for SO(3): vee(M − Mᵀ)).
@@ -325,9 +367,15 @@ def exp_log_functions(
           exact along every differentiable path on the group.
     """
 
+    def exp_forward(xi):
+        return exp_impl(xi + nonfinite(xi, 1))
+
+    def log_forward(X):
+        return log_impl(X + nonfinite(read(X), 2))
+
     def exp_backward(ctx, grad):
         xi, X = ctx.saved_tensors
-        return mv(jac_right(xi).mT, dual(X.mT @ grad))
+        return mv(jac_right(xi).mT, dual(X.mT @ grad)) + nonfinite(xi, 1)
 
     def exp_jvp(ctx, dxi):
         xi, X = ctx.saved_tensors
@@ -335,17 +383,17 @@ def exp_log_functions(
 
     def log_backward(ctx, grad):
         X, xi = ctx.saved_tensors
-        return log_cotangent(X, mv(jac_right_inv(xi).mT, grad))
+        return log_cotangent(X, mv(jac_right_inv(xi).mT, grad) + nonfinite(read(X), 2)[..., 0])
 
     def log_jvp(ctx, dX):
         X, xi = ctx.saved_tensors
         return mv(jac_right_inv(xi), log_tangent(X, dX))
 
-    exp_fn = make_function(name + "Exp", exp_impl, save_io, exp_backward, exp_jvp)
-    log_fn = make_function(name + "Log", log_impl, save_io, log_backward, log_jvp)
+    exp_fn = make_function(name + "Exp", exp_forward, save_io, exp_backward, exp_jvp)
+    log_fn = make_function(name + "Log", log_forward, save_io, log_backward, log_jvp)
     # the C++ backend differentiates its backward ops with these formulas (double backward)
-    exp_fn.impl, exp_fn.backward_formula = exp_impl, exp_backward
-    log_fn.impl, log_fn.backward_formula = log_impl, log_backward
+    exp_fn.impl, exp_fn.backward_formula = exp_forward, exp_backward
+    log_fn.impl, log_fn.backward_formula = log_forward, log_backward
     return exp_fn, log_fn
 
 

@@ -86,7 +86,7 @@ def _pquv(theta: Tensor, kind: str):
 def _assemble(rho: Tensor, pquv) -> Tensor:
     p, q, u, v = pquv
     x, y = rho.unbind(-1)
-    o = torch.zeros_like(p)
+    o = p * 0.0  # NaN where p is (README "Non-finite input")
     rows = [p, q, x * u + y * v, -q, p, -x * v + y * u, o, o, o + 1.0]
     return torch.stack(rows, -1).unflatten(-1, (3, 3))
 
@@ -129,7 +129,7 @@ _jac_fn = _c.make_function("SE2Jacobian", _jac_forward, _c.save_input_and_kind, 
 
 def _hat(xi: Tensor) -> Tensor:
     x, y, th = xi.unbind(-1)
-    o = torch.zeros_like(th)
+    o = th * 0.0  # NaN where θ is (README "Non-finite input")
     return torch.stack([o, -th, x, th, o, y, o, o, o], -1).unflatten(-1, (3, 3))
 
 
@@ -150,7 +150,7 @@ def _log_cotangent(T: Tensor, u: Tensor) -> Tensor:
 
 _exp_fn, _log_fn = _c.exp_log_functions(
     "SE2", _exp_impl, _log_impl, _hat, _dual, _log_tangent, _log_cotangent,
-    lambda x: _jac_fn(x, "r"), lambda x: _jac_fn(x, "ri"),
+    lambda x: _jac_fn(x, "r"), lambda x: _jac_fn(x, "ri"), read=lambda T: T[..., :2, :],
 )
 
 
@@ -166,16 +166,26 @@ def _prep_matrix(fn: str, T: Tensor, arg: str = "T") -> Tensor:
     return _c.prep_matrix("se2." + fn, T, (3, 3), arg, check, "an SE(2) matrix")
 
 
+def _prep_top(fn: str, T: Tensor, arg: str = "T") -> Tensor:
+    """The validated top rows ``(..., 2, 3)`` of T, poisoned (README "Non-finite input")."""
+    return _c.poison_rigid(_prep_matrix(fn, T, arg))
+
+
+def _prep_jac(fn: str, xi: Tensor) -> Tensor:
+    return _c.poison(_prep_tangent(fn, xi), 1)
+
+
 def hat(xi: Tensor) -> Tensor:
     """``(..., 3) -> (..., 3, 3)``: [[0, −θ, ρx], [θ, 0, ρy], [0, 0, 0]]."""
     _c.check_shape("se2.hat", xi, (3,), "xi")
-    return _hat(xi)
+    return _hat(_c.poison(xi, 1))
 
 
 def vee(M: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3)``: inverse of :func:`hat` (θ from the skew part of the block)."""
     _c.check_shape("se2.vee", M, (3, 3), "M")
-    return torch.cat([M[..., :2, 2], 0.5 * wedge2(M[..., :2, :2])], -1)
+    top = _c.poison_rigid(M)
+    return torch.cat([top[..., :2, 2], 0.5 * wedge2(top[..., :2, :2])], -1)
 
 
 def exp(xi: Tensor) -> Tensor:
@@ -205,32 +215,32 @@ def log(T: Tensor) -> Tensor:
 
 def jac_right(xi: Tensor) -> Tensor:
     """``(..., 3) -> (..., 3, 3)``: right Jacobian (Solà et al. 2018, eq. 163)."""
-    x = _prep_tangent("jac_right", xi)
+    x = _prep_jac("jac_right", xi)
     return _jac_fn(x, "r").to(xi.dtype)
 
 
 def jac_left(xi: Tensor) -> Tensor:
     """``(..., 3) -> (..., 3, 3)``: Jl(ξ) = Jr(−ξ)."""
-    x = _prep_tangent("jac_left", xi)
+    x = _prep_jac("jac_left", xi)
     return _jac_fn(-x, "r").to(xi.dtype)
 
 
 def jac_right_inv(xi: Tensor) -> Tensor:
     """``(..., 3) -> (..., 3, 3)``: Jr(ξ)⁻¹ in closed form (finite for |θ| < 2π)."""
-    x = _prep_tangent("jac_right_inv", xi)
+    x = _prep_jac("jac_right_inv", xi)
     return _jac_fn(x, "ri").to(xi.dtype)
 
 
 def jac_left_inv(xi: Tensor) -> Tensor:
     """``(..., 3) -> (..., 3, 3)``: Jl(ξ)⁻¹ = Jr(−ξ)⁻¹."""
-    x = _prep_tangent("jac_left_inv", xi)
+    x = _prep_jac("jac_left_inv", xi)
     return _jac_fn(-x, "ri").to(xi.dtype)
 
 
 def compose(T1: Tensor, T2: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 3, 3) -> (..., 3, 3)``: T1·T2, batch dims broadcast."""
-    A = _prep_matrix("compose", T1, "T1")
-    B = _prep_matrix("compose", T2, "T2")
+    A = _prep_top("compose", T1, "T1")
+    B = _prep_top("compose", T2, "T2")
     _c.same_dtype("se2.compose", T1, T2)
     _c.broadcast_batch("se2.compose", T1.shape[:-2], T2.shape[:-2])
     return _c.rigid_compose(A, B).to(T1.dtype)
@@ -238,22 +248,22 @@ def compose(T1: Tensor, T2: Tensor) -> Tensor:
 
 def inverse(T: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3, 3)``: [[Rᵀ, −Rᵀt], [0, 1]]."""
-    A = _prep_matrix("inverse", T)
+    A = _prep_top("inverse", T)
     return _c.rigid_inverse(A).to(T.dtype)
 
 
 def act(T: Tensor, p: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 2) -> (..., 2)``: R·p + t, batch dims broadcast."""
-    A = _prep_matrix("act", T)
+    A = _prep_top("act", T)
     _c.check_shape("se2.act", p, (2,), "p")
     _c.same_dtype("se2.act", T, p)
     _c.broadcast_batch("se2.act", T.shape[:-2], p.shape[:-1])
-    return _c.rigid_act(A, _c.upcast(p)).to(p.dtype)
+    return _c.rigid_act(A, _c.poison(_c.upcast(p), 1)).to(p.dtype)
 
 
 def adjoint(T: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3, 3)``: Ad(T) = [[R, (ty, −tx)ᵀ], [0, 1]] in the [ρx, ρy, θ] order."""
-    R, t = _rt(_prep_matrix("adjoint", T))
+    R, t = _rt(_prep_top("adjoint", T))
     col = torch.stack([t[..., 1], -t[..., 0]], -1)
     return _c.homogeneous(R, col).to(T.dtype)
 
@@ -299,7 +309,8 @@ def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device
 def project(M: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3, 3)``: nearest rotation block (so2.project), translation kept."""
     _c.check_shape("se2.project", M, (3, 3), "M")
-    return _c.homogeneous(so2.project(M[..., :2, :2]), M[..., :2, 2])
+    top = _c.poison_rigid(M)
+    return _c.homogeneous(so2.project(top[..., :2, :2]), top[..., :2, 2])
 
 
 def check(T: Tensor, atol: Optional[float] = None) -> Tensor:

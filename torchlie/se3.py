@@ -167,7 +167,7 @@ def _dual(M: Tensor) -> Tensor:
 def _hat(xi: Tensor) -> Tensor:
     rho, phi = _split(xi)
     top = torch.cat([skew3(phi), rho[..., :, None]], -1)
-    return torch.cat([top, torch.zeros_like(top[..., :1, :])], -2)
+    return torch.cat([top, top[..., :1, :] * 0.0], -2)  # NaN where the first row is
 
 
 def _log_tangent(T: Tensor, dT: Tensor) -> Tensor:
@@ -185,7 +185,7 @@ def _log_cotangent(T: Tensor, u: Tensor) -> Tensor:
 
 _exp_fn, _log_fn = _c.exp_log_functions(
     "SE3", _exp_impl, _log_impl, _hat, _dual, _log_tangent, _log_cotangent,
-    lambda x: _jac_left_impl(-x), lambda x: _jac_left_inv_impl(-x),
+    lambda x: _jac_left_impl(-x), lambda x: _jac_left_inv_impl(-x), read=lambda T: T[..., :3, :],
 )
 
 
@@ -201,16 +201,26 @@ def _prep_matrix(fn: str, T: Tensor, arg: str = "T") -> Tensor:
     return _c.prep_matrix("se3." + fn, T, (4, 4), arg, check, "an SE(3) matrix")
 
 
+def _prep_top(fn: str, T: Tensor, arg: str = "T") -> Tensor:
+    """The validated top rows ``(..., 3, 4)`` of T, poisoned (README "Non-finite input")."""
+    return _c.poison_rigid(_prep_matrix(fn, T, arg))
+
+
+def _prep_jac(fn: str, xi: Tensor) -> Tensor:
+    return _c.poison(_prep_tangent(fn, xi), 1)
+
+
 def hat(xi: Tensor) -> Tensor:
     """``(..., 6) -> (..., 4, 4)``: [[φ^, ρ], [0, 0]]."""
     _c.check_shape("se3.hat", xi, (6,), "xi")
-    return _hat(xi)
+    return _hat(_c.poison(xi, 1))
 
 
 def vee(M: Tensor) -> Tensor:
     """``(..., 4, 4) -> (..., 6)``: inverse of :func:`hat` ([ρ, φ]; φ from the skew part of the block)."""
     _c.check_shape("se3.vee", M, (4, 4), "M")
-    return torch.cat([M[..., :3, 3], 0.5 * wedge3(M[..., :3, :3])], -1)
+    top = _c.poison_rigid(M)
+    return torch.cat([top[..., :3, 3], 0.5 * wedge3(top[..., :3, :3])], -1)
 
 
 def exp(xi: Tensor) -> Tensor:
@@ -240,32 +250,32 @@ def log(T: Tensor) -> Tensor:
 
 def jac_right(xi: Tensor) -> Tensor:
     """``(..., 6) -> (..., 6, 6)``: Jr(ξ) = [[Jr(φ), Q(−ρ, −φ)], [0, Jr(φ)]]."""
-    x = _prep_tangent("jac_right", xi)
+    x = _prep_jac("jac_right", xi)
     return _jac_left_impl(-x).to(xi.dtype)
 
 
 def jac_left(xi: Tensor) -> Tensor:
     """``(..., 6) -> (..., 6, 6)``: Jl(ξ) = [[Jl(φ), Q(ρ, φ)], [0, Jl(φ)]]."""
-    x = _prep_tangent("jac_left", xi)
+    x = _prep_jac("jac_left", xi)
     return _jac_left_impl(x).to(xi.dtype)
 
 
 def jac_right_inv(xi: Tensor) -> Tensor:
     """``(..., 6) -> (..., 6, 6)``: Jr(ξ)⁻¹ in closed form (block inverse; no matrix inversion)."""
-    x = _prep_tangent("jac_right_inv", xi)
+    x = _prep_jac("jac_right_inv", xi)
     return _jac_left_inv_impl(-x).to(xi.dtype)
 
 
 def jac_left_inv(xi: Tensor) -> Tensor:
     """``(..., 6) -> (..., 6, 6)``: Jl(ξ)⁻¹ = [[Jl⁻¹, −Jl⁻¹·Q·Jl⁻¹], [0, Jl⁻¹]]."""
-    x = _prep_tangent("jac_left_inv", xi)
+    x = _prep_jac("jac_left_inv", xi)
     return _jac_left_inv_impl(x).to(xi.dtype)
 
 
 def compose(T1: Tensor, T2: Tensor) -> Tensor:
     """``(..., 4, 4), (..., 4, 4) -> (..., 4, 4)``: T1·T2, batch dims broadcast."""
-    A = _prep_matrix("compose", T1, "T1")
-    B = _prep_matrix("compose", T2, "T2")
+    A = _prep_top("compose", T1, "T1")
+    B = _prep_top("compose", T2, "T2")
     _c.same_dtype("se3.compose", T1, T2)
     _c.broadcast_batch("se3.compose", T1.shape[:-2], T2.shape[:-2])
     return _c.rigid_compose(A, B).to(T1.dtype)
@@ -273,22 +283,22 @@ def compose(T1: Tensor, T2: Tensor) -> Tensor:
 
 def inverse(T: Tensor) -> Tensor:
     """``(..., 4, 4) -> (..., 4, 4)``: [[Rᵀ, −Rᵀt], [0, 1]]."""
-    A = _prep_matrix("inverse", T)
+    A = _prep_top("inverse", T)
     return _c.rigid_inverse(A).to(T.dtype)
 
 
 def act(T: Tensor, p: Tensor) -> Tensor:
     """``(..., 4, 4), (..., 3) -> (..., 3)``: R·p + t, batch dims broadcast."""
-    A = _prep_matrix("act", T)
+    A = _prep_top("act", T)
     _c.check_shape("se3.act", p, (3,), "p")
     _c.same_dtype("se3.act", T, p)
     _c.broadcast_batch("se3.act", T.shape[:-2], p.shape[:-1])
-    return _c.rigid_act(A, _c.upcast(p)).to(p.dtype)
+    return _c.rigid_act(A, _c.poison(_c.upcast(p), 1)).to(p.dtype)
 
 
 def adjoint(T: Tensor) -> Tensor:
     """``(..., 4, 4) -> (..., 6, 6)``: Ad(T) = [[R, t^R], [0, R]] in the [ρ, φ] order."""
-    R, t = _rt(_prep_matrix("adjoint", T))
+    R, t = _rt(_prep_top("adjoint", T))
     return _c.block_upper(R, skew3(t) @ R, R).to(T.dtype)
 
 
@@ -334,7 +344,8 @@ def project(M: Tensor) -> Tensor:
     """``(..., 4, 4) -> (..., 4, 4)``: nearest rotation block (see so3.project), translation kept,
     bottom row set to [0, 0, 0, 1]."""
     _c.check_shape("se3.project", M, (4, 4), "M")
-    return _c.homogeneous(so3.project(M[..., :3, :3]), M[..., :3, 3])
+    top = _c.poison_rigid(M)
+    return _c.homogeneous(so3.project(top[..., :3, :3]), top[..., :3, 3])
 
 
 def check(T: Tensor, atol: Optional[float] = None) -> Tensor:

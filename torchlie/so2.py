@@ -47,7 +47,7 @@ def _log_impl(R: Tensor) -> Tensor:
 
 def _skew2(theta: Tensor) -> Tensor:
     th = theta[..., 0]
-    o = torch.zeros_like(th)
+    o = th * 0.0  # NaN where θ is (README "Non-finite input")
     return torch.stack([o, -th, th, o], -1).unflatten(-1, (2, 2))
 
 
@@ -81,13 +81,13 @@ def _prep_matrix(fn: str, R: Tensor, arg: str = "R") -> Tensor:
 def hat(theta: Tensor) -> Tensor:
     """``(..., 1) -> (..., 2, 2)``: [[0, −θ], [θ, 0]]."""
     _c.check_shape("so2.hat", theta, (1,), "theta")
-    return _skew2(theta)
+    return _skew2(_c.poison(theta, 1))
 
 
 def vee(M: Tensor) -> Tensor:
     """``(..., 2, 2) -> (..., 1)``: inverse of :func:`hat`, applied to the skew part."""
     _c.check_shape("so2.vee", M, (2, 2), "M")
-    return 0.5 * wedge2(M)
+    return 0.5 * wedge2(_c.poison(M, 2))
 
 
 def exp(theta: Tensor) -> Tensor:
@@ -113,22 +113,22 @@ def log(R: Tensor) -> Tensor:
 
 def jac_right(theta: Tensor) -> Tensor:
     """``(..., 1) -> (..., 1, 1)``: ones (SO(2) is abelian)."""
-    return _ones_jac(_prep_tangent("jac_right", theta)).to(theta.dtype)
+    return _ones_jac(_c.poison(_prep_tangent("jac_right", theta), 1)).to(theta.dtype)
 
 
 def jac_left(theta: Tensor) -> Tensor:
     """``(..., 1) -> (..., 1, 1)``: ones."""
-    return _ones_jac(_prep_tangent("jac_left", theta)).to(theta.dtype)
+    return _ones_jac(_c.poison(_prep_tangent("jac_left", theta), 1)).to(theta.dtype)
 
 
 def jac_right_inv(theta: Tensor) -> Tensor:
     """``(..., 1) -> (..., 1, 1)``: ones."""
-    return _ones_jac(_prep_tangent("jac_right_inv", theta)).to(theta.dtype)
+    return _ones_jac(_c.poison(_prep_tangent("jac_right_inv", theta), 1)).to(theta.dtype)
 
 
 def jac_left_inv(theta: Tensor) -> Tensor:
     """``(..., 1) -> (..., 1, 1)``: ones."""
-    return _ones_jac(_prep_tangent("jac_left_inv", theta)).to(theta.dtype)
+    return _ones_jac(_c.poison(_prep_tangent("jac_left_inv", theta), 1)).to(theta.dtype)
 
 
 def compose(R1: Tensor, R2: Tensor) -> Tensor:
@@ -137,13 +137,13 @@ def compose(R1: Tensor, R2: Tensor) -> Tensor:
     B = _prep_matrix("compose", R2, "R2")
     _c.same_dtype("so2.compose", R1, R2)
     _c.broadcast_batch("so2.compose", R1.shape[:-2], R2.shape[:-2])
-    return (A @ B).to(R1.dtype)
+    return (_c.poison(A, 2) @ _c.poison(B, 2)).to(R1.dtype)
 
 
 def inverse(R: Tensor) -> Tensor:
     """``(..., 2, 2) -> (..., 2, 2)``: Rᵀ."""
     A = _prep_matrix("inverse", R)
-    return A.mT.contiguous().to(R.dtype)
+    return _c.poison(A, 2).mT.contiguous().to(R.dtype)
 
 
 def act(R: Tensor, p: Tensor) -> Tensor:
@@ -152,13 +152,13 @@ def act(R: Tensor, p: Tensor) -> Tensor:
     _c.check_shape("so2.act", p, (2,), "p")
     _c.same_dtype("so2.act", R, p)
     _c.broadcast_batch("so2.act", R.shape[:-2], p.shape[:-1])
-    return mv(A, _c.upcast(p)).to(p.dtype)
+    return mv(_c.poison(A, 2), _c.poison(_c.upcast(p), 1)).to(p.dtype)
 
 
 def adjoint(R: Tensor) -> Tensor:
     """``(..., 2, 2) -> (..., 1, 1)``: ones."""
     _prep_matrix("adjoint", R)
-    return (R[..., :1, :1] * 0.0 + 1.0)
+    return _c.nonfinite(_c.poison(R, 2), 2)[..., :1, :1] + 1.0
 
 
 def plus(R: Tensor, delta: Tensor) -> Tensor:
@@ -206,7 +206,7 @@ def project(M: Tensor) -> Tensor:
     nearest rotation is not unique and the identity is returned.
     """
     _c.check_shape("so2.project", M, (2, 2), "M")
-    X = _c.upcast(M)
+    X = _c.poison(_c.upcast(M), 2)
     a = X[..., 0, 0] + X[..., 1, 1]
     b = X[..., 1, 0] - X[..., 0, 1]
     r2 = a * a + b * b

@@ -158,36 +158,40 @@ def _prep_matrix(fn: str, R: Tensor, arg: str = "R") -> Tensor:
 def hat(omega: Tensor) -> Tensor:
     """``(..., 3) -> (..., 3, 3)``: the skew-symmetric matrix ω^ with ω^·p = ω × p."""
     _c.check_shape("so3.hat", omega, (3,), "omega")
-    return skew3(omega)
+    return skew3(_c.poison(omega, 1))
 
 
 def vee(M: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3)``: inverse of :func:`hat`, applied to the skew part ½(M − Mᵀ)."""
     _c.check_shape("so3.vee", M, (3, 3), "M")
-    return 0.5 * wedge3(M)
+    return 0.5 * wedge3(_c.poison(M, 2))
+def _prep_jac(fn: str, omega: Tensor) -> Tensor:
+    return _c.poison(_prep_tangent(fn, omega), 1)
+
+
 
 
 def jac_right(omega: Tensor) -> Tensor:
     """``(..., 3) -> (..., 3, 3)``: right Jacobian Jr(ω) = I − B·ω^ + C·ω^², exp(ω+δ) ≈ exp(ω)exp(Jr·δ)."""
-    x = _prep_tangent("jac_right", omega)
+    x = _prep_jac("jac_right", omega)
     return _jac_fn(x, "r").to(omega.dtype)
 
 
 def jac_left(omega: Tensor) -> Tensor:
     """``(..., 3) -> (..., 3, 3)``: left Jacobian Jl(ω) = Jr(−ω), exp(ω+δ) ≈ exp(Jl·δ)exp(ω)."""
-    x = _prep_tangent("jac_left", omega)
+    x = _prep_jac("jac_left", omega)
     return _jac_fn(-x, "r").to(omega.dtype)
 
 
 def jac_right_inv(omega: Tensor) -> Tensor:
     """``(..., 3) -> (..., 3, 3)``: Jr(ω)⁻¹ = I + ½ω^ + D·ω^² in closed form (finite for |ω| < 2π)."""
-    x = _prep_tangent("jac_right_inv", omega)
+    x = _prep_jac("jac_right_inv", omega)
     return _jac_fn(x, "ri").to(omega.dtype)
 
 
 def jac_left_inv(omega: Tensor) -> Tensor:
     """``(..., 3) -> (..., 3, 3)``: Jl(ω)⁻¹ = Jr(−ω)⁻¹ in closed form (finite for |ω| < 2π)."""
-    x = _prep_tangent("jac_left_inv", omega)
+    x = _prep_jac("jac_left_inv", omega)
     return _jac_fn(-x, "ri").to(omega.dtype)
 
 
@@ -228,13 +232,13 @@ def compose(R1: Tensor, R2: Tensor) -> Tensor:
     B = _prep_matrix("compose", R2, "R2")
     _c.same_dtype("so3.compose", R1, R2)
     _c.broadcast_batch("so3.compose", R1.shape[:-2], R2.shape[:-2])
-    return (A @ B).to(R1.dtype)
+    return (_c.poison(A, 2) @ _c.poison(B, 2)).to(R1.dtype)
 
 
 def inverse(R: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3, 3)``: Rᵀ."""
     A = _prep_matrix("inverse", R)
-    return A.mT.contiguous().to(R.dtype)
+    return _c.poison(A, 2).mT.contiguous().to(R.dtype)
 
 
 def act(R: Tensor, p: Tensor) -> Tensor:
@@ -243,13 +247,13 @@ def act(R: Tensor, p: Tensor) -> Tensor:
     _c.check_shape("so3.act", p, (3,), "p")
     _c.same_dtype("so3.act", R, p)
     _c.broadcast_batch("so3.act", R.shape[:-2], p.shape[:-1])
-    return mv(A, _c.upcast(p)).to(p.dtype)
+    return mv(_c.poison(A, 2), _c.poison(_c.upcast(p), 1)).to(p.dtype)
 
 
 def adjoint(R: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3, 3)``: Ad(R) = R, so R·exp(ω)·Rᵀ = exp(R·ω)."""
     _prep_matrix("adjoint", R)
-    return R.clone()
+    return _c.poison(R, 2)
 
 
 def plus(R: Tensor, delta: Tensor) -> Tensor:
@@ -356,7 +360,7 @@ def to_quaternion(R: Tensor) -> Tensor:
     Of the four expressions 4w², 4x², 4y², 4z² the largest (≥ 1) is used as the pivot, so the square
     root and the division stay away from zero and gradients are finite at every angle, 180° included.
     """
-    X = _prep_matrix("to_quaternion", R)
+    X = _c.poison(_prep_matrix("to_quaternion", R), 2)
     r = X.flatten(-2)
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = r.unbind(-1)
     t = torch.stack([1 + r00 + r11 + r22, 1 + r00 - r11 - r22, 1 - r00 + r11 - r22, 1 - r00 - r11 + r22], -1)
@@ -380,7 +384,7 @@ def to_quaternion(R: Tensor) -> Tensor:
 def from_quaternion(q: Tensor) -> Tensor:
     """``(..., 4) -> (..., 3, 3)``: rotation of the quaternion wxyz, normalised first (0 ↦ identity)."""
     _c.check_shape("so3.from_quaternion", q, (4,), "q")
-    x = _c.upcast(q)
+    x = _c.poison(_c.upcast(q), 1)
     # a zero quaternion (a network output, say) maps to the identity instead of 0/0
     x = x / torch.linalg.vector_norm(x, dim=-1, keepdim=True).clamp_min(torch.finfo(x.dtype).tiny)
     w, a, b, c = x.unbind(-1)

@@ -1,0 +1,126 @@
+"""The rule for non-finite input (README "Non-finite input"), for every function of every group, under both
+backends (conftest): a batch element with a NaN or ±Inf in the part of an input the function reads gets NaN in
+every output entry (False from ``check``) and NaN in every entry of the gradient with respect to that part; the
+other batch elements are untouched, bit for bit."""
+
+import math
+
+import pytest
+import torch
+
+import torchlie as tl
+from helpers import GROUP_IDS, GROUPS, name
+
+BAD_VALUES = [math.nan, math.inf, -math.inf]
+BATCH = 3
+BAD = 1  # the batch element that gets the non-finite entry
+
+
+def _is_rigid(g):
+    return name(g).startswith("se")
+
+
+def _read_mask(g, kind):
+    """Bool mask of the entries a function reads, for one batch element of an argument of this kind."""
+    if kind == "tangent":
+        return torch.ones(g.DOF, dtype=torch.bool)
+    if kind == "point":
+        return torch.ones(g.MATRIX_SHAPE[0] - (1 if _is_rigid(g) else 0), dtype=torch.bool)
+    if kind == "quaternion":
+        return torch.ones(4, dtype=torch.bool)
+    if kind == "t":
+        return torch.ones((), dtype=torch.bool)
+    mask = torch.ones(g.MATRIX_SHAPE, dtype=torch.bool)
+    if _is_rigid(g) and kind in ("group", "matrix", "algebra"):
+        mask[-1] = False  # the last row of a homogeneous matrix is never read (check reads it)
+    return mask
+
+
+def _sample(g, kind, seed):
+    gen = torch.Generator().manual_seed(seed)
+    n = g.MATRIX_SHAPE[0]
+    if kind == "tangent":
+        return torch.randn(BATCH, g.DOF, generator=gen, dtype=torch.float64)
+    if kind == "group":
+        return g.exp(torch.randn(BATCH, g.DOF, generator=gen, dtype=torch.float64))
+    if kind == "matrix":  # a general matrix with a group-like last row
+        M = g.exp(torch.randn(BATCH, g.DOF, generator=gen, dtype=torch.float64))
+        return M + 0.1 * torch.randn(BATCH, n, n, generator=gen, dtype=torch.float64) * _read_mask(g, "matrix")
+    if kind == "algebra":
+        return g.hat(torch.randn(BATCH, g.DOF, generator=gen, dtype=torch.float64))
+    if kind == "point":
+        return torch.randn(BATCH, _read_mask(g, "point").numel(), generator=gen, dtype=torch.float64)
+    if kind == "quaternion":
+        return torch.randn(BATCH, 4, generator=gen, dtype=torch.float64)
+    if kind == "t":
+        return torch.rand(BATCH, generator=gen, dtype=torch.float64)
+    raise AssertionError(kind)
+
+
+# function name -> argument kinds; every public function of every group that takes a tensor
+SIGNATURES = {
+    "exp": ("tangent",), "log": ("group",), "hat": ("tangent",), "vee": ("algebra",),
+    "compose": ("group", "group"), "inverse": ("group",), "act": ("group", "point"), "adjoint": ("group",),
+    "jac_right": ("tangent",), "jac_left": ("tangent",), "jac_right_inv": ("tangent",),
+    "jac_left_inv": ("tangent",), "plus": ("group", "tangent"), "minus": ("group", "group"),
+    "interpolate": ("group", "group", "t"), "project": ("matrix",), "check": ("group",),
+    "to_quaternion": ("group",), "from_quaternion": ("quaternion",),
+}
+CASES = [(g, f) for g in GROUPS for f in SIGNATURES if f in g.__all__]
+
+
+def test_every_public_function_with_tensor_input_is_covered():
+    for g in GROUPS:
+        missing = set(g.__all__) - set(SIGNATURES) - {"identity", "rand"}
+        assert not missing, f"{name(g)}: {missing} not in SIGNATURES"
+
+
+def _evaluate(fn, args, differentiable):
+    args = [a.detach().clone().requires_grad_(differentiable) for a in args]
+    out = fn(*args)
+    if not differentiable:
+        return out, None
+    weights = torch.linspace(0.5, 1.5, out[0].numel(), dtype=out.dtype).reshape(out.shape[1:])
+    grads = torch.autograd.grad((out * weights).sum(), args, allow_unused=True)
+    return out, [torch.zeros_like(a) if gr is None else gr for a, gr in zip(args, grads)]
+
+
+@pytest.mark.parametrize("g,fn_name", CASES, ids=[f"{name(g)}.{f}" for g, f in CASES])
+def test_non_finite_entry_poisons_its_batch_element_only(g, fn_name):
+    fn = getattr(g, fn_name)
+    kinds = SIGNATURES[fn_name]
+    clean = [_sample(g, kind, seed=10 + i) for i, kind in enumerate(kinds)]
+    differentiable = fn_name != "check"
+    ref_out, ref_grads = _evaluate(fn, clean, differentiable)
+    assert torch.isfinite(ref_out.float()).all()
+    good = [b for b in range(BATCH) if b != BAD]
+    for i, kind in enumerate(kinds):
+        mask = _read_mask(g, kind)
+        for pos in torch.nonzero(mask.reshape(-1)).flatten().tolist():
+            for value in BAD_VALUES:
+                args = [a.clone() for a in clean]
+                args[i][BAD].view(-1)[pos] = value
+                where = f"{name(g)}.{fn_name}: argument {i} entry {pos} = {value}"
+                out, grads = _evaluate(fn, args, differentiable)
+                if fn_name == "check":
+                    assert not bool(out[BAD]), where
+                else:
+                    assert torch.isnan(out[BAD]).all(), f"{where}: output {out[BAD]}"
+                assert torch.equal(out[good], ref_out[good]), where
+                if not differentiable:
+                    continue
+                for j, (gr, ref) in enumerate(zip(grads, ref_grads)):
+                    read = _read_mask(g, kinds[j])
+                    assert torch.isnan(gr[BAD][read]).all(), f"{where}: gradient {j} {gr[BAD]}"
+                    assert torch.equal(gr[good], ref[good]), f"{where}: gradient {j} of the other elements"
+
+
+@pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+def test_unread_last_row_does_not_poison(g):
+    if not _is_rigid(g):
+        pytest.skip("SO(n) functions read every entry")
+    X = _sample(g, "group", seed=3)
+    ref = g.log(X)
+    X[BAD, -1, 0] = math.nan
+    assert torch.equal(g.log(X), ref)
+    assert not bool(g.check(X)[BAD])  # check reads the whole matrix
