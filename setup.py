@@ -12,7 +12,9 @@ setup(
     package_dir={"torchlie._csrc": "csrc"},
     package_data={"torchlie": ["py.typed"], "torchlie._csrc": ["*.h", "*.cpp", "*.cu"]},
     python_requires=">=3.9",
-    install_requires=["torch>=2.1", "ninja"],  # ninja: torch.utils.cpp_extension builds with it
+    # ninja: torch.utils.cpp_extension builds with it; numpy: without it every `import torch` warns
+    # "Failed to initialize NumPy" (torch's CPU wheels do not require it) and Tensor.numpy() fails
+    install_requires=["torch>=2.1", "ninja", "numpy"],
     extras_require={
         "kinematics": ["pytorch-kinematics>=0.10"],
         "examples": ["pytorch-kinematics>=0.10", "pybullet", "matplotlib", "tqdm"],

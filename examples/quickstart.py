@@ -26,4 +26,4 @@ for step in range(50):                                    # fit a rotation by gr
     (g,) = torch.autograd.grad(loss, omega)
     with torch.no_grad():
         omega -= 0.25 * g
-print(f"fitted omega = {omega.detach().numpy().round(6)} (target [0, 0, 1]), loss = {loss.item():.2e}")
+print(f"fitted omega = {[round(w, 6) for w in omega.tolist()]} (target [0, 0, 1]), loss = {loss.item():.2e}")
