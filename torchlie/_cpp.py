@@ -1,44 +1,104 @@
 """The C++ backend: build, load, registration, and backend selection.
 
-The C++ sources live in ``csrc/`` (``lie.h`` holds the per-element maths, mirroring the Python backend).
-They are compiled on first import with ``torch.utils.cpp_extension`` against the torch that is running,
-never against another torch in an isolated build environment, into a directory named by the torch
-version and a hash of the sources and flags (``torchlie/_build/`` when writable, else
-``~/.cache/torchlie``; ``TORCHLIE_BUILD_DIR`` overrides). A later import loads the built library
-directly; an upgraded torch gets a new directory and a new build. Anything that goes wrong (no compiler,
-a failed build, a library that no longer loads) leaves the Python backend in use, with a warning, never
-an ImportError. ``TORCHLIE_NO_EXT=1`` skips the build.
+Build. The C++ sources live in ``csrc/`` (``lie.h`` holds the per-element maths, mirroring the Python
+backend). They are compiled on first import with ``torch.utils.cpp_extension`` against the torch that is
+running (never against another torch in an isolated build environment), into a directory named by the
+torch version and a hash of the sources and flags, under the build root: ``$TORCHLIE_BUILD_DIR`` if set,
+else ``$XDG_CACHE_HOME/torchlie``, else ``~/.cache/torchlie``. The package directory is never written
+(``pip uninstall`` leaves nothing behind), and nothing in a build directory names an absolute path:
+it can be moved or copied and pointed to with ``TORCHLIE_BUILD_DIR``. An upgraded torch or changed sources
+get a new directory and a new build. ``python -m torchlie.build`` builds now and says where the library
+is; ``python -m torchlie.build --clean`` deletes this torch's build directory first.
+
+What a build directory holds: ``build/`` (cpp_extension's ninja build: objects and the library), ``lock``
+(see below), and one of ``BUILT`` (JSON: the library's file name relative to the directory, its size and
+sha256) or ``FAILED`` (the compiler's first error line, the compiler the build depended on, the full log).
+
+Nothing wedges an import, and nothing is wrong for good:
+
+* One process builds at a time: it holds ``fcntl.flock`` on ``lock`` (released by the kernel when the
+  process dies, however it dies; the file records the holder's pid, host and start time). Holding it,
+  a stale ``build/lock`` of cpp_extension's own (which a killed build leaves behind, and which
+  cpp_extension waits on forever) is removed. Another importer waits for the lock at most
+  ``TORCHLIE_BUILD_TIMEOUT`` seconds (default 300), then uses the Python backend with a warning that
+  names the holder and the directory to delete.
+* The library is verified before it is loaded: missing, or a size or sha256 other than ``BUILT``
+  records (a truncated copy, a killed link), it is relinked, never dlopened (a truncated library crashes
+  the process with SIGBUS). A library that passes the check but does not load is deleted and rebuilt
+  once; only if that fails too does the Python backend take over (hashing the ~1 MB library costs about
+  a millisecond per import).
+* A failed build writes ``FAILED``; the warning quotes the compiler's first error line, the log's path
+  and the remedy. The marker stops a rebuild at every import only while the compiler is the same (``CXX``
+  and what it and ninja resolve to); another compiler, or ``python -m torchlie.build``, retries.
+* Ctrl-C (SIGINT) during the build raises KeyboardInterrupt out of ``import torchlie`` and records no
+  failure: the next import builds.
+
+Anything that goes wrong leaves the Python backend in use, with a RuntimeWarning, never an ImportError.
+``TORCHLIE_NO_EXT`` (1/true/yes/on; 0/false/no/off or empty: not set) skips the build.
+
+Ops. Where the C++ library is not loaded, the ``torchlie::`` ops are still defined, with the same
+schemas, from Python (torch.library), implemented by the Python backend's formulas, so that a graph
+exported (torch.export) or traced (torch.jit.trace) with the C++ backend loads and runs without it. The
+public functions then still call the Python backend (``get_backend()`` is "python").
 
 Registered from Python here, following pytorch/extension-cpp: the fake (meta) kernels of every op, and
 the derivatives of the backward ops (``<g>_exp_backward_vjp``, ``<g>_log_backward_vjp``: double backward
-and higher), taken from the Python backend's closed-form backward formulas. The autograd kernels of the
-forward and backward ops are C++ (``csrc/ops.cpp`` says why).
+and higher), taken from the Python backend's closed-form backward formulas. With the C++ library, the
+autograd kernels of the forward and backward ops are C++ (``csrc/ops.cpp`` says why); without it, they
+are registered with torch.library.register_autograd.
+
+Backend selection. ``set_backend`` sets the process default; ``use_backend`` overrides it in its own
+thread or asyncio task only (a ContextVar; torchlie/_common.py).
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import os
+import re
+import shutil
+import socket
 import sys
+import time
 import warnings
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Callable, Dict, Iterator, Optional
+from typing import Callable, Dict, Iterator, Optional, Tuple
 
 import torch
 
 from . import _common as _c
 
+try:
+    import fcntl
+except ImportError:  # not POSIX: no build lock
+    fcntl = None
+
 GROUPS = ("so2", "so3", "se2", "se3")
 _SHAPES = {"so2": (1, 2), "so3": (3, 3), "se2": (3, 3), "se3": (6, 4)}  # (dof, n)
+# the op schemas of csrc/ops.cpp (TORCH_LIBRARY), per group: "<g>_<name><schema>"
+SCHEMAS = {
+    "exp": "(Tensor x) -> Tensor",
+    "log": "(Tensor X) -> Tensor",
+    "exp_backward": "(Tensor grad, Tensor x) -> Tensor",
+    "log_backward": "(Tensor grad, Tensor X, Tensor xi) -> Tensor",
+    "exp_backward_vjp": "(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)",
+    "log_backward_vjp": "(Tensor grad_out, Tensor grad, Tensor X, Tensor xi) -> (Tensor, Tensor, Tensor)",
+}
 _CPU_SOURCES = ("ops.cpp", "launch.cpp", "cpu.cpp")
 _CUDA_SOURCES = ("cuda.cu",)
 _CFLAGS = ("-O3", "-fno-math-errno", "-fopenmp", "-DNDEBUG")  # at::parallel_for is OpenMP, inline in its header
 _CUDA_FLAGS = ("-O3", "--expt-relaxed-constexpr")
 _LIB_NAME = "torchlie_ext"
+_TIMEOUT = 300.0  # seconds an import waits for another process's build (TORCHLIE_BUILD_TIMEOUT)
+_REMEDY = "python -m torchlie.build --clean"
 
-_STATE: Dict[str, object] = {"loaded": False, "reason": "not loaded yet", "path": None, "cuda": False}
+_STATE: Dict[str, object] = {
+    "loaded": False, "reason": "not loaded yet", "path": None, "dir": None, "cuda": False,
+    "python_ops": False, "deferred": False,
+}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -112,7 +172,43 @@ def write_constants() -> None:
 
 
 # --------------------------------------------------------------------------------------------------
-# Build and load
+# Environment
+# --------------------------------------------------------------------------------------------------
+_TRUE, _FALSE = ("1", "true", "yes", "on"), ("0", "false", "no", "off", "")
+
+
+def env_flag(name: str) -> bool:
+    """A boolean environment variable: 1/true/yes/on, or 0/false/no/off/empty (any case); anything else
+    warns and counts as not set."""
+    raw = os.environ.get(name)
+    if raw is None:
+        return False
+    value = raw.strip().lower()
+    if value in _TRUE:
+        return True
+    if value not in _FALSE:
+        warnings.warn(f"torchlie: {name}={raw!r} is not one of 1/true/yes/on or 0/false/no/off; ignored",
+                      RuntimeWarning, stacklevel=2)
+    return False
+
+
+def _timeout() -> float:
+    raw = os.environ.get("TORCHLIE_BUILD_TIMEOUT", "").strip()
+    if not raw:
+        return _TIMEOUT
+    try:
+        value = float(raw)
+    except ValueError:
+        value = -1.0
+    if not value >= 0:
+        warnings.warn(f"torchlie: TORCHLIE_BUILD_TIMEOUT={raw!r} is not a number of seconds; using {_TIMEOUT:g}",
+                      RuntimeWarning, stacklevel=2)
+        return _TIMEOUT
+    return value
+
+
+# --------------------------------------------------------------------------------------------------
+# The build directory
 # --------------------------------------------------------------------------------------------------
 def _with_cuda() -> bool:
     if torch.version.cuda is None:
@@ -136,65 +232,354 @@ def _cflags():
     return flags
 
 
-def _build_dir(src: Path, cuda: bool) -> Path:
+def build_root() -> Path:
+    """``$TORCHLIE_BUILD_DIR``, else ``$XDG_CACHE_HOME/torchlie``, else ``~/.cache/torchlie``."""
+    env = os.environ.get("TORCHLIE_BUILD_DIR")
+    if env:
+        return Path(env).expanduser()
+    cache = os.environ.get("XDG_CACHE_HOME")
+    return (Path(cache).expanduser() if cache else Path.home() / ".cache") / "torchlie"
+
+
+def build_dir(src: Optional[Path] = None, cuda: Optional[bool] = None) -> Path:
+    """This torch's build directory for these sources and flags (under :func:`build_root`)."""
+    src = source_dir() if src is None else src
+    cuda = _with_cuda() if cuda is None else cuda
     sources = _CPU_SOURCES + (_CUDA_SOURCES if cuda else ())
     h = hashlib.sha256()
     for name in sorted(sources + ("lie.h", "launch.h", "constants.h", "simd.h")):
         h.update(name.encode() + b"\0" + (src / name).read_bytes())
     h.update(repr((_cflags(), _CUDA_FLAGS if cuda else (), torch.__version__, sys.platform)).encode())
     tag = f"torch{torch.__version__.replace('+', '_')}-{'cuda' if cuda else 'cpu'}-{h.hexdigest()[:12]}"
-    env = os.environ.get("TORCHLIE_BUILD_DIR")
-    if env:
-        root = Path(env)
-    elif os.access(Path(__file__).resolve().parent, os.W_OK):
-        root = Path(__file__).resolve().parent / "_build"
-    else:
-        root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "torchlie"
-    return root / tag
+    return build_root() / tag
 
 
-def _load_extension() -> None:
-    """Load (building first if needed) the C++ library; raises with the reason on any failure."""
+def _compiler_identity(cuda: bool) -> str:
+    """What a failed build depended on: CXX, and the files it, ninja (and nvcc) resolve to."""
+    cxx = os.environ.get("CXX", "c++")  # cpp_extension's compiler
+    tools = [cxx, "ninja"]
+    if cuda:
+        from torch.utils.cpp_extension import CUDA_HOME
+
+        tools.append(os.path.join(CUDA_HOME or "", "bin", "nvcc"))
+    out = [f"CXX={os.environ.get('CXX', '(unset)')}"]
+    for tool in tools:
+        found = shutil.which(tool)
+        if found is None:
+            out.append(f"{tool}: not found")
+            continue
+        real = os.path.realpath(found)
+        try:
+            st = os.stat(real)
+            out.append(f"{tool}: {real} ({st.st_size} bytes, mtime {int(st.st_mtime)})")
+        except OSError:
+            out.append(f"{tool}: {real}")
+    return "; ".join(out)
+
+
+# --------------------------------------------------------------------------------------------------
+# The lock
+# --------------------------------------------------------------------------------------------------
+class _Unavailable(Exception):
+    """The C++ backend cannot be used; the message says why and what to do."""
+
+
+class _BuildLock:
+    """``fcntl.flock`` on ``<dir>/lock``, waited for at most ``timeout`` seconds.
+
+    The kernel releases it when its holder exits or is killed, so a dead build never holds it. Where
+    the lock file cannot be created (a read-only build directory), nothing is locked: such a directory
+    can only be loaded from, never built in.
+    """
+
+    def __init__(self, d: Path, timeout: float):
+        self.d, self.path, self.timeout, self.fd = d, d / "lock", timeout, None
+
+    def __enter__(self) -> "_BuildLock":
+        if fcntl is None:
+            return self
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError:
+            return self
+        deadline = time.monotonic() + self.timeout
+        waited = False
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except OSError:
+                pass
+            owner = self.owner()
+            if time.monotonic() >= deadline:
+                os.close(fd)
+                raise _Unavailable(
+                    f"another process ({owner}) is building it in {self.d} and has held its lock for more "
+                    f"than {self.timeout:g} s (TORCHLIE_BUILD_TIMEOUT); wait for it and import again, or "
+                    f"stop that process, or delete {self.d}")
+            if not waited:
+                sys.stderr.write(f"torchlie: waiting for another process ({owner}) building the C++ backend "
+                                 f"in {self.d} (at most {self.timeout:g} s, TORCHLIE_BUILD_TIMEOUT)...\n")
+                waited = True
+            time.sleep(0.1)
+        self.fd = fd
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()} since {time.strftime('%Y-%m-%d %H:%M:%S')}\n"
+                 .encode())
+        return self
+
+    def owner(self) -> str:
+        try:
+            return self.path.read_text(encoding="utf-8").strip() or "unknown"
+        except OSError:
+            return "unknown"
+
+    def __exit__(self, *exc) -> None:
+        if self.fd is not None:
+            with contextlib.suppress(OSError):
+                os.ftruncate(self.fd, 0)
+            os.close(self.fd)  # releases the flock
+            self.fd = None
+
+
+# --------------------------------------------------------------------------------------------------
+# BUILT and FAILED
+# --------------------------------------------------------------------------------------------------
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _write(path: Path, text: str) -> None:
+    """Write atomically: a reader sees the old file or the whole new one."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _library_file() -> str:
+    from torch.utils import cpp_extension
+
+    return "build/" + _LIB_NAME + getattr(cpp_extension, "LIB_EXT", ".so")
+
+
+def _record_built(d: Path, lib: Path, cuda: bool) -> None:
+    rel = lib.resolve().relative_to(d.resolve()).as_posix()
+    record = {"library": rel, "size": lib.stat().st_size, "sha256": _sha256(lib), "cuda": cuda,
+              "torch": torch.__version__}
+    _write(d / "BUILT", json.dumps(record, indent=1) + "\n")
+
+
+def _verified_library(d: Path) -> Tuple[Optional[Path], str]:
+    """The library that BUILT records, if it is there with the recorded size and hash; else (None, why)."""
+    try:
+        record = json.loads((d / "BUILT").read_text(encoding="utf-8"))
+        rel = Path(record["library"])
+        size, digest = int(record["size"]), str(record["sha256"])
+    except FileNotFoundError:
+        return None, "not built yet"
+    except (OSError, ValueError, KeyError, TypeError):
+        return None, "its record (BUILT) is unreadable"
+    if rel.is_absolute() or ".." in rel.parts:
+        return None, "its record (BUILT) names a file outside the build directory"
+    lib = d / rel
+    try:
+        actual = lib.stat().st_size
+    except OSError:
+        return None, f"the library {lib} is missing"
+    if actual != size:
+        return None, f"the library {lib} has {actual} bytes, not the {size} it was built with"
+    if _sha256(lib) != digest:
+        return None, f"the library {lib} is not the one that was built (sha256 differs)"
+    return lib, ""
+
+
+def _remove_library(d: Path) -> None:
+    for path in (d / "BUILT", d / _library_file()):
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+
+
+def first_error(log: str) -> str:
+    """The compiler's first error line in a cpp_extension build log (not ninja's own lines, nor the
+    commands it echoes): the first line with "error", else one saying a file is missing."""
+    log = re.sub(r"^Error building extension '[^']*':\s*", "", log.strip())
+    echoed, lines = set(), []
+    for line in log.splitlines():
+        line = line.strip()
+        step = re.match(r"\[\d+/\d+\]\s*(.*)", line)
+        if step:
+            echoed.add(step.group(1).strip())
+        elif line and line not in echoed and not line.startswith(("FAILED:", "ninja:")):
+            lines.append(line)
+    for pattern in (r"\berror\b", r"not found|no such file|permission denied|cannot execute|killed"):
+        for line in lines:
+            if re.search(pattern, line, re.IGNORECASE):
+                return line
+    return lines[0] if lines else (log.splitlines() or ["(no output)"])[-1]
+
+
+def _record_failed(d: Path, what: str, error: str, log: str, compiler: str) -> None:
+    _write(d / "FAILED", f"{what}\nfirst error: {error}\ncompiler: {compiler}\n\n{log.rstrip()}\n")
+
+
+def _read_failed(d: Path) -> Optional[Dict[str, str]]:
+    try:
+        text = (d / "FAILED").read_text(encoding="utf-8", errors="replace")
+    except FileNotFoundError:
+        return None
+    except OSError:
+        text = ""
+    fields = {"what": text.splitlines()[0] if text else "the build failed"}
+    for line in text.splitlines()[1:3]:
+        key, _, value = line.partition(": ")
+        fields[key] = value
+    return fields
+
+
+# --------------------------------------------------------------------------------------------------
+# Build and load
+# --------------------------------------------------------------------------------------------------
+class _BuildError(Exception):
+    def __init__(self, log: str):
+        super().__init__(log)
+        self.log = log
+
+
+class _LoadError(Exception):
+    pass
+
+
+def _interrupted(e: BaseException) -> bool:
+    """Whether a failed build was stopped by SIGINT (ninja gets Ctrl-C too, and exits non-zero first)."""
+    cause = e.__cause__
+    code = getattr(cause, "returncode", None)
+    return "interrupted by user" in str(e) or code in (130, -2)
+
+
+def _compile(d: Path, src: Path, cuda: bool) -> Path:
+    """Build (or relink) the library with cpp_extension and load it; the caller holds the lock."""
+    from torch.utils import cpp_extension
+
+    build = d / "build"
+    build.mkdir(parents=True, exist_ok=True)
+    # cpp_extension's own lock: a killed build leaves it, and cpp_extension would wait on it forever;
+    # holding ours, nobody else is building here
+    with contextlib.suppress(FileNotFoundError):
+        (build / "lock").unlink()
+    # a second build in one process (after a library that did not load) must build, under the same name
+    versioner = getattr(cpp_extension, "JIT_EXTENSION_VERSIONER", None)
+    if versioner is not None:
+        versioner.entries.pop(_LIB_NAME, None)
+    lib = d / _library_file()
+    sys.stderr.write(f"torchlie: compiling the C++ backend for torch {torch.__version__} into {d} "
+                     "(first import only; about a minute)...\n")
+    sources = [str(src / s) for s in _CPU_SOURCES + (_CUDA_SOURCES if cuda else ())]
+    try:
+        path = cpp_extension.load(
+            _LIB_NAME, sources, extra_cflags=_cflags(), extra_cuda_cflags=list(_CUDA_FLAGS),
+            extra_ldflags=["-fopenmp"], extra_include_paths=[str(src)], build_directory=str(build),
+            is_python_module=False, verbose=False,
+        )
+    except OSError as e:
+        if lib.is_file():  # built, but the loader refuses it
+            raise _LoadError(str(e)) from e
+        raise _BuildError(f"{type(e).__name__}: {e}") from e
+    except Exception as e:  # noqa: BLE001 - any build failure means: use the Python backend
+        if _interrupted(e):
+            raise KeyboardInterrupt("torchlie: the C++ build was interrupted") from e
+        raise _BuildError(str(e) if isinstance(e, RuntimeError) else f"{type(e).__name__}: {e}") from e
+    return Path(path)
+
+
+def _load_extension(force: bool = False, clean: bool = False) -> None:
+    """Load (building first if needed) the C++ library; raises _Unavailable with the reason.
+
+    ``force`` retries a build that failed with this compiler; ``clean`` empties the build directory first.
+    """
     src = source_dir()
     if src is None:
-        raise RuntimeError("the C++ sources (csrc/) are not installed")
+        raise _Unavailable("the C++ sources (csrc/) are not installed")
     cuda = _with_cuda()
-    d = _build_dir(src, cuda)
-    built, failed = d / "BUILT", d / "FAILED"  # BUILT holds the library's path
-    if built.is_file():
-        lib = built.read_text(encoding="utf-8").strip()
-        torch.ops.load_library(lib)
-    elif failed.is_file():
-        raise RuntimeError(f"an earlier build failed (log: {failed}; delete {d} to build again)")
-    else:
-        from torch.utils import cpp_extension
+    d = build_dir(src, cuda)
+    _STATE["dir"] = str(d)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise _Unavailable(f"the build directory {d} cannot be created ({e}); set TORCHLIE_BUILD_DIR") from None
+    with _BuildLock(d, _timeout()):
+        if clean:
+            for entry in d.iterdir():
+                if entry.name != "lock":
+                    shutil.rmtree(entry) if entry.is_dir() and not entry.is_symlink() else entry.unlink()
+        load_failures = []
+        lib, why = _verified_library(d)
+        if lib is not None:
+            try:
+                torch.ops.load_library(str(lib))
+                _loaded(lib, cuda)
+                return
+            except OSError as e:
+                load_failures.append(str(e))
+                sys.stderr.write(f"torchlie: the C++ library {lib} does not load ({e}); rebuilding it\n")
+        elif why != "not built yet":
+            sys.stderr.write(f"torchlie: {why}; rebuilding it\n")
+        # never let ninja find a library it would call up to date: a truncated one would be dlopened
+        _remove_library(d)
+        compiler = _compiler_identity(cuda)
+        failed = _read_failed(d)
+        if failed is not None and not force and not load_failures and failed.get("compiler") == compiler:
+            raise _Unavailable(
+                f"an earlier build with this compiler failed: {failed.get('first error', '?')} (log: "
+                f"{d / 'FAILED'}; it is retried when the compiler (CXX) changes; to retry now: {_REMEDY})")
+        while True:
+            try:
+                lib = _compile(d, src, cuda)
+            except _BuildError as e:
+                error = first_error(e.log)
+                _record_failed(d, "the build failed", error, e.log, compiler)
+                raise _Unavailable(f"the build failed: {error} (log: {d / 'FAILED'}; to retry: {_REMEDY})") from None
+            except _LoadError as e:
+                load_failures.append(str(e))
+                _remove_library(d)
+                if len(load_failures) < 2:
+                    sys.stderr.write(f"torchlie: the C++ library just built does not load ({e}); rebuilding it\n")
+                    continue
+                _record_failed(d, "the library builds but does not load", str(e), "\n".join(load_failures),
+                               compiler)
+                raise _Unavailable(f"the library built in {d} does not load, after one rebuild: {e} (log: "
+                                   f"{d / 'FAILED'}; to retry: {_REMEDY})") from None
+            _record_built(d, lib, cuda)
+            with contextlib.suppress(FileNotFoundError):
+                (d / "FAILED").unlink()
+            _loaded(lib, cuda)
+            return
 
-        (d / "build").mkdir(parents=True, exist_ok=True)
-        sys.stderr.write(f"torchlie: compiling the C++ backend for torch {torch.__version__} into {d} "
-                         "(first import only)...\n")
-        sources = [str(src / s) for s in _CPU_SOURCES + (_CUDA_SOURCES if cuda else ())]
-        try:
-            lib = cpp_extension.load(
-                _LIB_NAME, sources, extra_cflags=_cflags(), extra_cuda_cflags=list(_CUDA_FLAGS),
-                extra_ldflags=["-fopenmp"], extra_include_paths=[str(src)], build_directory=str(d / "build"),
-                is_python_module=False, verbose=False,
-            )
-        except Exception as e:  # noqa: BLE001 - any failure means: use the Python backend
-            failed.write_text(f"{type(e).__name__}: {e}\n", encoding="utf-8")
-            raise RuntimeError(f"the build failed (log: {failed}; delete {d} to build again): "
-                               f"{str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__}")
-        built.write_text(str(lib) + "\n", encoding="utf-8")
+
+def _loaded(lib: Path, cuda: bool) -> None:
     _STATE["path"] = str(lib)
     _STATE["cuda"] = cuda
 
 
 # --------------------------------------------------------------------------------------------------
-# Python-side registrations: fake kernels and the derivatives of the backward ops
+# Python-side registrations: fake kernels, the derivatives of the backward ops, and, without the C++
+# library, the ops themselves
 # --------------------------------------------------------------------------------------------------
-def _register(groups) -> None:
+def _backward_refs(g):
+    """The Python backend's first-order formulas, as functions of the backward ops' inputs."""
+    exp_fn, log_fn = g._exp_fn, g._log_fn
+
+    def exp_bwd_ref(grad, x):
+        return exp_fn.backward_formula(SimpleNamespace(saved_tensors=(x, exp_fn.impl(x))), grad)
+
+    def log_bwd_ref(grad, X, xi):
+        return log_fn.backward_formula(SimpleNamespace(saved_tensors=(X, xi)), grad)
+
+    return exp_bwd_ref, log_bwd_ref
+
+
+def _register(groups, cpp: bool) -> None:
     for name in GROUPS:
         dof, n = _SHAPES[name]
-        g = groups[name]
 
         def exp_fake(x, n=n):
             return x.new_empty(x.shape[:-1] + (n, n))
@@ -213,17 +598,11 @@ def _register(groups) -> None:
         torch.library.register_fake(f"torchlie::{name}_exp_backward", exp_bwd_fake)
         torch.library.register_fake(f"torchlie::{name}_log_backward", log_bwd_fake)
 
-        # the Python backend's first-order formulas, as functions of the backward ops' inputs
-        exp_fn, log_fn = g._exp_fn, g._log_fn
-
-        def exp_bwd_ref(grad, x, exp_fn=exp_fn):
-            return exp_fn.backward_formula(SimpleNamespace(saved_tensors=(x, exp_fn.impl(x))), grad)
-
-        def log_bwd_ref(grad, X, xi, log_fn=log_fn):
-            return log_fn.backward_formula(SimpleNamespace(saved_tensors=(X, xi)), grad)
-
+        exp_bwd_ref, log_bwd_ref = _backward_refs(groups[name])
         for op, ref in ((f"{name}_exp_backward", exp_bwd_ref), (f"{name}_log_backward", log_bwd_ref)):
             torch.library.impl(f"torchlie::{op}_vjp", "CompositeImplicitAutograd")(_vjp_of(ref))
+        if not cpp:
+            continue
         for op in ("exp", "log", "exp_backward", "log_backward"):
             overload = getattr(torch.ops.torchlie, f"{name}_{op}").default
             OPS[f"{name}_{op}"] = overload
@@ -243,6 +622,70 @@ def _vjp_of(ref: Callable) -> Callable:
         return pullback(grad_out)
 
     return vjp
+
+
+def _in_dtype(fn: Callable) -> Callable:
+    """``fn`` on float16/bfloat16 inputs computed in float32 (as the C++ kernels do), a contiguous result
+    in the inputs' dtype (as the fake kernels say)."""
+
+    def kernel(*args):
+        out = fn(*(_c.upcast(a) for a in args))
+        return out.to(args[-1].dtype).contiguous()
+
+    return kernel
+
+
+_PY_LIBRARY = []  # the torch.library.Library of the Python-defined ops (its registrations live as long as it)
+
+
+def _define_python_ops(groups) -> None:
+    """The ``torchlie::`` ops, defined from Python where the C++ library is not loaded: the same schemas,
+    the Python backend's formulas as CompositeExplicitAutograd kernels, and their derivatives as autograd
+    registrations (the backward ops, then the ``*_vjp`` ops, so every order)."""
+    lib = torch.library.Library("torchlie", "DEF")
+    _PY_LIBRARY.append(lib)
+    for name in GROUPS:
+        for op, schema in SCHEMAS.items():
+            lib.define(f"{name}_{op}{schema}")
+        g = groups[name]
+        exp_bwd_ref, log_bwd_ref = _backward_refs(g)
+        for op, fn in (("exp", g._exp_fn.impl), ("log", g._log_fn.impl), ("exp_backward", exp_bwd_ref),
+                       ("log_backward", log_bwd_ref)):
+            lib.impl(f"{name}_{op}", _in_dtype(fn), "CompositeExplicitAutograd")
+    _register(groups, cpp=False)
+    for name in GROUPS:
+        _register_autograd(name)
+    _STATE["python_ops"] = True
+
+
+def _register_autograd(name: str) -> None:
+    ops = torch.ops.torchlie
+    exp_bwd, log_bwd = getattr(ops, f"{name}_exp_backward").default, getattr(ops, f"{name}_log_backward").default
+    exp_vjp = getattr(ops, f"{name}_exp_backward_vjp").default
+    log_vjp = getattr(ops, f"{name}_log_backward_vjp").default
+
+    def save_inputs(ctx, inputs, output):
+        ctx.save_for_backward(*inputs)
+
+    def save_log(ctx, inputs, output):
+        ctx.save_for_backward(inputs[0], output)
+
+    def exp_backward(ctx, grad):
+        return exp_bwd(grad, *ctx.saved_tensors)
+
+    def log_backward(ctx, grad):
+        return log_bwd(grad, *ctx.saved_tensors)
+
+    def exp_bwd_backward(ctx, grad_out):
+        return exp_vjp(grad_out, *ctx.saved_tensors)
+
+    def log_bwd_backward(ctx, grad_out):
+        return log_vjp(grad_out, *ctx.saved_tensors)
+
+    for op, backward, setup in (("exp", exp_backward, save_inputs), ("log", log_backward, save_log),
+                                ("exp_backward", exp_bwd_backward, save_inputs),
+                                ("log_backward", log_bwd_backward, save_inputs)):
+        torch.library.register_autograd(f"torchlie::{name}_{op}", backward, setup_context=setup)
 
 
 OPS = _c.CPP_OPS
@@ -266,45 +709,83 @@ def cpp_status() -> str:
     return f"not available: {_STATE['reason']}"
 
 
+def _state(fn: str, name: str) -> Dict[str, bool]:
+    if name not in _NAMES:
+        raise ValueError(f"torchlie.{fn}: backend must be one of {_NAMES}, got {name!r}")
+    if name == "python":
+        return _c.BACKEND_PYTHON
+    if not cpp_available():
+        raise RuntimeError(f"torchlie.{fn}('cpp'): the C++ extension is {cpp_status()}")
+    return _c.BACKEND_CPP
+
+
 def get_backend() -> str:
-    """``"cpp"`` or ``"python"``: which implementation exp and log of every group use."""
-    return "cpp" if _c._BACKEND["cpp"] else "python"
+    """``"cpp"`` or ``"python"``: which implementation exp and log of every group use in this thread or
+    asyncio task (``use_backend``'s inside one, else the process default)."""
+    return "cpp" if _c.backend_state()["cpp"] else "python"
 
 
 def set_backend(name: str) -> None:
-    """Select the backend, ``"cpp"`` or ``"python"``; ``"cpp"`` raises RuntimeError if not available."""
-    if name not in _NAMES:
-        raise ValueError(f"torchlie.set_backend: backend must be one of {_NAMES}, got {name!r}")
-    if name == "cpp" and not cpp_available():
-        raise RuntimeError(f"torchlie.set_backend('cpp'): the C++ extension is {cpp_status()}")
-    _c._BACKEND["cpp"] = name == "cpp"
-    _c._BACKEND["cuda"] = name == "cpp" and bool(_STATE["cuda"])
+    """Set the process default backend, ``"cpp"`` or ``"python"`` (``"cpp"`` raises RuntimeError if not
+    available). Threads and tasks inside a ``use_backend`` block keep that block's backend until it ends.
+    """
+    _c._BACKEND["default"] = _state("set_backend", name)
 
 
 @contextlib.contextmanager
 def use_backend(name: str) -> Iterator[None]:
-    """Context manager: ``with torchlie.use_backend("python"): ...`` restores the previous backend after."""
-    previous = get_backend()
-    set_backend(name)
+    """Context manager: ``with torchlie.use_backend("python"): ...`` uses that backend in this thread (or
+    asyncio task) only, until the block ends; other threads keep theirs.
+
+    Under torch.compile, the backend is read when a function is traced: a function compiled inside the
+    block keeps the block's backend (``torch._dynamo.reset()`` to trace it again).
+    """
+    token = _c._BACKEND_OVERRIDE.set(_state("use_backend", name))
     try:
         yield
     finally:
-        set_backend(previous)
+        _c._BACKEND_OVERRIDE.reset(token)
+
+
+# --------------------------------------------------------------------------------------------------
+# Start-up
+# --------------------------------------------------------------------------------------------------
+def _run_as_build_command() -> bool:
+    """Whether this interpreter runs ``python -m torchlie.build`` (which builds and loads itself)."""
+    if os.environ.get("_TORCHLIE_BUILD_COMMAND") == "1":
+        return True
+    argv = list(getattr(sys, "orig_argv", ()))[1:]
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == "-m":
+            return i + 1 < len(argv) and argv[i + 1] == "torchlie.build"
+        if arg.startswith("-m"):
+            return arg[2:] == "torchlie.build"
+        if not arg.startswith("-") or arg in ("-c", "-"):
+            return False
+        i += 2 if arg in ("-X", "-W", "--check-hash-based-pycs") else 1
+    return False
 
 
 def init(groups) -> None:
     """Called once by ``torchlie/__init__.py``: load the extension, then apply ``TORCHLIE_BACKEND``."""
-    if os.environ.get("TORCHLIE_NO_EXT", "") not in ("", "0"):
+    _STATE["groups"] = groups
+    if _run_as_build_command():
+        _STATE["deferred"] = True
+        _STATE["reason"] = "python -m torchlie.build loads it"
+        _c._BACKEND["default"] = _c.BACKEND_PYTHON
+        return
+    if env_flag("TORCHLIE_NO_EXT"):
         _STATE["reason"] = "TORCHLIE_NO_EXT is set"
     else:
         try:
-            _load_extension()
-            _register(groups)
-            _STATE["loaded"] = True
-        except Exception as e:  # noqa: BLE001 - never an ImportError: fall back to Python
-            _STATE["reason"] = str(e)
+            activate()
+        except _Unavailable:
             warnings.warn(f"torchlie: the C++ backend is {cpp_status()}; using the Python backend",
                           RuntimeWarning, stacklevel=3)
+    if not cpp_available():
+        _python_ops()
     requested = os.environ.get("TORCHLIE_BACKEND", "").strip().lower()
     if requested and requested not in _NAMES:
         warnings.warn(f"torchlie: TORCHLIE_BACKEND={requested!r} is not one of {_NAMES}; ignored",
@@ -315,3 +796,30 @@ def init(groups) -> None:
                       RuntimeWarning, stacklevel=3)
         requested = "python"
     set_backend(requested or ("cpp" if cpp_available() else "python"))
+
+
+def activate(force: bool = False, clean: bool = False) -> None:
+    """Load the C++ library (building it if needed) and register its Python side; on failure, raise
+    _Unavailable and record why in cpp_status()."""
+    try:
+        _load_extension(force=force, clean=clean)
+        _register(_STATE["groups"], cpp=True)
+    except _Unavailable as e:
+        _STATE["reason"] = str(e)
+        raise
+    except Exception as e:  # noqa: BLE001 - never an ImportError: fall back to Python
+        _STATE["reason"] = f"{type(e).__name__}: {e}"
+        raise _Unavailable(_STATE["reason"]) from e
+    _STATE["loaded"] = True
+    _c.BACKEND_CPP["cuda"] = bool(_STATE["cuda"])
+
+
+def _python_ops() -> None:
+    """Define the ``torchlie::`` ops from Python, unless a library defined them already."""
+    if _STATE["python_ops"] or hasattr(torch.ops.torchlie, "so3_exp"):
+        return
+    try:
+        _define_python_ops(_STATE["groups"])
+    except Exception as e:  # noqa: BLE001 - the ops are for loading exported graphs; the import goes on
+        warnings.warn(f"torchlie: the torchlie:: ops could not be defined from Python ({type(e).__name__}: {e})",
+                      RuntimeWarning, stacklevel=4)
