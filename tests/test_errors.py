@@ -68,3 +68,108 @@ def test_set_checks_validates_group_elements(g):
         g.log(X)  # valid input passes
     finally:
         tl.set_checks(False)
+
+
+# --------------------------------------------------------------------------------------------------
+# devices, meta tensors, constructors' dtypes, interpolate's t
+# --------------------------------------------------------------------------------------------------
+def _pairs(g):
+    """(name, function, first argument, second argument) of every two-input function."""
+    X = g.rand(3, dtype=torch.float64)
+    xi = torch.zeros(3, g.DOF, dtype=torch.float64)
+    p = torch.zeros(3, g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0), dtype=torch.float64)
+    return [("compose", g.compose, X, X), ("act", g.act, X, p), ("plus", g.plus, X, xi),
+            ("minus", g.minus, X, X), ("interpolate", lambda a, b: g.interpolate(a, b, 0.5), X, X)]
+
+
+@each_group()
+def test_inputs_on_different_devices_raise_naming_the_devices(g):
+    for fn_name, fn, a, b in _pairs(g):
+        for x, y in ((a.to("meta"), b), (a, b.to("meta"))):
+            with pytest.raises(ValueError, match=rf"torchlie\.{name(g)}\.{fn_name}: .*(meta and cpu|cpu and meta)"):
+                fn(x, y)
+    X = g.rand(3, dtype=torch.float64)
+    with pytest.raises(ValueError, match=rf"{name(g)}\.interpolate: t is on meta"):
+        g.interpolate(X, X, torch.rand(3, dtype=torch.float64, device="meta"))
+
+
+@pytest.mark.parametrize("checks", [False, True])
+@each_group()
+def test_meta_tensors_propagate_shapes(g, checks):
+    m = g.MATRIX_SHAPE[0]
+    X = torch.empty(5, 2, m, m, dtype=torch.float64, device="meta")
+    xi = torch.empty(5, 2, g.DOF, dtype=torch.float64, device="meta")
+    was = tl.get_checks()
+    tl.set_checks(checks)  # the membership check reads data: skipped on meta tensors
+    try:
+        assert g.exp(xi).shape == X.shape and g.exp(xi).device.type == "meta"
+        assert g.log(X).shape == xi.shape
+        assert g.compose(X, X).shape == X.shape and g.inverse(X).shape == X.shape
+        assert g.minus(X, X).shape == xi.shape and g.plus(X, xi).shape == X.shape
+        assert g.interpolate(X, X, 0.3).shape == X.shape
+        assert g.jac_right(xi).shape == (5, 2, g.DOF, g.DOF) and g.adjoint(X).shape == (5, 2, g.DOF, g.DOF)
+        assert g.hat(xi).shape == X.shape and g.vee(g.hat(xi)).shape == xi.shape
+        assert g.check(X).shape == (5, 2)
+    finally:
+        tl.set_checks(was)
+
+
+@pytest.mark.parametrize("dtype", [torch.complex64, torch.int64, torch.bool])
+@each_group()
+def test_constructors_reject_non_real_float_dtypes(g, dtype):
+    for ctor in ("rand", "identity"):
+        with pytest.raises(TypeError, match=rf"torchlie\.{name(g)}\.{ctor}: dtype must be a real floating dtype"):
+            getattr(g, ctor)(2, dtype=dtype)
+
+
+@each_group()
+def test_interpolate_t_must_broadcast_with_the_batch(g):
+    X1, X2 = g.rand(4, dtype=torch.float64), g.rand(4, dtype=torch.float64)
+    with pytest.raises(ValueError, match=rf"torchlie\.{name(g)}\.interpolate: batch shapes \(4,\), \(3,\) do not broadcast"):
+        g.interpolate(X1, X2, torch.rand(3, dtype=torch.float64))
+    # t broadcasts like any torch operand: (4, 1) against a batch (4,) gives 4 × 4 points (documented)
+    assert g.interpolate(X1, X2, torch.rand(4, 1, dtype=torch.float64)).shape == (4, 4) + g.MATRIX_SHAPE
+    with pytest.raises(TypeError, match=r"interpolate: t must be a float or a tensor, got str"):
+        g.interpolate(X1, X2, "0.5")
+    t = torch.rand(4, dtype=torch.float64)
+    assert torch.allclose(g.interpolate(X1, X2, t)[2], g.interpolate(X1[2], X2[2], float(t[2])), atol=1e-12)
+    # unbatched ends: t of any shape gives points along the one geodesic
+    path = g.interpolate(X1[0], X2[0], torch.linspace(0, 1, 5, dtype=torch.float64))
+    assert path.shape == (5,) + g.MATRIX_SHAPE
+    assert torch.allclose(path[0], X1[0], atol=1e-12) and torch.allclose(path[-1], X2[0], atol=1e-12)
+
+
+def test_losses_name_themselves_for_wrong_shapes():
+    q = torch.randn(4, 4, dtype=torch.float64)  # quaternions are not rotation matrices
+    R = tl.so3.rand(4, dtype=torch.float64)
+    with pytest.raises(ValueError, match=r"torchlie\.nn\.geodesic_loss: R_pred must have shape \(\.\.\., 3, 3\), got \(4, 4\)"):
+        tl.nn.geodesic_loss(q, R)
+    with pytest.raises(ValueError, match=r"torchlie\.nn\.rotation_angle: R must have shape"):
+        tl.nn.rotation_angle(q)
+    with pytest.raises(ValueError, match=r"torchlie\.nn\.se3_loss: T_true must have shape \(\.\.\., 4, 4\)"):
+        tl.nn.se3_loss(tl.se3.rand(4), R)
+    with pytest.raises(ValueError, match=r"torchlie\.nn\.geodesic_loss: inputs must be on one device"):
+        tl.nn.geodesic_loss(R, R.to("meta"))
+    assert torch.isnan(tl.nn.rotation_angle(torch.full((3, 3), float("nan"), dtype=torch.float64)))
+
+
+# --------------------------------------------------------------------------------------------------
+# torchlie.linalg: empty matrices and non-finite elements
+# --------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("fn", ["expm", "logm", "logm_series"])
+def test_linalg_empty_matrices_and_non_finite_elements(fn):
+    f = getattr(tl.linalg, fn)
+    for shape in ((0, 0), (3, 0, 0)):
+        out = f(torch.zeros(shape, dtype=torch.float64))
+        assert out.shape == shape
+    A = torch.eye(3, dtype=torch.float64).repeat(3, 1, 1) * 1.1
+    A[:, 0, 1] = 0.05
+    ref = f(A)
+    for value in (float("nan"), float("inf")):
+        B = A.clone().requires_grad_()
+        with torch.no_grad():
+            B[1, 2, 0] = value
+        out = f(B)
+        assert torch.isnan(out[1]).all() and torch.equal(out[[0, 2]], ref[[0, 2]])
+    with pytest.raises(TypeError, match=rf"torchlie\.linalg\.{fn}: A must be a torch.Tensor, got list"):
+        f([[1.0]])

@@ -250,3 +250,16 @@ def test_interop_and_bad_input():
     c.find_frame("lbr_iiwa_link_3").joint.joint_type = "planar"
     with pytest.raises(ValueError, match=r"joint 'lbr_iiwa_joint_3' has type 'planar'; supported types are fixed, revolute, prismatic"):
         kin.ForwardKinematics(c)
+
+
+def test_solve_ik_bad_arguments_name_the_function_and_the_expected_form():
+    fk = kin.ForwardKinematics(serial("iiwa"))
+    T_goal = fk(random_q(fk, 2, seed=3), frames=[MODELS["iiwa"][1]])[..., 0, :, :]
+    with pytest.raises(ValueError, match=r"solve_ik: num_retries must be an int ≥ 1, got 0"):
+        kin.solve_ik(fk, T_goal, num_retries=0)
+    with pytest.raises(ValueError, match=r"solve_ik: T_target must have shape \(\.\.\., 4, 4\), got \(2, 16\)"):
+        kin.solve_ik(fk, T_goal.reshape(2, 16))
+    with pytest.raises(ValueError, match=r"solve_ik: q0 must have shape \(\.\.\., 7\), got \(2, 6\)"):
+        kin.solve_ik(fk, T_goal, q0=torch.zeros(2, 6, dtype=torch.float64))
+    with pytest.raises(ValueError, match=r"solve_ik: q0 must have shape \(n_joints,\) = \(7,\) or the targets' batch"):
+        kin.solve_ik(fk, T_goal, q0=torch.zeros(3, 7, dtype=torch.float64))

@@ -180,7 +180,7 @@ def coefs(s: Tensor, names: str) -> Tuple[Tensor, ...]:
 # Small matrix helpers
 # --------------------------------------------------------------------------------------------------
 def skew3(v: Tensor) -> Tensor:
-    """(..., 3) -> (..., 3, 3), the cross-product matrix."""
+    """(..., 3) -> (..., 3, 3), the cross-product matrix (its zeros are x·0: NaN where v is not finite)."""
     x, y, z = v.unbind(-1)
     o = x * 0.0
     return torch.stack([o, -z, y, z, o, -x, -y, x, o], dim=-1).unflatten(-1, (3, 3))
@@ -211,8 +211,8 @@ def homogeneous(R: Tensor, t: Tensor) -> Tensor:
     """
     n = R.shape[-1]
     top = torch.cat([R, t.unsqueeze(-1)], dim=-1)
-    bottom = torch.zeros_like(top[..., :1, :])
-    bottom = torch.cat([bottom[..., :n], torch.ones_like(bottom[..., n:])], dim=-1)
+    bottom = top[..., :1, :] * 0.0
+    bottom = torch.cat([bottom[..., :n], bottom[..., n:] + 1.0], dim=-1)
     return torch.cat([top, bottom], dim=-2)
 
 
@@ -398,60 +398,29 @@ def exp_log_functions(
 
 
 # --------------------------------------------------------------------------------------------------
-# Backend switch. The process default is _BACKEND["default"] (torchlie.set_backend); torchlie.use_backend
-# overrides it in its own thread or asyncio task only, through a ContextVar (None: no override). Both hold
-# one of the two states below, so eagerly cpp_ops reads the effective one with a ContextVar.get() and an
-# ``or``. Dynamo cannot trace a ContextVar: under torch.compile the override is read once, when the
-# function is traced (torch.compiler.assume_constant_result, not guarded), and the default through the
-# dict (guarded: set_backend recompiles).
+# Backend switch (set by torchlie._cpp.set_backend)
 # --------------------------------------------------------------------------------------------------
-import contextvars  # noqa: E402
-
-BACKEND_PYTHON = {"cpp": False, "cuda": False}
-BACKEND_CPP = {"cpp": True, "cuda": False}  # "cuda": set by torchlie._cpp when CUDA kernels are loaded
-_BACKEND = {"default": BACKEND_PYTHON}
-_BACKEND_OVERRIDE: contextvars.ContextVar = contextvars.ContextVar("torchlie_backend", default=None)
+_BACKEND = {"cpp": False, "cuda": False}
 CPP_OPS: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.default, filled by _cpp
 CPP_EAGER: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.default._op
-_override = _BACKEND_OVERRIDE.get
-_is_compiling = torch.compiler.is_compiling
 _peek_functorch = torch._C._functorch.peek_interpreter_stack
 from torch.autograd import forward_ad as _forward_ad  # noqa: E402
-
-
-def backend_state() -> Dict[str, bool]:
-    """The effective backend of this thread / task: ``use_backend``'s if inside one, else the default."""
-    return _BACKEND_OVERRIDE.get() or _BACKEND["default"]
-
-
-@torch.compiler.assume_constant_result
-def _traced_override():
-    """Under torch.compile: use_backend's override when the function is traced (None, True for "cpp",
-    False for "python")."""
-    state = _BACKEND_OVERRIDE.get()
-    return None if state is None else state["cpp"]
 
 
 def cpp_ops(x: Tensor):
     """The table of C++ ops that exp/log of ``x`` call, or None for the Python Functions.
 
-    None unless the effective backend (:func:`backend_state`) is "cpp" and the device has kernels; None
-    also under forward-mode AD and torch.func transforms (the C++ ops have reverse-mode derivatives only;
-    the Python Functions have jvp and vmap rules). Eagerly the table holds the ops' C++ entry points
-    (``OpOverload._op``, one Python call less); under torch.compile the ``OpOverload``s, which Dynamo
-    traces.
+    None unless the backend is "cpp" and the device has kernels; None also under forward-mode AD and
+    torch.func transforms (the C++ ops have reverse-mode derivatives only; the Python Functions have
+    jvp and vmap rules). Eagerly the table holds the ops' C++ entry points (``OpOverload._op``, one
+    Python call less); under torch.compile the ``OpOverload``s, which Dynamo traces.
     """
-    if _is_compiling():
-        cpp = _traced_override()
-        state = _BACKEND["default"] if cpp is None else BACKEND_CPP if cpp else BACKEND_PYTHON
-        if state["cpp"] and (x.is_cpu or (x.is_cuda and state["cuda"])):
-            return CPP_OPS
+    if not _BACKEND["cpp"]:
         return None
-    state = _override() or _BACKEND["default"]
-    if not state["cpp"]:
+    if not (x.is_cpu or (x.is_cuda and _BACKEND["cuda"])):
         return None
-    if not (x.is_cpu or (x.is_cuda and state["cuda"])):
-        return None
+    if torch.compiler.is_compiling():
+        return CPP_OPS
     if _forward_ad._current_level >= 0 or _peek_functorch() is not None:
         return None
     return CPP_EAGER
@@ -510,7 +479,7 @@ def check_shape(fn: str, x: Tensor, trailing: Tuple[int, ...], arg: str = "input
 def prep_matrix(fn: str, X: Tensor, shape: Tuple[int, int], arg: str, check, what: str) -> Tensor:
     """Validate a group-element argument (shape, dtype and, under ``set_checks(True)``, membership)."""
     check_shape(fn, X, shape, arg)
-    if get_checks():
+    if get_checks() and X.device.type != "meta":  # meta tensors carry no data to check
         ok = check(X)
         if not bool(ok.all()):
             bad = torch.nonzero(~ok.reshape(-1)).flatten().tolist()[:10]
@@ -518,25 +487,46 @@ def prep_matrix(fn: str, X: Tensor, shape: Tuple[int, int], arg: str, check, wha
     return upcast(X)
 
 
-def identity_matrix(n: int, batch, dtype, device) -> Tensor:
+def identity_matrix(fn: str, n: int, batch, dtype, device) -> Tensor:
     shape = batch_args(batch)
-    dtype = default_dtype(dtype)
-    if dtype not in _FLOATS:
-        raise TypeError(f"torchlie: identity needs a real floating dtype, got {dtype}")
+    dtype = float_dtype(fn, dtype)
     eye = torch.eye(n, dtype=dtype, device=device)
     return eye.expand(*shape, n, n).clone()
 
 
-def geodesic(plus, minus, X1: Tensor, X2: Tensor, t) -> Tensor:
-    """X1·exp(t·minus(X2, X1)), ``t`` a float or a tensor broadcasting with the batch."""
+def geodesic(fn: str, plus, minus, X1: Tensor, X2: Tensor, t) -> Tensor:
+    """X1·exp(t·minus(X2, X1)).
+
+    ``t``: a float, or a real tensor that broadcasts with the batch shape of X1 and X2 like any torch
+    operand (dims aligned from the right), and the result's batch shape is the broadcast one: ``(N,)`` for
+    a batch ``(N,)`` gives one point per element; ``(T, 1, …, 1)`` gives T points on each geodesic (a path),
+    so a ``(N, 1)`` t against a batch ``(N,)`` gives N × N points. Shapes that do not broadcast: ValueError.
+    """
+    if isinstance(t, torch.Tensor):
+        if t.device != X1.device:
+            raise ValueError(f"torchlie.{fn}: t is on {t.device}, the group elements on {X1.device}")
+        if not (t.is_floating_point() or t.dtype in (torch.int8, torch.int16, torch.int32, torch.int64, torch.uint8)):
+            raise TypeError(f"torchlie.{fn}: t must be real, got {t.dtype}")
+    elif not isinstance(t, (int, float)) or isinstance(t, bool):
+        raise TypeError(f"torchlie.{fn}: t must be a float or a tensor, got {type(t).__name__}")
     d = minus(X2, X1)
     t = torch.as_tensor(t, dtype=d.dtype, device=d.device)
+    batch = d.shape[:-1]
+    if t.shape != batch:
+        broadcast_batch(fn, batch, t.shape)
     return plus(X1, t[..., None] * d)
 
 
-def same_dtype(fn: str, *xs: Tensor) -> None:
-    if len({x.dtype for x in xs}) > 1:
-        raise TypeError(f"torchlie.{fn}: inputs must have one dtype, got {', '.join(str(x.dtype) for x in xs)}")
+def check_pair(fn: str, x: Tensor, y: Tensor, x_event_dims: int, y_event_dims: int) -> None:
+    """Two inputs of one function: the same dtype (TypeError) and device (ValueError), and batch shapes
+    (all but the last ``*_event_dims`` dims) that broadcast (ValueError); each error names ``fn``."""
+    if x.dtype != y.dtype:
+        raise TypeError(f"torchlie.{fn}: inputs must have one dtype, got {x.dtype} and {y.dtype}")
+    if x.device != y.device:
+        raise ValueError(f"torchlie.{fn}: inputs must be on one device, got {x.device} and {y.device}")
+    bx, by = x.shape[: x.dim() - x_event_dims], y.shape[: y.dim() - y_event_dims]
+    if bx != by:
+        broadcast_batch(fn, bx, by)
 
 
 def broadcast_batch(fn: str, *shapes: torch.Size) -> torch.Size:
@@ -562,5 +552,11 @@ def batch_args(batch) -> Tuple[int, ...]:
     return tuple(int(b) for b in batch)
 
 
-def default_dtype(dtype):
-    return torch.get_default_dtype() if dtype is None else dtype
+def float_dtype(fn: str, dtype) -> torch.dtype:
+    """``dtype`` (default: torch's default dtype) for the constructors; TypeError unless a real float."""
+    dtype = torch.get_default_dtype() if dtype is None else dtype
+    if dtype not in _FLOAT_SET:
+        raise TypeError(
+            f"torchlie.{fn}: dtype must be a real floating dtype (float16, bfloat16, float32, float64), got {dtype}"
+        )
+    return dtype

@@ -492,6 +492,16 @@ def solve_ik(
     """
     fk = chain_or_fk if isinstance(chain_or_fk, ForwardKinematics) else ForwardKinematics(chain_or_fk)
     dtype, device = fk.screws.dtype, fk.screws.device
+    _c.check_shape("kinematics.solve_ik", T_target, (4, 4), "T_target")
+    if isinstance(num_retries, bool) or not isinstance(num_retries, int) or num_retries < 1:
+        raise ValueError(f"torchlie.kinematics.solve_ik: num_retries must be an int ≥ 1, got {num_retries!r}")
+    if q0 is not None:
+        _c.check_shape("kinematics.solve_ik", q0, (fk.n_joints,), "q0")
+        if q0.shape[:-1] not in (T_target.shape[:-2], torch.Size()):
+            raise ValueError(
+                f"torchlie.kinematics.solve_ik: q0 must have shape (n_joints,) = ({fk.n_joints},) or the"
+                f" targets' batch shape {tuple(T_target.shape[:-2])} + ({fk.n_joints},), got {tuple(q0.shape)}"
+            )
     batch = T_target.shape[:-2]
     Tt_all = T_target.to(dtype=dtype, device=device).reshape(-1, 4, 4)
     N, R, n = Tt_all.shape[0], num_retries, fk.n_joints

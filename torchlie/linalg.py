@@ -312,6 +312,8 @@ def logm(A: Tensor, check: bool = False) -> Tensor:
     derivative of the principal logarithm (exact, any order).
     """
     X = _prep("logm", A)
+    if X.shape[-1] == 0:  # the logarithm of the empty matrix is the empty matrix
+        return A.clone()
     if check:
         bad = _negative_axis_indices(X)
         if bad:
@@ -333,7 +335,10 @@ def logm_series(A: Tensor, terms: int = 60) -> Tensor:
     if terms < 1:
         raise ValueError(f"torchlie.linalg.logm_series: terms must be ≥ 1, got {terms}")
     D = X - _eye_like(X)
-    radius = torch.linalg.matrix_norm(D.detach(), ord=2) if D.numel() else D.new_zeros(D.shape[:-2]).real
+    # non-finite elements get NaN (the SVD of the norm would raise on them)
+    finite = torch.isfinite(D).all(-1).all(-1)
+    D_finite = torch.where(finite[..., None, None], D.detach(), torch.zeros_like(D.detach()))
+    radius = torch.linalg.matrix_norm(D_finite, ord=2) if D.numel() else D.new_zeros(D.shape[:-2]).real
     bad = torch.nonzero(~(radius < 1).reshape(-1)).flatten().tolist()
     if bad:
         raise ValueError(
@@ -345,5 +350,6 @@ def logm_series(A: Tensor, terms: int = 60) -> Tensor:
     for k in range(1, terms + 1):
         out = out + ((-1.0) ** (k + 1) / k) * P
         P = P @ D
+    out = out * (1.0 + _c.nonfinite(D, 2))  # NaN (value and gradient) where D is not finite
     return out.to(A.dtype)
 

@@ -125,15 +125,19 @@ def _reduce(x: Tensor, reduction: str, fn: str) -> Tensor:
 
 def rotation_angle(R: Tensor) -> Tensor:
     """``(..., 3, 3) -> (...)``: the rotation angle |log R| ∈ [0, π], with gradient 0 at the identity."""
+    _c.check_shape("nn.rotation_angle", R, (3, 3), "R")
     w = so3.log(R)
     s = (w * w).sum(-1)
-    pos = s > 0
+    pos = s != 0  # s ≥ 0; NaN takes the sqrt branch and stays NaN
     # safe where: sqrt's derivative is infinite at 0, so the discarded branch must not see s = 0
     return torch.where(pos, torch.sqrt(torch.where(pos, s, torch.ones_like(s))), torch.zeros_like(s))
 
 
 def geodesic_loss(R_pred: Tensor, R_true: Tensor, reduction: str = "mean") -> Tensor:
     """Angle of R_predᵀ·R_true in radians; ``(..., 3, 3), (..., 3, 3) ->`` scalar or ``(...)``."""
+    _c.check_shape("nn.geodesic_loss", R_pred, (3, 3), "R_pred")
+    _c.check_shape("nn.geodesic_loss", R_true, (3, 3), "R_true")
+    _c.check_pair("nn.geodesic_loss", R_pred, R_true, 2, 2)
     return _reduce(rotation_angle(so3.compose(so3.inverse(R_pred), R_true)), reduction, "geodesic_loss")
 
 
@@ -141,7 +145,7 @@ def chordal_loss(R_pred: Tensor, R_true: Tensor, reduction: str = "mean") -> Ten
     """‖R_pred − R_true‖²_F; ``(..., 3, 3), (..., 3, 3) ->`` scalar or ``(...)``."""
     _c.check_shape("nn.chordal_loss", R_pred, (3, 3), "R_pred")
     _c.check_shape("nn.chordal_loss", R_true, (3, 3), "R_true")
-    _c.broadcast_batch("nn.chordal_loss", R_pred.shape[:-2], R_true.shape[:-2])
+    _c.check_pair("nn.chordal_loss", R_pred, R_true, 2, 2)
     return _reduce((R_pred - R_true).pow(2).sum((-1, -2)), reduction, "chordal_loss")
 
 
@@ -150,6 +154,9 @@ def se3_loss(T_pred: Tensor, T_true: Tensor, weights: Optional[Tensor] = None, r
 
     ``weights``: ``(6,)`` (or broadcasting with ``(..., 6)``) for the [ρ, φ] components; default ones.
     """
+    _c.check_shape("nn.se3_loss", T_pred, (4, 4), "T_pred")
+    _c.check_shape("nn.se3_loss", T_true, (4, 4), "T_true")
+    _c.check_pair("nn.se3_loss", T_pred, T_true, 2, 2)
     xi = se3.minus(T_true, T_pred)
     if weights is not None:
         xi = xi * torch.as_tensor(weights, dtype=xi.dtype, device=xi.device)

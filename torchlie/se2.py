@@ -241,8 +241,7 @@ def compose(T1: Tensor, T2: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 3, 3) -> (..., 3, 3)``: T1·T2, batch dims broadcast."""
     A = _prep_top("compose", T1, "T1")
     B = _prep_top("compose", T2, "T2")
-    _c.same_dtype("se2.compose", T1, T2)
-    _c.broadcast_batch("se2.compose", T1.shape[:-2], T2.shape[:-2])
+    _c.check_pair("se2.compose", T1, T2, 2, 2)
     return _c.rigid_compose(A, B).to(T1.dtype)
 
 
@@ -256,8 +255,7 @@ def act(T: Tensor, p: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 2) -> (..., 2)``: R·p + t, batch dims broadcast."""
     A = _prep_top("act", T)
     _c.check_shape("se2.act", p, (2,), "p")
-    _c.same_dtype("se2.act", T, p)
-    _c.broadcast_batch("se2.act", T.shape[:-2], p.shape[:-1])
+    _c.check_pair("se2.act", T, p, 2, 1)
     return _c.rigid_act(A, _c.poison(_c.upcast(p), 1)).to(p.dtype)
 
 
@@ -272,7 +270,7 @@ def plus(T: Tensor, delta: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 3) -> (..., 3, 3)``: T·exp(δ)."""
     _prep_matrix("plus", T, "T")
     _prep_tangent("plus", delta)
-    _c.broadcast_batch("se2.plus", T.shape[:-2], delta.shape[:-1])
+    _c.check_pair("se2.plus", T, delta, 2, 1)
     return compose(T, exp(delta))
 
 
@@ -280,7 +278,7 @@ def minus(T2: Tensor, T1: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 3, 3) -> (..., 3)``: log(T1⁻¹·T2)."""
     _prep_matrix("minus", T2, "T2")
     _prep_matrix("minus", T1, "T1")
-    _c.broadcast_batch("se2.minus", T2.shape[:-2], T1.shape[:-2])
+    _c.check_pair("se2.minus", T2, T1, 2, 2)
     return log(compose(inverse(T1), T2))
 
 
@@ -288,19 +286,19 @@ def interpolate(T1: Tensor, T2: Tensor, t) -> Tensor:
     """Geodesic T1·exp(t·log(T1⁻¹T2)); ``t`` is a float or a tensor broadcasting with the batch."""
     _prep_matrix("interpolate", T1, "T1")
     _prep_matrix("interpolate", T2, "T2")
-    _c.broadcast_batch("se2.interpolate", T1.shape[:-2], T2.shape[:-2])
-    return _c.geodesic(plus, minus, T1, T2, t)
+    _c.check_pair("se2.interpolate", T1, T2, 2, 2)
+    return _c.geodesic("se2.interpolate", plus, minus, T1, T2, t)
 
 
 def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor:
     """``identity(*batch) -> (*batch, 3, 3)``."""
-    return _c.identity_matrix(3, batch, dtype, device)
+    return _c.identity_matrix("se2.identity", 3, batch, dtype, device)
 
 
 def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device=None) -> Tensor:
     """``rand(*batch) -> (*batch, 3, 3)``: uniform rotation angle, standard-normal translation."""
     shape = _c.batch_args(batch)
-    dtype = _c.default_dtype(dtype)
+    dtype = _c.float_dtype("se2.rand", dtype)
     R = so2.rand(*shape, generator=generator, dtype=dtype, device=device)
     t = torch.randn(*shape, 2, generator=generator, dtype=dtype, device=device)
     return _c.homogeneous(R, t)

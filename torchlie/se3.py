@@ -276,8 +276,7 @@ def compose(T1: Tensor, T2: Tensor) -> Tensor:
     """``(..., 4, 4), (..., 4, 4) -> (..., 4, 4)``: T1·T2, batch dims broadcast."""
     A = _prep_top("compose", T1, "T1")
     B = _prep_top("compose", T2, "T2")
-    _c.same_dtype("se3.compose", T1, T2)
-    _c.broadcast_batch("se3.compose", T1.shape[:-2], T2.shape[:-2])
+    _c.check_pair("se3.compose", T1, T2, 2, 2)
     return _c.rigid_compose(A, B).to(T1.dtype)
 
 
@@ -291,8 +290,7 @@ def act(T: Tensor, p: Tensor) -> Tensor:
     """``(..., 4, 4), (..., 3) -> (..., 3)``: R·p + t, batch dims broadcast."""
     A = _prep_top("act", T)
     _c.check_shape("se3.act", p, (3,), "p")
-    _c.same_dtype("se3.act", T, p)
-    _c.broadcast_batch("se3.act", T.shape[:-2], p.shape[:-1])
+    _c.check_pair("se3.act", T, p, 2, 1)
     return _c.rigid_act(A, _c.poison(_c.upcast(p), 1)).to(p.dtype)
 
 
@@ -306,7 +304,7 @@ def plus(T: Tensor, delta: Tensor) -> Tensor:
     """``(..., 4, 4), (..., 6) -> (..., 4, 4)``: T·exp(δ)."""
     _prep_matrix("plus", T, "T")
     _prep_tangent("plus", delta)
-    _c.broadcast_batch("se3.plus", T.shape[:-2], delta.shape[:-1])
+    _c.check_pair("se3.plus", T, delta, 2, 1)
     return compose(T, exp(delta))
 
 
@@ -314,7 +312,7 @@ def minus(T2: Tensor, T1: Tensor) -> Tensor:
     """``(..., 4, 4), (..., 4, 4) -> (..., 6)``: log(T1⁻¹·T2), so plus(T1, minus(T2, T1)) = T2."""
     _prep_matrix("minus", T2, "T2")
     _prep_matrix("minus", T1, "T1")
-    _c.broadcast_batch("se3.minus", T2.shape[:-2], T1.shape[:-2])
+    _c.check_pair("se3.minus", T2, T1, 2, 2)
     return log(compose(inverse(T1), T2))
 
 
@@ -322,19 +320,19 @@ def interpolate(T1: Tensor, T2: Tensor, t) -> Tensor:
     """Geodesic T1·exp(t·log(T1⁻¹T2)); ``t`` is a float or a tensor broadcasting with the batch."""
     _prep_matrix("interpolate", T1, "T1")
     _prep_matrix("interpolate", T2, "T2")
-    _c.broadcast_batch("se3.interpolate", T1.shape[:-2], T2.shape[:-2])
-    return _c.geodesic(plus, minus, T1, T2, t)
+    _c.check_pair("se3.interpolate", T1, T2, 2, 2)
+    return _c.geodesic("se3.interpolate", plus, minus, T1, T2, t)
 
 
 def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor:
     """``identity(*batch) -> (*batch, 4, 4)``."""
-    return _c.identity_matrix(4, batch, dtype, device)
+    return _c.identity_matrix("se3.identity", 4, batch, dtype, device)
 
 
 def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device=None) -> Tensor:
     """``rand(*batch) -> (*batch, 4, 4)``: Haar-uniform rotation, standard-normal translation."""
     shape = _c.batch_args(batch)
-    dtype = _c.default_dtype(dtype)
+    dtype = _c.float_dtype("se3.rand", dtype)
     R = so3.rand(*shape, generator=generator, dtype=dtype, device=device)
     t = torch.randn(*shape, 3, generator=generator, dtype=dtype, device=device)
     return _c.homogeneous(R, t)

@@ -135,8 +135,7 @@ def compose(R1: Tensor, R2: Tensor) -> Tensor:
     """``(..., 2, 2), (..., 2, 2) -> (..., 2, 2)``: R1·R2, batch dims broadcast."""
     A = _prep_matrix("compose", R1, "R1")
     B = _prep_matrix("compose", R2, "R2")
-    _c.same_dtype("so2.compose", R1, R2)
-    _c.broadcast_batch("so2.compose", R1.shape[:-2], R2.shape[:-2])
+    _c.check_pair("so2.compose", R1, R2, 2, 2)
     return (_c.poison(A, 2) @ _c.poison(B, 2)).to(R1.dtype)
 
 
@@ -150,8 +149,7 @@ def act(R: Tensor, p: Tensor) -> Tensor:
     """``(..., 2, 2), (..., 2) -> (..., 2)``: R·p, batch dims broadcast."""
     A = _prep_matrix("act", R)
     _c.check_shape("so2.act", p, (2,), "p")
-    _c.same_dtype("so2.act", R, p)
-    _c.broadcast_batch("so2.act", R.shape[:-2], p.shape[:-1])
+    _c.check_pair("so2.act", R, p, 2, 1)
     return mv(_c.poison(A, 2), _c.poison(_c.upcast(p), 1)).to(p.dtype)
 
 
@@ -165,7 +163,7 @@ def plus(R: Tensor, delta: Tensor) -> Tensor:
     """``(..., 2, 2), (..., 1) -> (..., 2, 2)``: R·exp(δ)."""
     _prep_matrix("plus", R, "R")
     _prep_tangent("plus", delta)
-    _c.broadcast_batch("so2.plus", R.shape[:-2], delta.shape[:-1])
+    _c.check_pair("so2.plus", R, delta, 2, 1)
     return compose(R, exp(delta))
 
 
@@ -173,7 +171,7 @@ def minus(R2: Tensor, R1: Tensor) -> Tensor:
     """``(..., 2, 2), (..., 2, 2) -> (..., 1)``: log(R1ᵀ·R2)."""
     _prep_matrix("minus", R2, "R2")
     _prep_matrix("minus", R1, "R1")
-    _c.broadcast_batch("so2.minus", R2.shape[:-2], R1.shape[:-2])
+    _c.check_pair("so2.minus", R2, R1, 2, 2)
     return log(compose(inverse(R1), R2))
 
 
@@ -181,19 +179,19 @@ def interpolate(R1: Tensor, R2: Tensor, t) -> Tensor:
     """Geodesic R1·exp(t·log(R1ᵀR2)); ``t`` is a float or a tensor broadcasting with the batch."""
     _prep_matrix("interpolate", R1, "R1")
     _prep_matrix("interpolate", R2, "R2")
-    _c.broadcast_batch("so2.interpolate", R1.shape[:-2], R2.shape[:-2])
-    return _c.geodesic(plus, minus, R1, R2, t)
+    _c.check_pair("so2.interpolate", R1, R2, 2, 2)
+    return _c.geodesic("so2.interpolate", plus, minus, R1, R2, t)
 
 
 def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor:
     """``identity(*batch) -> (*batch, 2, 2)``."""
-    return _c.identity_matrix(2, batch, dtype, device)
+    return _c.identity_matrix("so2.identity", 2, batch, dtype, device)
 
 
 def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device=None) -> Tensor:
     """``rand(*batch) -> (*batch, 2, 2)``: uniform angle in [−π, π)."""
     shape = _c.batch_args(batch)
-    dtype = _c.default_dtype(dtype)
+    dtype = _c.float_dtype("so2.rand", dtype)
     u = torch.rand(*shape, 1, generator=generator, dtype=dtype, device=device)
     return _exp_impl((2.0 * _c.upcast(u) - 1.0) * math.pi).to(dtype)
 

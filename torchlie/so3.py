@@ -48,6 +48,20 @@ def _exp_impl(omega: Tensor) -> Tensor:
     return cos * eye + A[..., None, None] * skew3(omega) + B[..., None, None] * (omega[..., :, None] * omega[..., None, :])
 
 
+def _pick(x: Tensor, k: Tensor, dim: int) -> Tensor:
+    """Entry ``k`` of ``x`` along ``dim`` (removed), ``k`` an integer tensor broadcasting with the rest.
+
+    A ``torch.where`` chain rather than a gather: ``take_along_dim`` guards on the batch size under
+    ``torch.compile(dynamic=True)`` and ``torch.export`` (one graph per size). The values and gradients are
+    those of the gather, and an unpicked entry, even NaN, never reaches the result or its gradient.
+    """
+    items = x.unbind(dim)
+    out = items[-1]
+    for i in range(len(items) - 2, -1, -1):
+        out = torch.where(k == i, items[i], out)
+    return out
+
+
 def _log_impl(R: Tensor) -> Tensor:
     """Principal logarithm, |ω| ≤ π, accurate at every angle including θ = π.
 
@@ -69,8 +83,8 @@ def _log_impl(R: Tensor) -> Tensor:
     omega_generic = v / (2.0 * A[..., None])
     # near-π branch: column k of S − cos·I with the largest diagonal entry is (1 − cos)·n_k·n
     S = 0.5 * (R + R.mT) - cos[..., None, None] * torch.eye(3, dtype=R.dtype, device=R.device)
-    k = S.diagonal(dim1=-2, dim2=-1).argmax(-1, keepdim=True)
-    col = torch.take_along_dim(S, k[..., None, :], dim=-1).squeeze(-1)
+    k = S.diagonal(dim1=-2, dim2=-1).argmax(-1)
+    col = _pick(S, k[..., None], -1)
     norm = torch.linalg.vector_norm(col, dim=-1, keepdim=True)
     norm = torch.where(near_pi[..., None], norm, torch.ones_like(norm))  # safe where
     n = col / norm
@@ -151,6 +165,10 @@ def _prep_tangent(fn: str, omega: Tensor) -> Tensor:
     return _c.upcast(omega)
 
 
+def _prep_jac(fn: str, omega: Tensor) -> Tensor:
+    return _c.poison(_prep_tangent(fn, omega), 1)
+
+
 def _prep_matrix(fn: str, R: Tensor, arg: str = "R") -> Tensor:
     return _c.prep_matrix("so3." + fn, R, (3, 3), arg, check, "a rotation matrix")
 
@@ -165,10 +183,6 @@ def vee(M: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3)``: inverse of :func:`hat`, applied to the skew part ½(M − Mᵀ)."""
     _c.check_shape("so3.vee", M, (3, 3), "M")
     return 0.5 * wedge3(_c.poison(M, 2))
-def _prep_jac(fn: str, omega: Tensor) -> Tensor:
-    return _c.poison(_prep_tangent(fn, omega), 1)
-
-
 
 
 def jac_right(omega: Tensor) -> Tensor:
@@ -230,8 +244,7 @@ def compose(R1: Tensor, R2: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 3, 3) -> (..., 3, 3)``: R1·R2, batch dims broadcast."""
     A = _prep_matrix("compose", R1, "R1")
     B = _prep_matrix("compose", R2, "R2")
-    _c.same_dtype("so3.compose", R1, R2)
-    _c.broadcast_batch("so3.compose", R1.shape[:-2], R2.shape[:-2])
+    _c.check_pair("so3.compose", R1, R2, 2, 2)
     return (_c.poison(A, 2) @ _c.poison(B, 2)).to(R1.dtype)
 
 
@@ -245,8 +258,7 @@ def act(R: Tensor, p: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 3) -> (..., 3)``: R·p, batch dims broadcast."""
     A = _prep_matrix("act", R)
     _c.check_shape("so3.act", p, (3,), "p")
-    _c.same_dtype("so3.act", R, p)
-    _c.broadcast_batch("so3.act", R.shape[:-2], p.shape[:-1])
+    _c.check_pair("so3.act", R, p, 2, 1)
     return mv(_c.poison(A, 2), _c.poison(_c.upcast(p), 1)).to(p.dtype)
 
 
@@ -260,7 +272,7 @@ def plus(R: Tensor, delta: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 3) -> (..., 3, 3)``: R·exp(δ)."""
     _prep_matrix("plus", R, "R")
     _prep_tangent("plus", delta)
-    _c.broadcast_batch("so3.plus", R.shape[:-2], delta.shape[:-1])
+    _c.check_pair("so3.plus", R, delta, 2, 1)
     return compose(R, exp(delta))
 
 
@@ -268,7 +280,7 @@ def minus(R2: Tensor, R1: Tensor) -> Tensor:
     """``(..., 3, 3), (..., 3, 3) -> (..., 3)``: log(R1ᵀ·R2), so plus(R1, minus(R2, R1)) = R2."""
     _prep_matrix("minus", R2, "R2")
     _prep_matrix("minus", R1, "R1")
-    _c.broadcast_batch("so3.minus", R2.shape[:-2], R1.shape[:-2])
+    _c.check_pair("so3.minus", R2, R1, 2, 2)
     return log(compose(inverse(R1), R2))
 
 
@@ -276,19 +288,19 @@ def interpolate(R1: Tensor, R2: Tensor, t) -> Tensor:
     """Geodesic R1·exp(t·log(R1ᵀR2)); ``t`` is a float or a tensor broadcasting with the batch."""
     _prep_matrix("interpolate", R1, "R1")
     _prep_matrix("interpolate", R2, "R2")
-    _c.broadcast_batch("so3.interpolate", R1.shape[:-2], R2.shape[:-2])
-    return _c.geodesic(plus, minus, R1, R2, t)
+    _c.check_pair("so3.interpolate", R1, R2, 2, 2)
+    return _c.geodesic("so3.interpolate", plus, minus, R1, R2, t)
 
 
 def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor:
     """``identity(*batch) -> (*batch, 3, 3)``."""
-    return _c.identity_matrix(3, batch, dtype, device)
+    return _c.identity_matrix("so3.identity", 3, batch, dtype, device)
 
 
 def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device=None) -> Tensor:
     """``rand(*batch) -> (*batch, 3, 3)``: Haar-uniform rotations (normalised Gaussian quaternions)."""
     shape = _c.batch_args(batch)
-    q = torch.randn(*shape, 4, generator=generator, dtype=_c.default_dtype(dtype), device=device)
+    q = torch.randn(*shape, 4, generator=generator, dtype=_c.float_dtype("so3.rand", dtype), device=device)
     return from_quaternion(q)
 
 
@@ -373,9 +385,9 @@ def to_quaternion(R: Tensor) -> Tensor:
         ],
         -2,
     )  # (..., 4 candidates, 4 components)
-    k = t.argmax(-1, keepdim=True)
-    q = torch.take_along_dim(cands, k[..., None], dim=-2).squeeze(-2)
-    tk = torch.take_along_dim(t, k, dim=-1).clamp_min(0.25)  # the pivot is ≥ 1 on the group
+    k = t.argmax(-1)
+    q = _pick(cands, k[..., None], -2)
+    tk = _pick(t, k, -1)[..., None].clamp_min(0.25)  # the pivot is ≥ 1 on the group
     q = q * (0.5 / torch.sqrt(tk))
     q = torch.where(q[..., :1] < 0, -q, q)
     return q.to(R.dtype)
