@@ -398,29 +398,60 @@ def exp_log_functions(
 
 
 # --------------------------------------------------------------------------------------------------
-# Backend switch (set by torchlie._cpp.set_backend)
+# Backend switch. The process default is _BACKEND["default"] (torchlie.set_backend); torchlie.use_backend
+# overrides it in its own thread or asyncio task only, through a ContextVar (None: no override). Both hold
+# one of the two states below, so eagerly cpp_ops reads the effective one with a ContextVar.get() and an
+# ``or``. Dynamo cannot trace a ContextVar: under torch.compile the override is read once, when the
+# function is traced (torch.compiler.assume_constant_result, not guarded), and the default through the
+# dict (guarded: set_backend recompiles).
 # --------------------------------------------------------------------------------------------------
-_BACKEND = {"cpp": False, "cuda": False}
+import contextvars  # noqa: E402
+
+BACKEND_PYTHON = {"cpp": False, "cuda": False}
+BACKEND_CPP = {"cpp": True, "cuda": False}  # "cuda": set by torchlie._cpp when CUDA kernels are loaded
+_BACKEND = {"default": BACKEND_PYTHON}
+_BACKEND_OVERRIDE: contextvars.ContextVar = contextvars.ContextVar("torchlie_backend", default=None)
 CPP_OPS: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.default, filled by _cpp
 CPP_EAGER: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.default._op
+_override = _BACKEND_OVERRIDE.get
+_is_compiling = torch.compiler.is_compiling
 _peek_functorch = torch._C._functorch.peek_interpreter_stack
 from torch.autograd import forward_ad as _forward_ad  # noqa: E402
+
+
+def backend_state() -> Dict[str, bool]:
+    """The effective backend of this thread / task: ``use_backend``'s if inside one, else the default."""
+    return _BACKEND_OVERRIDE.get() or _BACKEND["default"]
+
+
+@torch.compiler.assume_constant_result
+def _traced_override():
+    """Under torch.compile: use_backend's override when the function is traced (None, True for "cpp",
+    False for "python")."""
+    state = _BACKEND_OVERRIDE.get()
+    return None if state is None else state["cpp"]
 
 
 def cpp_ops(x: Tensor):
     """The table of C++ ops that exp/log of ``x`` call, or None for the Python Functions.
 
-    None unless the backend is "cpp" and the device has kernels; None also under forward-mode AD and
-    torch.func transforms (the C++ ops have reverse-mode derivatives only; the Python Functions have
-    jvp and vmap rules). Eagerly the table holds the ops' C++ entry points (``OpOverload._op``, one
-    Python call less); under torch.compile the ``OpOverload``s, which Dynamo traces.
+    None unless the effective backend (:func:`backend_state`) is "cpp" and the device has kernels; None
+    also under forward-mode AD and torch.func transforms (the C++ ops have reverse-mode derivatives only;
+    the Python Functions have jvp and vmap rules). Eagerly the table holds the ops' C++ entry points
+    (``OpOverload._op``, one Python call less); under torch.compile the ``OpOverload``s, which Dynamo
+    traces.
     """
-    if not _BACKEND["cpp"]:
+    if _is_compiling():
+        cpp = _traced_override()
+        state = _BACKEND["default"] if cpp is None else BACKEND_CPP if cpp else BACKEND_PYTHON
+        if state["cpp"] and (x.is_cpu or (x.is_cuda and state["cuda"])):
+            return CPP_OPS
         return None
-    if not (x.is_cpu or (x.is_cuda and _BACKEND["cuda"])):
+    state = _override() or _BACKEND["default"]
+    if not state["cpp"]:
         return None
-    if torch.compiler.is_compiling():
-        return CPP_OPS
+    if not (x.is_cpu or (x.is_cuda and state["cuda"])):
+        return None
     if _forward_ad._current_level >= 0 or _peek_functorch() is not None:
         return None
     return CPP_EAGER
