@@ -4,10 +4,14 @@ selection and every fallback path (no extension, failed build, stale library).
 The rest of the core suite also runs under both backends (tests/conftest.py).
 """
 
+import asyncio
+import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
+import threading
 from pathlib import Path
 
 import pytest
@@ -16,7 +20,7 @@ import torch.utils.cpp_extension
 from torch.library import opcheck
 
 import torchlie as tl
-from torchlie import _cpp
+from torchlie import _common, _cpp
 
 from helpers import GROUPS, GROUP_IDS, KINDS, THETAS, name, sample_tangent, tangent_with_angle
 
@@ -236,6 +240,102 @@ def test_backend_selection_api():
     assert isinstance(tl.cpp_status(), str)
 
 
+
+@pytest.fixture
+def selectable(monkeypatch):
+    """Both backends selectable, and the process default restored after. Only the selection is
+    exercised (no op is called), so without the C++ library "cpp" is made selectable."""
+    if not tl.cpp_available():
+        monkeypatch.setitem(_cpp._STATE, "loaded", True)
+    default = _common._BACKEND["default"]
+    yield
+    _common._BACKEND["default"] = default
+
+
+def _seen():
+    """This thread's backend, as get_backend and as the hot path (cpp_ops) see it."""
+    name = tl.get_backend()
+    assert (_common.cpp_ops(torch.zeros(3)) is not None) == (name == "cpp")
+    return name
+
+
+def test_use_backend_is_per_thread(selectable):
+    tl.set_backend("python")
+    inside, both_out = threading.Barrier(3), threading.Barrier(3)
+    a_out, default_changed = threading.Event(), threading.Event()
+    seen = {}
+
+    def worker(name, other_exits_first):
+        with tl.use_backend(name):
+            inside.wait(timeout=30)  # both blocks (and the main thread's check) overlap here
+            seen[name, "inside"] = _seen()
+            default_changed.wait(timeout=30)
+            seen[name, "after set_backend"] = _seen()  # the block's backend still wins
+            if other_exits_first:
+                a_out.wait(timeout=30)
+                seen[name, "other out"] = _seen()  # the other thread leaving changes nothing here
+        if not other_exits_first:
+            a_out.set()
+        both_out.wait(timeout=30)
+        seen[name, "out"] = _seen()
+
+    threads = [threading.Thread(target=worker, args=("cpp", False)),
+               threading.Thread(target=worker, args=("python", True))]
+    for t in threads:
+        t.start()
+    inside.wait(timeout=30)
+    seen["main", "inside"] = _seen()  # the default, untouched by either block
+    tl.set_backend("cpp")
+    default_changed.set()
+    both_out.wait(timeout=30)
+    for t in threads:
+        t.join(timeout=30)
+    assert seen == {
+        ("cpp", "inside"): "cpp", ("python", "inside"): "python", ("main", "inside"): "python",
+        ("cpp", "after set_backend"): "cpp", ("python", "after set_backend"): "python",
+        ("python", "other out"): "python", ("cpp", "out"): "cpp", ("python", "out"): "cpp",
+    }
+    assert _seen() == "cpp"
+
+
+def test_use_backend_is_per_asyncio_task(selectable):
+    tl.set_backend("python")
+    seen = []
+
+    async def task(name, entered, go):
+        with tl.use_backend(name):
+            entered.set()
+            await go.wait()  # the other task runs its block meanwhile
+            seen.append((name, _seen()))
+        seen.append((name + " out", _seen()))
+
+    async def main():
+        e1, e2, go = asyncio.Event(), asyncio.Event(), asyncio.Event()
+        t1 = asyncio.create_task(task("cpp", e1, go))
+        t2 = asyncio.create_task(task("python", e2, go))
+        await e1.wait()
+        await e2.wait()
+        seen.append(("main", _seen()))
+        go.set()
+        await asyncio.gather(t1, t2)
+
+    asyncio.run(main())
+    assert sorted(seen) == sorted([("main", "python"), ("cpp", "cpp"), ("python", "python"),
+                                   ("cpp out", "python"), ("python out", "python")])
+
+
+def test_no_ext_accepts_the_usual_boolean_spellings(monkeypatch):
+    for value, expected in (("1", True), ("TRUE", True), ("yes", True), ("On", True), ("0", False),
+                            ("false", False), ("No", False), ("off", False), ("", False), (" ", False)):
+        monkeypatch.setenv("TORCHLIE_NO_EXT", value)
+        assert _cpp.env_flag("TORCHLIE_NO_EXT") is expected, value
+    monkeypatch.setenv("TORCHLIE_NO_EXT", "maybe")
+    with pytest.warns(RuntimeWarning, match="TORCHLIE_NO_EXT='maybe'"):
+        assert _cpp.env_flag("TORCHLIE_NO_EXT") is False
+    monkeypatch.delenv("TORCHLIE_NO_EXT")
+    assert _cpp.env_flag("TORCHLIE_NO_EXT") is False
+
+
 # --------------------------------------------------------------------------------------------------
 # fallback paths, each in a fresh interpreter
 # --------------------------------------------------------------------------------------------------
@@ -249,11 +349,12 @@ _PROBE = textwrap.dedent("""
 """)
 
 
-def _run(env_extra, code=_PROBE):
+def _run(env_extra, code=_PROBE, args=()):
     env = dict(os.environ, **env_extra)
-    if "TORCHLIE_BACKEND" not in env_extra:
-        env.pop("TORCHLIE_BACKEND", None)
-    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
+    for name in ("TORCHLIE_BACKEND", "TORCHLIE_NO_EXT"):
+        if name not in env_extra:
+            env.pop(name, None)
+    p = subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
     return p.stdout, p.stderr
 
@@ -265,27 +366,129 @@ def test_no_ext_environment_variable_gives_the_python_backend():
 
 
 def test_failed_build_falls_back_with_a_warning(tmp_path):
-    # no compiler: the build fails, import still works, and the failure is remembered
+    # no compiler: the build fails, import still works, and the failure is remembered for this compiler
     env = {"TORCHLIE_BUILD_DIR": str(tmp_path), "CXX": str(tmp_path / "no-such-compiler")}
     out, err = _run(env)
     assert "BACKEND python False" in out
-    assert "C++ backend is not available" in err and "build failed" in err
-    assert list(tmp_path.glob("*/FAILED"))
-    out, err = _run(env)  # second import: no second build attempt, the same warning
-    assert "BACKEND python False" in out and "earlier build failed" in err
+    (failed,) = tmp_path.glob("*/FAILED")
+    assert "C++ backend is not available: the build failed" in err
+    assert f"{tmp_path / 'no-such-compiler'}: not found" in err  # the first error line
+    assert str(failed) in err and "python -m torchlie.build --clean" in err
+    out, err = _run(env)  # second import: no second build attempt, the same error quoted
+    assert "BACKEND python False" in out and "earlier build with this compiler failed" in err
+    assert "no-such-compiler: not found" in err and "compiling" not in err
+
+
+def test_library_that_no_longer_loads_is_rebuilt_else_falls_back_with_a_warning(tmp_path, monkeypatch):
+    # what an extension built for another torch looks like to the loader: a library that fails to load,
+    # though it is the file BUILT records. It is deleted and rebuilt; with no compiler that fails too.
+    monkeypatch.setenv("TORCHLIE_BUILD_DIR", str(tmp_path))
+    d = _cpp.build_dir()
+    (d / "build").mkdir(parents=True)
+    lib = d / "build" / "torchlie_ext.so"
+    lib.write_bytes(b"not a shared library")
+    (d / "BUILT").write_text(json.dumps({"library": "build/torchlie_ext.so", "size": lib.stat().st_size,
+                                         "sha256": _cpp._sha256(lib)}))
+    out, err = _run({"TORCHLIE_BUILD_DIR": str(tmp_path), "CXX": str(tmp_path / "no-such-compiler")})
+    assert "BACKEND python False" in out
+    assert f"{lib} does not load" in err and "rebuilding" in err
+    assert "C++ backend is not available: the build failed" in err and "python -m torchlie.build --clean" in err
+    assert not lib.exists() and not (d / "BUILT").exists()
 
 
 @needs_cpp
-def test_library_that_no_longer_loads_falls_back_with_a_warning(tmp_path, monkeypatch):
-    # what an extension built for another torch looks like to the loader: a library that fails to load
-    monkeypatch.setenv("TORCHLIE_BUILD_DIR", str(tmp_path))
-    d = _cpp._build_dir(_cpp.source_dir(), _cpp._with_cuda())
-    (d / "build").mkdir(parents=True)
-    (d / "build" / "torchlie_ext.so").write_bytes(b"not a shared library")
-    (d / "BUILT").write_text(str(d / "build" / "torchlie_ext.so") + "\n")
-    out, err = _run({"TORCHLIE_BUILD_DIR": str(tmp_path)})
-    assert "BACKEND python False" in out
-    assert "C++ backend is not available" in err
+def test_no_ext_false_keeps_the_extension_and_an_unknown_value_warns():
+    out, err = _run({"TORCHLIE_NO_EXT": "false"})
+    assert "BACKEND cpp True" in out and "Warning" not in err
+    out, err = _run({"TORCHLIE_NO_EXT": "sometimes"})
+    assert "BACKEND cpp True" in out and "TORCHLIE_NO_EXT='sometimes'" in err
+
+
+# --------------------------------------------------------------------------------------------------
+# without the library the torchlie:: ops still exist (from Python): exported and traced graphs run
+# --------------------------------------------------------------------------------------------------
+def test_python_schemas_are_the_ones_csrc_defines():
+    text = (REPO / "csrc" / "ops.cpp").read_text(encoding="utf-8")
+    defined = dict(re.findall(r'm\.def\(#grp "_(\w+)(\(.*?\) -> .*?)"\)', text))
+    assert defined == _cpp.SCHEMAS
+
+
+_FALLBACK_OPS = textwrap.dedent("""
+    import json, torch, torchlie as tl
+    from torch.library import opcheck
+    assert tl.get_backend() == "python" and not tl.cpp_available()
+    names = [f"{g}_{k}" for g in ("so2", "so3", "se2", "se3") for k in json.loads(%r)]
+    print(json.dumps({n: str(getattr(torch.ops.torchlie, n).default._schema) for n in names}))
+    w = torch.randn(4, 3, dtype=torch.float64)
+    X = tl.so3.exp(w)
+    g = torch.randn(4, 3, 3, dtype=torch.float64)
+    for op, args in (("so3_exp", (w,)), ("so3_log", (X,)), ("so3_exp_backward", (g, w)),
+                     ("so3_log_backward", (w, X, tl.so3.log(X)))):
+        args = tuple(a.clone().requires_grad_() for a in args)
+        result = opcheck(getattr(torch.ops.torchlie, op).default, args)
+        assert all(v == "SUCCESS" for v in result.values()), (op, result)
+""")
+
+
+def test_fallback_defines_the_ops_with_the_same_schemas():
+    out, err = _run({"TORCHLIE_NO_EXT": "1"}, _FALLBACK_OPS % json.dumps(list(_cpp.SCHEMAS)))
+    schemas = json.loads(out.splitlines()[-1])
+    assert len(schemas) == 4 * len(_cpp.SCHEMAS)
+    for name, schema in schemas.items():
+        group, kind = name.split("_", 1)
+        assert schema == f"torchlie::{name}{_cpp.SCHEMAS[kind]}"
+        if tl.cpp_available():  # the C++ library's, in this process
+            assert schema == str(getattr(torch.ops.torchlie, name).default._schema)
+
+
+_EXPORT = textwrap.dedent("""
+    import sys, torch, torchlie as tl
+    out = sys.argv[1]
+    assert tl.get_backend() == "cpp"
+
+    class Round(torch.nn.Module):
+        def __init__(self, g):
+            super().__init__()
+            self.g = g
+
+        def forward(self, w):
+            return self.g.log(self.g.exp(w))
+
+    ref = {}
+    for name, g, dof in (("so3", tl.so3, 3), ("se3", tl.se3, 6)):
+        w = torch.randn(5, dof, dtype=torch.float64, generator=torch.Generator().manual_seed(dof))
+        ep = torch.export.export(Round(g), (w,))
+        assert f"torchlie.{name}_exp" in ep.graph_module.code, ep.graph_module.code
+        torch.export.save(ep, f"{out}/{name}.pt2")
+        torch.jit.trace(Round(g), (w,)).save(f"{out}/{name}.jit")
+        ref[name] = (w, Round(g)(w))
+    torch.save(ref, f"{out}/ref.pt")
+""")
+
+_LOAD = textwrap.dedent("""
+    import sys, torch, torchlie as tl
+    out = sys.argv[1]
+    assert tl.get_backend() == "python" and not tl.cpp_available()
+    for name, (w, expected) in torch.load(f"{out}/ref.pt").items():
+        g = getattr(tl, name)
+        for how, module in (("export", torch.export.load(f"{out}/{name}.pt2").module()),
+                            ("jit", torch.jit.load(f"{out}/{name}.jit"))):
+            x = w.clone().requires_grad_()
+            got = module(x)
+            assert (got - expected).abs().max().item() <= 1e-12, (name, how)
+            (grad,) = torch.autograd.grad(got.pow(2).sum(), x)  # gradients flow through the Python ops
+            y = w.clone().requires_grad_()
+            (ref,) = torch.autograd.grad(g.log(g.exp(y)).pow(2).sum(), y)
+            assert (grad - ref).abs().max().item() <= 1e-12, (name, how, "grad")
+            print("OK", name, how)
+""")
+
+
+@needs_cpp
+def test_exported_and_traced_graphs_run_without_the_library(tmp_path):
+    _run({}, _EXPORT, args=[str(tmp_path)])
+    out, _ = _run({"TORCHLIE_NO_EXT": "1"}, _LOAD, args=[str(tmp_path)])
+    assert out.split() == [w for n in ("so3", "se3") for h in ("export", "jit") for w in ("OK", n, h)]
 
 
 @needs_cpp
