@@ -509,8 +509,12 @@ def _load_extension(force: bool = False, clean: bool = False) -> None:
     with _BuildLock(d, _timeout()):
         if clean:
             for entry in d.iterdir():
-                if entry.name != "lock":
-                    shutil.rmtree(entry) if entry.is_dir() and not entry.is_symlink() else entry.unlink()
+                if entry.name == "lock":
+                    continue
+                if entry.is_dir() and not entry.is_symlink():
+                    shutil.rmtree(entry)
+                else:
+                    entry.unlink()
         load_failures = []
         lib, why = _verified_library(d)
         if lib is not None:
