@@ -16,6 +16,7 @@ these pieces:
 from __future__ import annotations
 
 import math
+import sys
 from fractions import Fraction
 from typing import Callable, Dict, Sequence, Tuple
 
@@ -43,9 +44,33 @@ THRESHOLDS: Dict[torch.dtype, Dict[str, float]] = {
 }
 
 
-# assume_constant_result: under torch.compile(dynamic=True) Dynamo would otherwise turn every float read
-# from a module-level table into a symbolic graph input (and fail to lift it into nested Functions).
-@torch.compiler.assume_constant_result
+# --------------------------------------------------------------------------------------------------
+# Constants for torch.compile. Under torch.compile(dynamic=True) Dynamo turns every float read from a
+# module-level table into a symbolic graph input (and fails to lift it into nested Functions); a function
+# marked with torch.compiler.assume_constant_result is run at trace time instead and its result baked in.
+# Marking imports torch._dynamo (~1.8 s, most of ``import torchlie``), so it is done lazily: the first call
+# of a ``constant_result`` function under compile imports torchlie._constant, which marks them all. Dynamo
+# executes an import as it traces it, so the mark is in place before Dynamo looks at the function.
+# --------------------------------------------------------------------------------------------------
+CONSTANT_RESULT: list = []  # the functions torchlie._constant marks
+
+
+def constant_result(fn: Callable) -> Callable:
+    """Decorator: ``torch.compiler.assume_constant_result(fn)``, applied on the first call under compile."""
+    CONSTANT_RESULT.append(fn)
+    if "torchlie._constant" in sys.modules:  # defined after the marking
+        torch.compiler.assume_constant_result(fn)
+
+    def call(*args):
+        if torch.compiler.is_compiling():
+            from . import _constant  # noqa: F401
+        return fn(*args)
+
+    call.__name__, call.__qualname__, call.__doc__ = fn.__name__, fn.__qualname__, fn.__doc__
+    return call
+
+
+@constant_result
 def threshold(dtype: torch.dtype, key: str) -> float:
     return THRESHOLDS[dtype][key]
 
@@ -77,7 +102,7 @@ _TAYLOR: Dict[str, Tuple[float, ...]] = {
 }
 
 
-@torch.compiler.assume_constant_result
+@constant_result
 def _taylor(key: str, terms: int, derivative: bool) -> Tuple[float, ...]:
     c = _TAYLOR[key][:terms]
     return tuple(k * ck for k, ck in enumerate(c))[1:] if derivative else c
@@ -580,7 +605,14 @@ def batch_args(batch) -> Tuple[int, ...]:
     """Accept ``f(2, 3)``, ``f((2, 3))`` and ``f(torch.Size([2, 3]))``."""
     if len(batch) == 1 and isinstance(batch[0], (tuple, list, torch.Size)):
         batch = tuple(batch[0])
-    return tuple(int(b) for b in batch)
+    # a symbolic size (rand(X.shape[:-2]) under torch.compile / torch.export) stays symbolic: int() would specialise it
+    return tuple(b if isinstance(b, torch.SymInt) else int(b) for b in batch)
+
+
+def rng(generator) -> dict:
+    """``torch.rand``/``randn`` keywords: ``generator=None`` would select their generator overload, which
+    takes no symbolic sizes (``torch.compile(dynamic=True)`` of ``rand(X.shape[:-2])``), so pass it only when set."""
+    return {} if generator is None else {"generator": generator}
 
 
 def float_dtype(fn: str, dtype) -> torch.dtype:

@@ -100,9 +100,9 @@ _SOA_MIN_BATCH = 4096
 
 def _use_soa(x: Tensor, batch_numel: int) -> bool:
     return (
-        x.device.type == "cpu"
+        not torch.compiler.is_compiling()  # first: a size comparison under compile would guard on the batch
+        and x.device.type == "cpu"
         and batch_numel >= _SOA_MIN_BATCH
-        and not torch.compiler.is_compiling()
         and not torch._C._functorch.is_functorch_wrapped_tensor(x)
     )
 

@@ -76,12 +76,12 @@ def _gauss_legendre(m: int) -> Tuple[Tuple[float, ...], Tuple[float, ...]]:
 _GL = _gauss_legendre(_LOG_PADE_M)
 
 
-@torch.compiler.assume_constant_result
+@_c.constant_result
 def _pade_log_rule() -> Tuple[Tuple[float, ...], Tuple[float, ...]]:
     return _GL
 
 
-@torch.compiler.assume_constant_result
+@_c.constant_result
 def _expm_table(dtype: torch.dtype):
     real = torch.float64 if dtype in (torch.float64, torch.complex128) else torch.float32
     return tuple((m, theta, _EXPM_B[m]) for m, theta in _EXPM_THETA[real])
@@ -324,22 +324,27 @@ def logm(A: Tensor, check: bool = False) -> Tensor:
     return _logm_fn(X).to(A.dtype)
 
 
+def _divergent_indices(D: Tensor) -> list:
+    """Flat batch indices where ‖D‖₂ ≥ 1 (non-finite elements are not listed: they give NaN)."""
+    finite = torch.isfinite(D).all(-1).all(-1)  # the SVD of the norm would raise on them
+    D_finite = torch.where(finite[..., None, None], D.detach(), torch.zeros_like(D.detach()))
+    radius = torch.linalg.matrix_norm(D_finite, ord=2) if D.numel() else D.new_zeros(D.shape[:-2]).real
+    return torch.nonzero(~(radius < 1).reshape(-1)).flatten().tolist()
+
+
 def logm_series(A: Tensor, terms: int = 60) -> Tensor:
     """``(..., n, n) -> (..., n, n)``: log(A) = Σₖ₌₁ (−1)^(k+1)(A − I)ᵏ/k, ``terms`` terms (seed eq. 2).
 
     For teaching and tests: it converges only for ‖A − I‖ < 1, and slowly near 1 (the error after K
     terms is about ‖A − I‖^(K+1)/(K+1)). Raises ``ValueError`` where ‖A − I‖₂ ≥ 1. Differentiated by
-    autograd through the (polynomial) sum.
+    autograd through the (polynomial) sum. Under ``torch.compile`` and ``torch.export`` the check is skipped
+    (it reads data), and such an input gives the divergent partial sum.
     """
     X = _prep("logm_series", A)
     if terms < 1:
         raise ValueError(f"torchlie.linalg.logm_series: terms must be ≥ 1, got {terms}")
     D = X - _eye_like(X)
-    # non-finite elements get NaN (the SVD of the norm would raise on them)
-    finite = torch.isfinite(D).all(-1).all(-1)
-    D_finite = torch.where(finite[..., None, None], D.detach(), torch.zeros_like(D.detach()))
-    radius = torch.linalg.matrix_norm(D_finite, ord=2) if D.numel() else D.new_zeros(D.shape[:-2]).real
-    bad = torch.nonzero(~(radius < 1).reshape(-1)).flatten().tolist()
+    bad = [] if torch.compiler.is_compiling() else _divergent_indices(D)  # a data check: eager only
     if bad:
         raise ValueError(
             "torchlie.linalg.logm_series: the power series (eq. 2) converges only for ‖A − I‖ < 1;"

@@ -300,7 +300,7 @@ def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device
     shape = _c.batch_args(batch)
     dtype = _c.float_dtype("se2.rand", dtype)
     R = so2.rand(*shape, generator=generator, dtype=dtype, device=device)
-    t = torch.randn(*shape, 2, generator=generator, dtype=dtype, device=device)
+    t = torch.randn(*shape, 2, dtype=dtype, device=device, **_c.rng(generator))
     return _c.homogeneous(R, t)
 
 

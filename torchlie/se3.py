@@ -73,7 +73,7 @@ _Q_TERMS = (
 )
 
 
-@torch.compiler.assume_constant_result
+@_c.constant_result
 def _q_terms():
     # a constant for torch.compile (module-level floats would become symbolic inputs with dynamic=True)
     return _Q_TERMS
@@ -334,7 +334,7 @@ def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device
     shape = _c.batch_args(batch)
     dtype = _c.float_dtype("se3.rand", dtype)
     R = so3.rand(*shape, generator=generator, dtype=dtype, device=device)
-    t = torch.randn(*shape, 3, generator=generator, dtype=dtype, device=device)
+    t = torch.randn(*shape, 3, dtype=dtype, device=device, **_c.rng(generator))
     return _c.homogeneous(R, t)
 
 

@@ -192,7 +192,7 @@ def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device
     """``rand(*batch) -> (*batch, 2, 2)``: uniform angle in [−π, π)."""
     shape = _c.batch_args(batch)
     dtype = _c.float_dtype("so2.rand", dtype)
-    u = torch.rand(*shape, 1, generator=generator, dtype=dtype, device=device)
+    u = torch.rand(*shape, 1, dtype=dtype, device=device, **_c.rng(generator))
     return _exp_impl((2.0 * _c.upcast(u) - 1.0) * math.pi).to(dtype)
 
 

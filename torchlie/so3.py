@@ -300,7 +300,7 @@ def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor
 def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device=None) -> Tensor:
     """``rand(*batch) -> (*batch, 3, 3)``: Haar-uniform rotations (normalised Gaussian quaternions)."""
     shape = _c.batch_args(batch)
-    q = torch.randn(*shape, 4, generator=generator, dtype=_c.float_dtype("so3.rand", dtype), device=device)
+    q = torch.randn(*shape, 4, dtype=_c.float_dtype("so3.rand", dtype), device=device, **_c.rng(generator))
     return from_quaternion(q)
 
 
