@@ -6,6 +6,7 @@ The rest of the core suite also runs under both backends (tests/conftest.py).
 
 import asyncio
 import json
+import math
 import os
 import re
 import subprocess
@@ -67,18 +68,18 @@ def test_opcheck_every_op(g, requires_grad, batch):
 
 
 def _values_and_grads(g, xi, X, seed=3):
-    """exp, log, their gradients and a second derivative of each, as one list."""
+    """exp, log and their gradients, as one list (the first-order kernels are C++ in the C++ backend; the
+    second derivatives are the Python formulas in both, so they are checked against finite differences in
+    test_second_and_third_derivatives_against_finite_differences instead)."""
     x = xi.detach().clone().requires_grad_()
     Xr = X.detach().clone().requires_grad_()
     E, L = g.exp(x), g.log(Xr)
     gen = torch.Generator().manual_seed(seed)
     GE = torch.randn(E.shape, generator=gen, dtype=E.dtype)
     GL = torch.randn(L.shape, generator=gen, dtype=L.dtype)
-    (gx,) = torch.autograd.grad(E, x, GE, create_graph=True)
-    (gX,) = torch.autograd.grad(L, Xr, GL, create_graph=True)
-    (ggx,) = torch.autograd.grad((gx * gx).sum(), x)
-    (ggX,) = torch.autograd.grad((gX * gX).sum(), Xr)
-    return [E, L, gx, gX, ggx, ggX]
+    (gx,) = torch.autograd.grad(E, x, GE)
+    (gX,) = torch.autograd.grad(L, Xr, GL)
+    return [E, L, gx, gX]
 
 
 @needs_cpp
@@ -93,7 +94,7 @@ def test_backends_agree_on_the_angle_sweep_float64(g):
         ref = _values_and_grads(g, xi, X)
     with tl.use_backend("cpp"):
         got = _values_and_grads(g, xi, X)
-    for what, a, b in zip(["exp", "log", "exp grad", "log grad", "exp 2nd", "log 2nd"], ref, got):
+    for what, a, b in zip(["exp", "log", "exp grad", "log grad"], ref, got):
         assert torch.isfinite(b).all(), what
         scale = 1.0 + a.abs().amax().item()
         assert (a - b).abs().max().item() <= 1e-12 * scale, what
@@ -105,9 +106,9 @@ def test_backends_agree_float32(g):
     xi = torch.cat([sample_tangent(g, (64,), k, seed=2, dtype=torch.float32) for k in KINDS])
     with tl.use_backend("python"):
         X = g.exp(xi)
-        ref = _values_and_grads(g, xi, X)[:4]
+        ref = _values_and_grads(g, xi, X)
     with tl.use_backend("cpp"):
-        got = _values_and_grads(g, xi, X)[:4]
+        got = _values_and_grads(g, xi, X)
     for a, b in zip(ref, got):
         # both backends round differently in float32 (the same formulas, in another order)
         assert (a - b).abs().max().item() <= 2e-5 * (1.0 + a.abs().amax().item())
@@ -131,18 +132,23 @@ def test_gradcheck_and_gradgradcheck_through_the_ops(g):
 
 
 @needs_cpp
-def test_third_derivative_matches_python():
-    w = torch.randn(3, 3, dtype=torch.float64, generator=torch.Generator().manual_seed(5), requires_grad=True)
+@pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+def test_second_and_third_derivatives_against_finite_differences(g):
+    # the C++ ops' higher derivatives (the *_vjp ops) against numerical derivatives of their first ones, on
+    # both sides of the Taylor switch (θ² = 1) and near π
+    gen = torch.Generator().manual_seed(5)
+    xi = torch.cat([tangent_with_angle(g, (1,), t, gen) for t in (1e-3, 0.999, 1.001, 2.0, 3.0)])
+    xi = xi.requires_grad_()
+    with tl.use_backend("cpp"):
+        Y = g.exp(sample_tangent(g, (5,), "random", seed=6))
+        for f in (g.exp, lambda x: g.log(g.compose(Y, g.exp(x)))):
+            assert torch.autograd.gradgradcheck(f, (xi,))
 
-    def third(backend):
-        with tl.use_backend(backend):
-            y = tl.se3.log(tl.se3.exp(torch.cat([w, w], -1))).pow(2).sum()
-            (g1,) = torch.autograd.grad(y, w, create_graph=True)
-            (g2,) = torch.autograd.grad(g1.sum(), w, create_graph=True)
-            (g3,) = torch.autograd.grad(g2.sum(), w)
-            return g3
+            def first(x, f=f):  # third derivatives of f: second derivatives of its gradient
+                (gx,) = torch.autograd.grad((f(x) ** 2).sum(), x, create_graph=True)
+                return gx
 
-    torch.testing.assert_close(third("cpp"), third("python"), rtol=1e-11, atol=1e-11)
+            assert torch.autograd.gradgradcheck(first, (xi,), fast_mode=True)
 
 
 @needs_cpp
@@ -202,12 +208,12 @@ def test_forward_ad_and_functorch_use_the_python_functions():
     v = torch.randn(4, 3, dtype=torch.float64)
     with tl.use_backend("cpp"):
         _, jvp = torch.func.jvp(tl.so3.exp, (w,), (v,))
-        jac = torch.func.vmap(torch.func.jacfwd(tl.so3.log))(tl.so3.exp(w))
-    with tl.use_backend("python"):
-        _, jvp_ref = torch.func.jvp(tl.so3.exp, (w,), (v,))
-        jac_ref = torch.func.vmap(torch.func.jacfwd(tl.so3.log))(tl.so3.exp(w))
-    torch.testing.assert_close(jvp, jvp_ref)
-    torch.testing.assert_close(jac, jac_ref)
+        jac = torch.func.vmap(torch.func.jacfwd(lambda x: tl.so3.log(tl.so3.exp(x))))(w)
+    # independent references: the matrix exponential's own jvp; log ∘ exp is the identity for |ω| < π
+    _, jvp_ref = torch.func.jvp(lambda x: torch.linalg.matrix_exp(tl.so3.hat(x)), (w,), (v,))
+    torch.testing.assert_close(jvp, jvp_ref, rtol=0, atol=1e-13)
+    assert (w.norm(dim=-1) < math.pi).all()
+    torch.testing.assert_close(jac, torch.eye(3, dtype=torch.float64).expand(4, 3, 3), rtol=0, atol=1e-13)
 
 
 @pytest.mark.skipif(__import__("shutil").which("nvcc") is None, reason="nvcc not installed")
@@ -357,6 +363,36 @@ def _run(env_extra, code=_PROBE, args=()):
     p = subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
     return p.stdout, p.stderr
+
+
+def test_set_backend_cpp_without_the_extension_raises():
+    code = textwrap.dedent("""
+        import torchlie as tl
+        try:
+            tl.set_backend("cpp")
+        except RuntimeError as e:
+            print("RAISED", e)
+        print("BACKEND", tl.get_backend())
+    """)
+    out, _ = _run({"TORCHLIE_NO_EXT": "1"}, code)
+    assert "RAISED torchlie.set_backend('cpp'): the C++ extension is not available: TORCHLIE_NO_EXT is set" in out
+    assert "BACKEND python" in out
+
+
+def test_missing_cpp_sources_fall_back_with_a_warning(tmp_path):
+    # an installed package without its csrc/ copy (torchlie/_csrc): Python backend, and a warning that says so
+    import shutil
+
+    shutil.copytree(REPO / "torchlie", tmp_path / "torchlie", ignore=shutil.ignore_patterns("__pycache__", "_csrc"))
+    env = dict(os.environ, PYTHONPATH=str(tmp_path), TORCHLIE_BUILD_DIR=str(tmp_path / "build"))
+    for name in ("TORCHLIE_BACKEND", "TORCHLIE_NO_EXT"):
+        env.pop(name, None)
+    p = subprocess.run([sys.executable, "-c", _PROBE], cwd=tmp_path, env=env, capture_output=True, text=True,
+                       timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert "BACKEND python False" in p.stdout
+    assert "the C++ sources (csrc/) are not installed" in p.stderr
+    assert not (tmp_path / "build").exists()  # nothing was built
 
 
 def test_no_ext_environment_variable_gives_the_python_backend():
