@@ -12,9 +12,16 @@ GROUP_IDS = ["so2", "so3", "se2", "se3"]
 BATCHES = [(), (1,), (5,), (2, 3, 1)]
 KINDS = ["random", "near_identity", "near_pi"]
 
-# the angle sweep of the core issue
-THETAS = [0.0, 1e-12, 1e-8, 1e-6, 1e-4, 1e-3, 1e-2, 0.1, 1.0, 2.0, 3.0,
-          math.pi - 1e-6, math.pi - 1e-9, math.pi]
+# The angle sweep: dense on both sides of every branch switch. The Taylor branch of every coefficient is
+# θ² < 1 (torchlie._common.THRESHOLDS "small"): points through (0.1, 1) and just below and above θ = 1;
+# the SO(3) log takes its axis from the symmetric part for cos θ < −0.5 ("pi_cos"), θ > 2π/3: points just
+# on either side; then up to π, where the log ends.
+_TAYLOR_EDGE = [1.0 - 1e-3, 1.0 - 1e-9, 1.0, 1.0 + 1e-9, 1.0 + 1e-3]
+_PI_SWITCH = [2 * math.pi / 3 + d for d in (-1e-3, -1e-9, 0.0, 1e-9, 1e-3)]
+THETAS = sorted(
+    [0.0, 1e-12, 1e-8, 1e-6, 1e-4, 1e-3, 1e-2, 0.1, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 0.99]
+    + _TAYLOR_EDGE + [1.5, 2.0] + _PI_SWITCH + [2.5, 3.0, math.pi - 1e-6, math.pi - 1e-9, math.pi]
+)
 
 
 def name(g):
@@ -97,3 +104,16 @@ def jac_right_reference(g, xi):
 
 def rel_err(a, b):
     return ((a - b).abs() / b.abs().clamp_min(1.0)).max().item() if a.numel() else 0.0
+
+
+def nearest_rotation_reference(M):
+    """Nearest rotation to each ``(..., n, n)`` matrix in the Frobenius norm, by numpy's SVD with the
+    determinant fix on the smallest singular value: U·diag(1, …, 1, det(U·Vᵀ))·Vᵀ (float64, a tensor)."""
+    import numpy as np
+
+    A = M.detach().cpu().double().numpy()
+    U, _, Vt = np.linalg.svd(A)
+    d = np.sign(np.linalg.det(U @ Vt))
+    D = np.ones(A.shape[:-1])
+    D[..., -1] = d
+    return torch.from_numpy((U * D[..., None, :]) @ Vt)

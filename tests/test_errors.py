@@ -173,3 +173,12 @@ def test_linalg_empty_matrices_and_non_finite_elements(fn):
         assert torch.isnan(out[1]).all() and torch.equal(out[[0, 2]], ref[[0, 2]])
     with pytest.raises(TypeError, match=rf"torchlie\.linalg\.{fn}: A must be a torch.Tensor, got list"):
         f([[1.0]])
+
+
+def test_logm_series_needs_at_least_one_term():
+    A = torch.eye(3, dtype=torch.float64) * 1.1
+    for terms in (0, -3):
+        with pytest.raises(ValueError, match=rf"torchlie\.linalg\.logm_series: terms must be ≥ 1, got {terms}"):
+            tl.linalg.logm_series(A, terms=terms)
+    with pytest.raises(ValueError, match=r"logm_series: the power series .* converges only for ‖A − I‖ < 1"):
+        tl.linalg.logm_series(torch.eye(3, dtype=torch.float64) * 3.0)

@@ -43,15 +43,16 @@ def cases():
             fns["to_quaternion"] = (g.to_quaternion, (X,))
             fns["from_quaternion"] = (g.from_quaternion, (torch.randn(3, 4, dtype=torch.float64),))
         for k, (f, args) in fns.items():
-            out.append(pytest.param(g, f, args, id=f"{gid}.{k}"))
+            on_group = tuple(a is X or a is Y for a in args)  # group elements: differentiated along the group
+            out.append(pytest.param(g, f, args, on_group, id=f"{gid}.{k}"))
     return out
 
 
 CASES = cases()
 
 
-@pytest.mark.parametrize("g,f,args", CASES)
-def test_vmap(g, f, args):
+@pytest.mark.parametrize("g,f,args,on_group", CASES)
+def test_vmap(g, f, args, on_group):
     expected = f(*args)
     got = func.vmap(f)(*args)
     assert torch.allclose(got, expected, atol=1e-12)
@@ -64,17 +65,37 @@ def _scalar(f):
     return lambda *a: (f(*a) ** 2).sum()
 
 
-@pytest.mark.parametrize("g,f,args", CASES)
-def test_grad_jacrev_jacfwd_hessian(g, f, args):
+def _directions(g, a, on_group):
+    """(directions D_k in a's ambient space, the perturbation a(ε) along each): along the group for a
+    group element X (D_k = X·hat(e_k), X(ε) = X·expm(ε·hat(e_k)), the only directions in which log's
+    gradient, tangent to the group, is defined), else along the coordinate axes."""
+    if on_group:
+        E = g.hat(torch.eye(g.DOF, dtype=a.dtype))
+        return [a @ e for e in E], [lambda eps, e=e: a @ torch.linalg.matrix_exp(eps * e) for e in E]
+    basis = torch.eye(a.numel(), dtype=a.dtype).reshape(-1, *a.shape)
+    return list(basis), [lambda eps, d=d: a + eps * d for d in basis]
+
+
+def _check_grad_against_finite_differences(g, f, one, on_group, grads):
+    # an independent check: central differences of the forward alone, in float64
+    h = 1e-6
+    for i, (a, grad) in enumerate(zip(one, grads)):
+        dirs, moves = _directions(g, a, on_group[i])
+        for d, move in zip(dirs, moves):
+            args_p = [move(h) if j == i else b for j, b in enumerate(one)]
+            args_m = [move(-h) if j == i else b for j, b in enumerate(one)]
+            fd = (_scalar(f)(*args_p) - _scalar(f)(*args_m)) / (2 * h)
+            assert abs(float((grad * d).sum()) - float(fd)) <= 1e-6 * max(1.0, abs(float(fd))), (i, d)
+
+
+@pytest.mark.parametrize("g,f,args,on_group", CASES)
+def test_grad_jacrev_jacfwd_hessian(g, f, args, on_group):
     one = [a[0] for a in args]
     argnums = tuple(range(len(one)))
     grads = func.grad(_scalar(f), argnums=argnums)(*one)
     rev = func.jacrev(f, argnums=argnums)(*one)
     fwd = func.jacfwd(f, argnums=argnums)(*one)
-    leaves = [a.clone().requires_grad_() for a in one]
-    ref_grads = torch.autograd.grad(_scalar(f)(*leaves), leaves)
-    for a, b in zip(grads, ref_grads):
-        assert torch.allclose(a, b, atol=1e-10)
+    _check_grad_against_finite_differences(g, f, one, on_group, grads)
     for a, b in zip(rev, fwd):
         assert torch.allclose(a, b, atol=1e-9)
     H = func.hessian(_scalar(f), argnums=0)(*one)

@@ -263,3 +263,13 @@ def test_solve_ik_bad_arguments_name_the_function_and_the_expected_form():
         kin.solve_ik(fk, T_goal, q0=torch.zeros(2, 6, dtype=torch.float64))
     with pytest.raises(ValueError, match=r"solve_ik: q0 must have shape \(n_joints,\) = \(7,\) or the targets' batch"):
         kin.solve_ik(fk, T_goal, q0=torch.zeros(3, 7, dtype=torch.float64))
+
+
+def test_pose_error_unknown_frame_and_bad_shapes():
+    T = tl.se3.rand(3, dtype=torch.float64)
+    with pytest.raises(ValueError, match=r"torchlie\.kinematics\.pose_error: frame must be 'world' or 'body', got 'tool'"):
+        kin.pose_error(T, T, frame="tool")
+    with pytest.raises(ValueError, match=r"pose_error: T_target must have shape \(\.\.\., 4, 4\)"):
+        kin.pose_error(T, T[..., :3, :])
+    with pytest.raises(ValueError, match=r"pose_error: inputs must be on one device"):
+        kin.pose_error(T, T.to("meta"))

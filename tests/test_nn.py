@@ -7,13 +7,15 @@ import torch
 from torch.autograd import gradcheck, gradgradcheck
 
 import torchlie as tl
+from helpers import nearest_rotation_reference
+from scipy.spatial.transform import Rotation
 from torchlie import nn as tnn
 
 
 def test_exp_layers_shapes_and_values():
     for layer, g in ((tnn.SO2Exp(), tl.so2), (tnn.SO3Exp(), tl.so3), (tnn.SE2Exp(), tl.se2), (tnn.SE3Exp(), tl.se3)):
         x = torch.randn(2, 5, g.DOF, dtype=torch.float64)
-        assert torch.equal(layer(x), g.exp(x))
+        assert torch.allclose(layer(x), torch.linalg.matrix_exp(g.hat(x)), atol=1e-13, rtol=0)
         assert layer(x).shape == (2, 5, *g.MATRIX_SHAPE)
 
 
@@ -33,7 +35,7 @@ def test_from_matrix_and_quaternion():
     M = torch.randn(6, 9, dtype=torch.float64)
     R = tnn.SO3FromMatrix()(M)
     assert R.shape == (6, 3, 3) and tl.so3.check(R).all()
-    assert torch.allclose(R, tl.so3.project(M.unflatten(-1, (3, 3))))
+    assert torch.allclose(R, nearest_rotation_reference(M.unflatten(-1, (3, 3))), atol=1e-13, rtol=0)
     Q = tl.so3.rand(6, dtype=torch.float64)
     assert torch.allclose(tnn.SO3FromMatrix()(Q), Q, atol=1e-14)
     # finite gradients at coinciding singular values (M = a rotation, all σ = 1)
@@ -42,7 +44,8 @@ def test_from_matrix_and_quaternion():
     assert torch.isfinite(g).all()
     assert gradcheck(tnn.SO3FromMatrix(), (x,)) and gradgradcheck(tnn.SO3FromMatrix(), (x,), fast_mode=True)
     q = torch.randn(6, 4, dtype=torch.float64)
-    assert torch.allclose(tnn.SO3FromQuaternion()(q), tl.so3.from_quaternion(q))
+    ref = torch.from_numpy(Rotation.from_quat(q[:, [1, 2, 3, 0]].numpy()).as_matrix())  # scipy: xyzw
+    assert torch.allclose(tnn.SO3FromQuaternion()(q), ref, atol=1e-14, rtol=0)
 
 
 def test_geodesic_loss_values():

@@ -9,7 +9,7 @@ import torchlie as tl
 from helpers import GROUPS, GROUP_IDS, THETAS, each_group, name, split
 from sweep import errors_float32, errors_float64, sweep_tangents
 
-F64_TOL = 1e-12
+F64_TOL = 1e-13  # worst measured 8.8e-15 (benchmarks/accuracy.py); a wrong series term shows at ~1e-11
 F32_TOL = 2e-6
 
 
@@ -120,10 +120,85 @@ def test_nan_and_inf_propagate_elementwise(g):
 @pytest.mark.parametrize("dtype", [torch.float16, torch.bfloat16])
 @each_group()
 def test_half_precision_computed_in_float32(g, dtype):
-    xi = torch.randn(10, g.DOF)
-    X = g.exp(xi.to(dtype))
-    assert X.dtype == dtype
-    ref = g.exp(xi.to(dtype).float())
-    assert torch.equal(X, ref.to(dtype))
-    assert g.log(X).dtype == dtype
-    assert g.jac_right(xi.to(dtype)).dtype == dtype
+    # values as accurate as the dtype holds: within one unit of its precision of the float64 result on the
+    # same (half-representable) inputs, i.e. computed in float32 and rounded once
+    gen = torch.Generator().manual_seed(5)
+    xi = torch.randn(10, g.DOF, generator=gen).to(dtype)
+    X = g.exp(xi)
+    Y = g.exp(torch.randn(10, g.DOF, generator=gen).to(dtype))
+    k = g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0)
+    p = torch.randn(10, k, generator=gen).to(dtype)
+    eps = torch.finfo(dtype).eps
+    for fn, args in (
+        (g.exp, (xi,)), (g.log, (X,)), (g.jac_right, (xi,)), (g.jac_left_inv, (xi,)), (g.compose, (X, Y)),
+        (g.inverse, (X,)), (g.act, (X, p)), (g.adjoint, (X,)), (g.minus, (Y, X)), (g.plus, (X, xi)),
+    ):
+        out = fn(*args)
+        assert out.dtype == dtype, fn.__name__
+        ref = fn(*[a.double() for a in args])
+        err = ((out.double() - ref).abs() / ref.abs().clamp_min(1.0)).max()
+        assert err <= eps, (fn.__name__, float(err))
+
+
+def _with_singular_values(n, sigmas, det_sign, seed):
+    """Random U·diag(σ)·Vᵀ with det of sign det_sign, U, V Haar (via QR)."""
+    gen = torch.Generator().manual_seed(seed)
+    U, _ = torch.linalg.qr(torch.randn(n, n, generator=gen, dtype=torch.float64))
+    V, _ = torch.linalg.qr(torch.randn(n, n, generator=gen, dtype=torch.float64))
+    if torch.linalg.det(U) < 0:
+        U[:, 0] = -U[:, 0]
+    if torch.linalg.det(V) < 0:
+        V[:, 0] = -V[:, 0]
+    s = torch.tensor(sigmas, dtype=torch.float64)
+    if det_sign < 0:
+        s[-1] = -s[-1]  # det M < 0: the smallest singular value carries the sign
+    return U @ torch.diag(s) @ V.T
+
+
+# (singular values, sign of det): random, near-singular, repeated; det < 0 only where the nearest rotation is
+# unique (σ_{n-1} > σ_n)
+_PROJECT_CASES_3 = [
+    ((3.0, 2.0, 1.0), 1), ((3.0, 2.0, 1.0), -1), ((1.5, 1.0, 1e-9), 1), ((1.5, 1.0, 1e-9), -1),
+    ((1.0, 1.0, 1e-12), 1), ((2.0, 2.0, 1.0), 1), ((2.0, 2.0, 1.0), -1), ((2.0, 1.0, 1.0), 1),
+    ((1.0, 1.0, 1.0), 1), ((4.0, 1e-3, 1e-6), -1),
+]
+_PROJECT_CASES_2 = [((3.0, 1.0), 1), ((3.0, 1.0), -1), ((1.0, 1e-9), -1), ((2.0, 2.0), 1), ((1.0, 1e-12), 1)]
+
+
+@pytest.mark.parametrize("g", [tl.so2, tl.so3, tl.se2, tl.se3], ids=GROUP_IDS)
+def test_project_matches_an_svd_with_determinant_fix_reference(g):
+    from helpers import nearest_rotation_reference
+
+    n = 3 if name(g) in ("so3", "se3") else 2
+    cases = _PROJECT_CASES_3 if n == 3 else _PROJECT_CASES_2
+    rot = torch.stack([_with_singular_values(n, s, d, seed=k) for k, (s, d) in enumerate(cases)])
+    gen = torch.Generator().manual_seed(7)
+    rot = torch.cat([rot, torch.randn(200, n, n, generator=gen, dtype=torch.float64)])  # both det signs
+    ref = nearest_rotation_reference(rot)
+    if name(g) in ("so2", "so3"):
+        P = g.project(rot)
+    else:
+        M = torch.zeros(rot.shape[0], n + 1, n + 1, dtype=torch.float64)
+        M[:, :n, :n] = rot
+        M[:, :n, n] = torch.randn(rot.shape[0], n, generator=gen, dtype=torch.float64)
+        M[:, n] = torch.randn(rot.shape[0], n + 1, generator=gen, dtype=torch.float64)  # ignored
+        P = g.project(M)
+        assert torch.equal(P[:, :n, n], M[:, :n, n])
+        assert torch.equal(P[:, n], torch.eye(n + 1, dtype=torch.float64)[n].expand(rot.shape[0], n + 1))
+        P = P[:, :n, :n]
+    assert (P - ref).abs().max() <= 1e-12, (P - ref).abs().amax((-1, -2))
+
+
+def test_project_gradient_matches_autograd_through_an_svd_reference():
+    # with distinct singular values SVD's own backward is exact: an independent derivative of the polar factor
+    def reference(M):
+        U, _, Vh = torch.linalg.svd(M)
+        d = torch.linalg.det(U @ Vh).detach()
+        D = torch.stack([torch.ones_like(d), torch.ones_like(d), d], -1)
+        return (U * D[..., None, :]) @ Vh
+
+    M = torch.stack([_with_singular_values(3, s, d, seed=k) for k, (s, d) in
+                     enumerate([((3.0, 2.0, 1.0), 1), ((3.0, 2.0, 1.0), -1), ((5.0, 0.5, 0.1), 1)])])
+    J = torch.func.jacrev(tl.so3.project)(M)
+    J_ref = torch.func.jacrev(reference)(M)
+    assert (J - J_ref).abs().max() < 1e-10

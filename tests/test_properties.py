@@ -25,10 +25,8 @@ def test_exp_log_round_trips(g, shape, kind):
     assert X.shape == (*shape, *g.MATRIX_SHAPE)
     assert g.check(X).all()
     ok(g.exp(g.log(X)), X)
-    if kind != "near_pi":
-        ok(g.log(X), xi)
-    else:  # at π the logarithm is defined up to the sign of the axis
-        ok(g.exp(g.log(X)), X)
+    # "near_pi" samples have θ < π strictly (π − θ ≤ 1e-6), where the principal logarithm is unique
+    ok(g.log(X), xi)
 
 
 @group_params()

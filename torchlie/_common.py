@@ -427,8 +427,8 @@ def exp_log_functions(
 # overrides it in its own thread or asyncio task only, through a ContextVar (None: no override). Both hold
 # one of the two states below, so eagerly cpp_ops reads the effective one with a ContextVar.get() and an
 # ``or``. Dynamo cannot trace a ContextVar: under torch.compile the override is read once, when the
-# function is traced (torch.compiler.assume_constant_result, not guarded), and the default through the
-# dict (guarded: set_backend recompiles).
+# function is traced (a constant_result function: not guarded), and the default through the dict
+# (guarded: set_backend recompiles).
 # --------------------------------------------------------------------------------------------------
 import contextvars  # noqa: E402
 
@@ -449,7 +449,7 @@ def backend_state() -> Dict[str, bool]:
     return _BACKEND_OVERRIDE.get() or _BACKEND["default"]
 
 
-@torch.compiler.assume_constant_result
+@constant_result
 def _traced_override():
     """Under torch.compile: use_backend's override when the function is traced (None, True for "cpp",
     False for "python")."""

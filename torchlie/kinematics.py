@@ -435,7 +435,7 @@ def pose_error(T: Tensor, T_target: Tensor, frame: str = "world") -> Tensor:
     """
     _c.check_shape("kinematics.pose_error", T, (4, 4), "T")
     _c.check_shape("kinematics.pose_error", T_target, (4, 4), "T_target")
-    _c.broadcast_batch("kinematics.pose_error", T.shape[:-2], T_target.shape[:-2])
+    _c.check_pair("kinematics.pose_error", T, T_target, 2, 2)
     if frame == "world":
         R, p = T[..., :3, :3], T[..., :3, 3]
         Rt, pt = T_target[..., :3, :3], T_target[..., :3, 3]

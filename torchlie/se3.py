@@ -302,26 +302,26 @@ def adjoint(T: Tensor) -> Tensor:
 
 def plus(T: Tensor, delta: Tensor) -> Tensor:
     """``(..., 4, 4), (..., 6) -> (..., 4, 4)``: T·exp(δ)."""
-    _prep_matrix("plus", T, "T")
-    _prep_tangent("plus", delta)
+    A = _prep_matrix("plus", T, "T")
+    d = _prep_tangent("plus", delta)
     _c.check_pair("se3.plus", T, delta, 2, 1)
-    return compose(T, exp(delta))
+    return _c.cast(compose(A, exp(d)), T.dtype)  # float16/bfloat16: rounded once, at the end
 
 
 def minus(T2: Tensor, T1: Tensor) -> Tensor:
     """``(..., 4, 4), (..., 4, 4) -> (..., 6)``: log(T1⁻¹·T2), so plus(T1, minus(T2, T1)) = T2."""
-    _prep_matrix("minus", T2, "T2")
-    _prep_matrix("minus", T1, "T1")
+    A2 = _prep_matrix("minus", T2, "T2")
+    A1 = _prep_matrix("minus", T1, "T1")
     _c.check_pair("se3.minus", T2, T1, 2, 2)
-    return log(compose(inverse(T1), T2))
+    return _c.cast(log(compose(inverse(A1), A2)), T2.dtype)
 
 
 def interpolate(T1: Tensor, T2: Tensor, t) -> Tensor:
     """Geodesic T1·exp(t·log(T1⁻¹T2)); ``t`` is a float or a tensor broadcasting with the batch."""
-    _prep_matrix("interpolate", T1, "T1")
-    _prep_matrix("interpolate", T2, "T2")
+    A1 = _prep_matrix("interpolate", T1, "T1")
+    A2 = _prep_matrix("interpolate", T2, "T2")
     _c.check_pair("se3.interpolate", T1, T2, 2, 2)
-    return _c.geodesic("se3.interpolate", plus, minus, T1, T2, t)
+    return _c.cast(_c.geodesic("se3.interpolate", plus, minus, A1, A2, t), T1.dtype)
 
 
 def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor:

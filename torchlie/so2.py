@@ -161,26 +161,26 @@ def adjoint(R: Tensor) -> Tensor:
 
 def plus(R: Tensor, delta: Tensor) -> Tensor:
     """``(..., 2, 2), (..., 1) -> (..., 2, 2)``: R·exp(δ)."""
-    _prep_matrix("plus", R, "R")
-    _prep_tangent("plus", delta)
+    A = _prep_matrix("plus", R, "R")
+    d = _prep_tangent("plus", delta)
     _c.check_pair("so2.plus", R, delta, 2, 1)
-    return compose(R, exp(delta))
+    return _c.cast(compose(A, exp(d)), R.dtype)  # float16/bfloat16: rounded once, at the end
 
 
 def minus(R2: Tensor, R1: Tensor) -> Tensor:
     """``(..., 2, 2), (..., 2, 2) -> (..., 1)``: log(R1ᵀ·R2)."""
-    _prep_matrix("minus", R2, "R2")
-    _prep_matrix("minus", R1, "R1")
+    A2 = _prep_matrix("minus", R2, "R2")
+    A1 = _prep_matrix("minus", R1, "R1")
     _c.check_pair("so2.minus", R2, R1, 2, 2)
-    return log(compose(inverse(R1), R2))
+    return _c.cast(log(compose(inverse(A1), A2)), R2.dtype)
 
 
 def interpolate(R1: Tensor, R2: Tensor, t) -> Tensor:
     """Geodesic R1·exp(t·log(R1ᵀR2)); ``t`` is a float or a tensor broadcasting with the batch."""
-    _prep_matrix("interpolate", R1, "R1")
-    _prep_matrix("interpolate", R2, "R2")
+    A1 = _prep_matrix("interpolate", R1, "R1")
+    A2 = _prep_matrix("interpolate", R2, "R2")
     _c.check_pair("so2.interpolate", R1, R2, 2, 2)
-    return _c.geodesic("so2.interpolate", plus, minus, R1, R2, t)
+    return _c.cast(_c.geodesic("so2.interpolate", plus, minus, A1, A2, t), R1.dtype)
 
 
 def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor:
