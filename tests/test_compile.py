@@ -1,9 +1,17 @@
-"""torch.compile(fullgraph=True): forward and backward with no graph break, eager results."""
+"""torch.compile(fullgraph=True): forward and backward with no graph break, eager results; with
+dynamic=True one graph serves every batch size; ``import torchlie`` leaves torch._dynamo unimported."""
+
+import os
+import subprocess
+import sys
+import textwrap
 
 import pytest
 import torch
+from torch._dynamo.backends.registry import lookup_backend
 
 import torchlie as tl
+import public_api as api
 from helpers import each_group, name, sample_tangent
 
 
@@ -39,23 +47,42 @@ def test_fullgraph_forward_and_backward_match_eager(g):
     assert torch.allclose(grad, ref_grad, atol=1e-12)
 
 
-def test_fullgraph_dynamic_shapes_so3_and_se3():
-    for g in (tl.so3, tl.se3):
-        torch._dynamo.reset()
+class GraphCounter:
+    """A torch.compile backend that counts the graphs it is given and hands them to ``backend``."""
 
-        def loss(xi, X0):
-            return (g.log(g.compose(X0, g.exp(xi))) ** 2).sum()
+    def __init__(self, backend: str):
+        self.inner = lookup_backend(backend)
+        self.graphs = 0
 
-        compiled = torch.compile(loss, fullgraph=True, dynamic=True, backend="aot_eager")
-        for n in (3, 5, 8):
+    def __call__(self, gm, example_inputs):
+        self.graphs += 1
+        return self.inner(gm, example_inputs)
+
+
+def _one_graph(fn, backend):
+    """``fn`` compiled with fullgraph=True, dynamic=True, raising on any recompile; and its counter."""
+    counter = GraphCounter(backend)
+    return torch.compile(fn, fullgraph=True, dynamic=True, backend=counter), counter
+
+
+@pytest.mark.parametrize("g", [tl.so3, tl.se3], ids=["so3", "se3"])
+def test_fullgraph_dynamic_shapes_one_graph_forward_and_backward(g):
+    # AOTAutograd (aot_eager) traces the backward too: exp's and log's closed-form backward at a symbolic batch
+    def loss(xi, X0):
+        return (g.log(g.compose(X0, g.exp(xi))) ** 2).sum()
+
+    compiled, counter = _one_graph(loss, "aot_eager")
+    with torch._dynamo.config.patch(error_on_recompile=True):
+        for n in api.BATCH_SIZES:
             xi = sample_tangent(g, (n,), "random", seed=n).requires_grad_()
-            X0 = g.exp(sample_tangent(g, (n,), "near_identity", seed=n + 1))
+            X0 = g.exp(sample_tangent(g, (n,), "near_pi" if n % 2 else "near_identity", seed=n + 1))
             out = compiled(xi, X0)
             (grad,) = torch.autograd.grad(out, xi)
             ref = loss(xi, X0)
             (ref_grad,) = torch.autograd.grad(ref, xi)
             assert torch.allclose(out, ref, atol=1e-10)
             assert torch.allclose(grad, ref_grad, atol=1e-10)
+    assert counter.graphs == 1
 
 
 def test_fullgraph_inductor_so3_float32():
@@ -87,30 +114,52 @@ def test_fullgraph_quaternions():
     assert torch.allclose(out, ref, atol=1e-12) and torch.allclose(grad, ref_grad, atol=1e-12)
 
 
-@each_group()
-def test_every_public_function_traces_with_no_graph_break(g):
-    """Dynamo alone (backend="eager"): fullgraph=True raises on any graph break, in any public function;
-    dynamic=True, checked at two batch sizes against eager (static shapes: the tests above)."""
-    k = g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0)
+@pytest.mark.parametrize("case_id", api.CASE_IDS)
+def test_every_public_function_one_graph_for_ten_batch_sizes(case_id, torchlie_backend):
+    """Every public function (each group's __all__, linalg, nn, ForwardKinematics and pose_error), compiled
+    with fullgraph=True (a graph break raises) and dynamic=True: one graph for ten batch sizes (a recompile
+    raises, naming the guard), eager values and gradients at each. Dynamo alone (backend="eager"); the
+    backward graphs are traced by the aot_eager test above."""
+    if case_id == "linalg" and torchlie_backend == "cpp":
+        pytest.skip("torchlie.linalg does not depend on the backend")
+    c = api.case(case_id)
+    compiled, counter = _one_graph(c.fn, "eager")
+    with torch._dynamo.config.patch(error_on_recompile=True):
+        for n in api.BATCH_SIZES:
+            args = [a.requires_grad_(i in c.grad_args) for i, a in enumerate(c.make(n))]
+            wrt = [args[i] for i in c.grad_args]
+            out = compiled(*args)
+            grads = torch.autograd.grad(sum(o.sum() for o in api.floating(out)), wrt)
+            ref = c.fn(*args)
+            ref_grads = torch.autograd.grad(sum(o.sum() for o in api.floating(ref)), wrt)
+            api.assert_same(out, ref)
+            api.assert_same(grads, ref_grads, tol=1e-8)
+    assert counter.graphs == 1
 
-    def everything(xi, X, Y, p, t):
-        out = [g.exp(xi), g.log(X), g.hat(xi), g.vee(g.hat(xi)), g.compose(X, Y), g.inverse(X), g.act(X, p),
-               g.adjoint(X), g.plus(X, xi), g.minus(Y, X), g.interpolate(X, Y, t), g.project(X + 0.01),
-               g.jac_right(xi), g.jac_left(xi), g.jac_right_inv(xi), g.jac_left_inv(xi),
-               g.identity(3, dtype=xi.dtype), g.rand(3, dtype=xi.dtype) * 0, g.check(X).to(xi.dtype)]
-        if name(g) == "so3":
-            out += [g.to_quaternion(X), g.from_quaternion(g.to_quaternion(X))]
-        return sum(o.sum() for o in out)
 
-    compiled = torch.compile(everything, fullgraph=True, backend="eager", dynamic=True)
-    for n in (3, 4):
-        xi = sample_tangent(g, (n,), "random", seed=n).requires_grad_()
-        X = g.exp(sample_tangent(g, (n,), "near_pi", seed=n + 1))
-        Y = g.exp(sample_tangent(g, (n,), "near_identity", seed=n + 2))
-        p = torch.randn(n, k, dtype=torch.float64)
-        t = torch.rand(n, dtype=torch.float64)
-        out = compiled(xi, X, Y, p, t)
-        (grad,) = torch.autograd.grad(out, xi)
-        ref = everything(xi, X, Y, p, t)
-        (ref_grad,) = torch.autograd.grad(ref, xi)
-        assert torch.allclose(out, ref, atol=1e-9) and torch.allclose(grad, ref_grad, atol=1e-9)
+def test_import_does_not_import_dynamo(torchlie_backend):
+    """``import torchlie`` (with the C++ backend, or with TORCHLIE_NO_EXT=1) does not import torch._dynamo
+    (~1.8 s); the first compile in the process marks the constant_result functions and works, at a
+    symbolic batch."""
+    env = dict(os.environ)
+    env.pop("TORCHLIE_BACKEND", None)
+    if torchlie_backend == "python":
+        env["TORCHLIE_NO_EXT"] = "1"
+    else:
+        env.pop("TORCHLIE_NO_EXT", None)
+    script = textwrap.dedent(
+        f"""
+        import sys
+        import torch
+        import torchlie as tl
+        assert tl.get_backend() == {torchlie_backend!r}, tl.cpp_status()
+        assert "torch._dynamo" not in sys.modules, "import torchlie imported torch._dynamo"
+        f = torch.compile(lambda w: tl.se3.log(tl.se3.exp(w)), fullgraph=True, dynamic=True, backend="eager")
+        for n in (5, 7):
+            w = torch.randn(n, 6, dtype=torch.float64)
+            assert torch.allclose(f(w), tl.se3.log(tl.se3.exp(w)), atol=1e-12)
+        print("ok")
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-3000:]
