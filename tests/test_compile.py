@@ -163,3 +163,24 @@ def test_import_does_not_import_dynamo(torchlie_backend):
     )
     out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-3000:]
+
+
+def test_where_chain_pick_equals_take_along_dim():
+    """so3's gather-free selection (take_along_dim guarded on the batch size under dynamic shapes) picks
+    the same entries bit for bit, with the same gradient, and an unpicked NaN stays out of both."""
+    gen = torch.Generator().manual_seed(0)
+    for dim, shape in ((-1, (7, 3, 3)), (-2, (7, 4, 4))):
+        x = torch.randn(*shape, generator=gen, dtype=torch.float64)
+        k = torch.randint(0, shape[dim], (7,), generator=gen)
+        x[torch.arange(7), (k + 1) % shape[dim]] = float("nan")  # an unpicked row (a column once transposed)
+        if dim == -1:
+            x = x.mT.contiguous()
+        x.requires_grad_()
+        w = torch.randn(7, shape[1], generator=gen, dtype=torch.float64)
+        picked = tl.so3._pick(x, k[:, None], dim)
+        index = k[:, None, None] if dim == -2 else k[:, None, None].expand(7, shape[1], 1)
+        ref = torch.take_along_dim(x, index, dim=dim).squeeze(dim)
+        assert torch.equal(picked, ref) and torch.isfinite(picked).all()
+        (g,) = torch.autograd.grad((picked * w).sum(), x)
+        (g_ref,) = torch.autograd.grad((ref * w).sum(), x)
+        assert torch.equal(g, g_ref)
