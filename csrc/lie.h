@@ -401,9 +401,11 @@ C10_HOST_DEVICE inline T nonfinite(const T* x) {
   return p;
 }
 
+// out·(1 + p): out itself where p = 0 (a −0 stays −0, which out + 0 would make +0), NaN where p is NaN
 template <int K, typename T>
-C10_HOST_DEVICE inline void add_to(T* out, T p) {
-  for (int k = 0; k < K; ++k) out[k] = out[k] + p;
+C10_HOST_DEVICE inline void mark(T* out, T p) {
+  const T m = T(1) + p;
+  for (int k = 0; k < K; ++k) out[k] = out[k] * m;
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -411,7 +413,7 @@ C10_HOST_DEVICE inline void add_to(T* out, T p) {
 // The device drivers (cpu.cpp, cuda.cu) loop over the batch and call Op::apply.
 // READ: how many leading entries of the group input (x of exp, X of log) the maps read: all of a
 // tangent or a rotation; the top rows of a homogeneous matrix (its last row is constant). exp and log
-// put the non-finite marker of those entries into every output entry; their backward passes into every
+// mark every output entry with the non-finite marker of those entries; their backward passes every
 // entry of the gradient the forward read (the gradient of an unread last row stays 0).
 // ------------------------------------------------------------------------------------------------
 #define TORCHLIE_OP1(NAME, FN, K0, KOUT, READ)                                            \
@@ -420,7 +422,7 @@ C10_HOST_DEVICE inline void add_to(T* out, T p) {
     template <typename T>                                                                 \
     C10_HOST_DEVICE static void apply(const T* a, const T*, const T*, T* out) {           \
       FN(a, out);                                                                         \
-      add_to<KOUT>(out, nonfinite<READ>(a));                                              \
+      mark<KOUT>(out, nonfinite<READ>(a));                                              \
     }                                                                                     \
   };
 #define TORCHLIE_OP2(NAME, FN, K0, K1, KOUT)                                                 \
@@ -429,7 +431,7 @@ C10_HOST_DEVICE inline void add_to(T* out, T p) {
     template <typename T>                                                                    \
     C10_HOST_DEVICE static void apply(const T* a, const T* b, const T*, T* out) {            \
       FN(a, b, out);                                                                         \
-      add_to<KOUT>(out, nonfinite<K1>(b));                                                   \
+      mark<KOUT>(out, nonfinite<K1>(b));                                                   \
     }                                                                                        \
   };
 #define TORCHLIE_OP3(NAME, FN, K0, K1, K2, KOUT, READ)                                              \
@@ -438,7 +440,7 @@ C10_HOST_DEVICE inline void add_to(T* out, T p) {
     template <typename T>                                                                           \
     C10_HOST_DEVICE static void apply(const T* a, const T* b, const T* c, T* out) {                 \
       FN(a, b, c, out);                                                                             \
-      add_to<READ>(out, nonfinite<READ>(b));                                                        \
+      mark<READ>(out, nonfinite<READ>(b));                                                        \
     }                                                                                               \
   };
 

@@ -101,6 +101,26 @@ def test_backends_agree_on_the_angle_sweep_float64(g):
 
 
 @needs_cpp
+def test_backends_agree_bit_for_bit_on_signed_zeros_at_pi():
+    # the sign of a zero picks ±π in atan2: the non-finite marker must leave −0 alone in both backends
+    z = -0.0
+    R2 = torch.tensor([[[-1.0, 0.0], [z, -1.0]], [[-1.0, z], [0.0, -1.0]]], dtype=torch.float64)
+    T2 = torch.tensor([[[-1.0, 0.0, 1.0], [z, -1.0, 2.0], [0.0, 0.0, 1.0]]], dtype=torch.float64)
+    T3 = torch.eye(4, dtype=torch.float64).repeat(2, 1, 1)
+    T3[:, 1, 1] = T3[:, 2, 2] = -1.0
+    T3[1, 2, 1] = z
+    cases = [(tl.so2.log, R2), (tl.se2.log, T2), (tl.so3.log, T3[:, :3, :3]), (tl.se3.log, T3)]
+    for fn, x in cases:
+        with tl.use_backend("python"):
+            ref = fn(x)
+        with tl.use_backend("cpp"):
+            got = fn(x)
+        assert torch.equal(got, ref) and torch.equal(got.signbit(), ref.signbit()), (fn, got, ref)
+    with tl.use_backend("cpp"):
+        assert tl.so2.log(R2)[:, 0].tolist() == [-math.pi, math.pi]
+
+
+@needs_cpp
 @pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
 def test_backends_agree_float32(g):
     xi = torch.cat([sample_tangent(g, (64,), k, seed=2, dtype=torch.float32) for k in KINDS])

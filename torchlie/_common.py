@@ -293,9 +293,10 @@ def block_upper(A: Tensor, B: Tensor, D: Tensor) -> Tensor:
 # element with a NaN or ±Inf in the part of an input a function reads gets NaN in every output entry,
 # and NaN in every entry of the gradient with respect to that part; the other elements are untouched
 # (bit for bit). x·0 is 0 for a finite x and NaN for NaN or ±Inf, so
-#   nonfinite(x) = Σ x·0      (0 or NaN per batch element; its own gradient is 0 or NaN)
+#   nonfinite(x) = Σ x·0      (0 or NaN per batch element; its own gradient is 0 even there)
 #   poison(x) = x·(1 + nonfinite(x))
-# is x where the element is finite and all-NaN where it is not, in value and in gradient (∂/∂x = 1 + NaN).
+# is x where the element is finite (a −0 stays −0) and all-NaN where it is not, in value and in gradient
+# (∂poison/∂x = 1 + NaN there: the gradient is NaN because the marker multiplies).
 # --------------------------------------------------------------------------------------------------
 _TRAILING = {1: (-1,), 2: (-2, -1)}
 
@@ -314,10 +315,15 @@ def poison(x: Tensor, dims: int) -> Tensor:
     return x * (nonfinite(x, dims) + 1.0)
 
 
+def rigid_top(T: Tensor) -> Tensor:
+    """The top rows ``(..., n, n + 1)`` of a homogeneous ``(..., n + 1, n + 1)`` matrix: the part of an SE(n)
+    element that the functions read (the last row [0, …, 0, 1] is never read, except by ``check``)."""
+    return T[..., :-1, :]
+
+
 def poison_rigid(T: Tensor) -> Tensor:
-    """The top rows ``(..., n, n + 1)`` of a homogeneous ``(..., n + 1, n + 1)`` matrix, poisoned: the part
-    of an SE(n) element that the functions read (the last row [0, …, 0, 1] is never read)."""
-    return poison(T[..., :-1, :], 2)
+    """:func:`rigid_top` of T, poisoned."""
+    return poison(rigid_top(T), 2)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -392,15 +398,16 @@ def exp_log_functions(
           exact along every differentiable path on the group.
     """
 
+    # the marker multiplies (x·1 keeps a −0, which x + 0 would turn into +0: atan2 tells them apart at π)
     def exp_forward(xi):
-        return exp_impl(xi + nonfinite(xi, 1))
+        return exp_impl(xi * (1.0 + nonfinite(xi, 1)))
 
     def log_forward(X):
-        return log_impl(X + nonfinite(read(X), 2))
+        return log_impl(X * (1.0 + nonfinite(read(X), 2)))
 
     def exp_backward(ctx, grad):
         xi, X = ctx.saved_tensors
-        return mv(jac_right(xi).mT, dual(X.mT @ grad)) + nonfinite(xi, 1)
+        return mv(jac_right(xi).mT, dual(X.mT @ grad)) * (1.0 + nonfinite(xi, 1))
 
     def exp_jvp(ctx, dxi):
         xi, X = ctx.saved_tensors
@@ -408,7 +415,7 @@ def exp_log_functions(
 
     def log_backward(ctx, grad):
         X, xi = ctx.saved_tensors
-        return log_cotangent(X, mv(jac_right_inv(xi).mT, grad) + nonfinite(read(X), 2)[..., 0])
+        return log_cotangent(X, mv(jac_right_inv(xi).mT, grad) * (1.0 + nonfinite(read(X), 2)[..., 0]))
 
     def log_jvp(ctx, dX):
         X, xi = ctx.saved_tensors

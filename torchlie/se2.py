@@ -150,7 +150,7 @@ def _log_cotangent(T: Tensor, u: Tensor) -> Tensor:
 
 _exp_fn, _log_fn = _c.exp_log_functions(
     "SE2", _exp_impl, _log_impl, _hat, _dual, _log_tangent, _log_cotangent,
-    lambda x: _jac_fn(x, "r"), lambda x: _jac_fn(x, "ri"), read=lambda T: T[..., :2, :],
+    lambda x: _jac_fn(x, "r"), lambda x: _jac_fn(x, "ri"), read=_c.rigid_top,
 )
 
 

@@ -185,7 +185,7 @@ def _log_cotangent(T: Tensor, u: Tensor) -> Tensor:
 
 _exp_fn, _log_fn = _c.exp_log_functions(
     "SE3", _exp_impl, _log_impl, _hat, _dual, _log_tangent, _log_cotangent,
-    lambda x: _jac_left_impl(-x), lambda x: _jac_left_inv_impl(-x), read=lambda T: T[..., :3, :],
+    lambda x: _jac_left_impl(-x), lambda x: _jac_left_inv_impl(-x), read=_c.rigid_top,
 )
 
 
