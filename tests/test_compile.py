@@ -139,8 +139,7 @@ def test_every_public_function_one_graph_for_ten_batch_sizes(case_id, torchlie_b
 
 def test_import_does_not_import_dynamo(torchlie_backend):
     """``import torchlie`` (with the C++ backend, or with TORCHLIE_NO_EXT=1) does not import torch._dynamo
-    (~1.8 s); the first compile in the process marks the constant_result functions and works, at a
-    symbolic batch."""
+    (~1.8 s), and the first compile in the process works, at a symbolic batch."""
     env = dict(os.environ)
     env.pop("TORCHLIE_BACKEND", None)
     if torchlie_backend == "python":
@@ -163,6 +162,21 @@ def test_import_does_not_import_dynamo(torchlie_backend):
     )
     out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-3000:]
+
+
+def test_constant_result_marks_a_function_as_assume_constant_result_does():
+    from torchlie import _common
+
+    def ours():
+        return 1.0
+
+    def theirs():
+        return 1.0
+
+    torch.compiler.assume_constant_result(theirs)
+    _common.constant_result(ours)
+    assert ours.__dict__ == theirs.__dict__ and ours.__dict__  # the same (non-empty) mark, nothing else
+    assert _common.threshold.__dict__ == theirs.__dict__
 
 
 def test_where_chain_pick_equals_take_along_dim():

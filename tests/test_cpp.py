@@ -486,15 +486,14 @@ _FALLBACK_OPS = textwrap.dedent("""
 """)
 
 
+@needs_cpp
 def test_fallback_defines_the_ops_with_the_same_schemas():
+    # the ops defined from Python where the library is not loaded, against the C++ library's (this process)
     out, err = _run({"TORCHLIE_NO_EXT": "1"}, _FALLBACK_OPS % json.dumps(list(_cpp.SCHEMAS)))
     schemas = json.loads(out.splitlines()[-1])
     assert len(schemas) == 4 * len(_cpp.SCHEMAS)
     for name, schema in schemas.items():
-        group, kind = name.split("_", 1)
-        assert schema == f"torchlie::{name}{_cpp.SCHEMAS[kind]}"
-        if tl.cpp_available():  # the C++ library's, in this process
-            assert schema == str(getattr(torch.ops.torchlie, name).default._schema)
+        assert schema == str(getattr(torch.ops.torchlie, name).default._schema)
 
 
 _EXPORT = textwrap.dedent("""

@@ -171,6 +171,8 @@ def test_linalg_empty_matrices_and_non_finite_elements(fn):
             B[1, 2, 0] = value
         out = f(B)
         assert torch.isnan(out[1]).all() and torch.equal(out[[0, 2]], ref[[0, 2]])
+        (grad,) = torch.autograd.grad((out * torch.linspace(0.5, 1.5, 9, dtype=torch.float64).reshape(3, 3)).sum(), B)
+        assert torch.isnan(grad[1]).all() and torch.isfinite(grad[[0, 2]]).all()
     with pytest.raises(TypeError, match=rf"torchlie\.linalg\.{fn}: A must be a torch.Tensor, got list"):
         f([[1.0]])
 

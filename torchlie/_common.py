@@ -16,7 +16,6 @@ these pieces:
 from __future__ import annotations
 
 import math
-import sys
 from fractions import Fraction
 from typing import Callable, Dict, Sequence, Tuple
 
@@ -47,27 +46,15 @@ THRESHOLDS: Dict[torch.dtype, Dict[str, float]] = {
 # --------------------------------------------------------------------------------------------------
 # Constants for torch.compile. Under torch.compile(dynamic=True) Dynamo turns every float read from a
 # module-level table into a symbolic graph input (and fails to lift it into nested Functions); a function
-# marked with torch.compiler.assume_constant_result is run at trace time instead and its result baked in.
-# Marking imports torch._dynamo (~1.8 s, most of ``import torchlie``), so it is done lazily: the first call
-# of a ``constant_result`` function under compile imports torchlie._constant, which marks them all. Dynamo
-# executes an import as it traces it, so the mark is in place before Dynamo looks at the function.
+# marked the way torch.compiler.assume_constant_result marks it is run at trace time instead and its result
+# baked in. That decorator only sets one attribute, but importing it imports torch._dynamo (~1.8 s, most of
+# ``import torchlie``), so the attribute is set here directly (tests/test_compile.py checks that it is what
+# the decorator sets).
 # --------------------------------------------------------------------------------------------------
-CONSTANT_RESULT: list = []  # the functions torchlie._constant marks
-
-
 def constant_result(fn: Callable) -> Callable:
-    """Decorator: ``torch.compiler.assume_constant_result(fn)``, applied on the first call under compile."""
-    CONSTANT_RESULT.append(fn)
-    if "torchlie._constant" in sys.modules:  # defined after the marking
-        torch.compiler.assume_constant_result(fn)
-
-    def call(*args):
-        if torch.compiler.is_compiling():
-            from . import _constant  # noqa: F401
-        return fn(*args)
-
-    call.__name__, call.__qualname__, call.__doc__ = fn.__name__, fn.__qualname__, fn.__doc__
-    return call
+    """Decorator: what ``torch.compiler.assume_constant_result`` does, without importing torch._dynamo."""
+    fn._dynamo_marked_constant = True
+    return fn
 
 
 @constant_result
