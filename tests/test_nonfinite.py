@@ -9,7 +9,7 @@ import pytest
 import torch
 
 import torchlie as tl
-from helpers import GROUP_IDS, GROUPS, name
+from helpers import GROUPS, name
 
 BAD_VALUES = [math.nan, math.inf, -math.inf]
 BATCH = 3
@@ -115,10 +115,9 @@ def test_non_finite_entry_poisons_its_batch_element_only(g, fn_name):
                     assert torch.equal(gr[good], ref[good]), f"{where}: gradient {j} of the other elements"
 
 
-@pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+@pytest.mark.parametrize("g", [tl.se2, tl.se3], ids=["se2", "se3"])
 def test_unread_last_row_does_not_poison(g):
-    if not _is_rigid(g):
-        pytest.skip("SO(n) functions read every entry")
+    # SE(n) only: the SO(n) functions read every entry
     X = _sample(g, "group", seed=3)
     ref = g.log(X)
     X[BAD, -1, 0] = math.nan
