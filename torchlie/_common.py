@@ -302,6 +302,17 @@ def poison(x: Tensor, dims: int) -> Tensor:
     return x * (nonfinite(x, dims) + 1.0)
 
 
+def mark_output(out: Tensor, dims: int) -> Tensor:
+    """The rule applied to the output of a product of its inputs (compose, act, inverse): there every entry
+    read reaches an output entry through a product or a sum, so an element has a non-finite output entry
+    exactly when it has a non-finite input entry, and marking the output (the ops of :func:`poison` once,
+    instead of once per input) gives all-NaN values and gradients there. Elsewhere ``out`` itself, bit for
+    bit."""
+    # Σ out·0 would be exact, Σ out is one pass less: it differs only where the sum overflows, i.e. for
+    # entries within a factor (entries per element) of the dtype's largest value, which are NaN here too
+    return out * (1.0 + out.sum(_TRAILING[dims], keepdim=True) * 0.0)
+
+
 def rigid_top(T: Tensor) -> Tensor:
     """The top rows ``(..., n, n + 1)`` of a homogeneous ``(..., n + 1, n + 1)`` matrix: the part of an SE(n)
     element that the functions read (the last row [0, …, 0, 1] is never read, except by ``check``)."""

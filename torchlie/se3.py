@@ -274,24 +274,24 @@ def jac_left_inv(xi: Tensor) -> Tensor:
 
 def compose(T1: Tensor, T2: Tensor) -> Tensor:
     """``(..., 4, 4), (..., 4, 4) -> (..., 4, 4)``: T1·T2, batch dims broadcast."""
-    A = _prep_top("compose", T1, "T1")
-    B = _prep_top("compose", T2, "T2")
+    A = _prep_matrix("compose", T1, "T1")
+    B = _prep_matrix("compose", T2, "T2")
     _c.check_pair("se3.compose", T1, T2, 2, 2)
-    return _c.rigid_compose(A, B).to(T1.dtype)
+    return _c.mark_output(_c.rigid_compose(A, B), 2).to(T1.dtype)
 
 
 def inverse(T: Tensor) -> Tensor:
     """``(..., 4, 4) -> (..., 4, 4)``: [[Rᵀ, −Rᵀt], [0, 1]]."""
-    A = _prep_top("inverse", T)
-    return _c.rigid_inverse(A).to(T.dtype)
+    A = _prep_matrix("inverse", T)
+    return _c.mark_output(_c.rigid_inverse(A), 2).to(T.dtype)
 
 
 def act(T: Tensor, p: Tensor) -> Tensor:
     """``(..., 4, 4), (..., 3) -> (..., 3)``: R·p + t, batch dims broadcast."""
-    A = _prep_top("act", T)
+    A = _prep_matrix("act", T)
     _c.check_shape("se3.act", p, (3,), "p")
     _c.check_pair("se3.act", T, p, 2, 1)
-    return _c.rigid_act(A, _c.poison(_c.upcast(p), 1)).to(p.dtype)
+    return _c.mark_output(_c.rigid_act(A, _c.upcast(p)), 1).to(p.dtype)
 
 
 def adjoint(T: Tensor) -> Tensor:

@@ -245,13 +245,13 @@ def compose(R1: Tensor, R2: Tensor) -> Tensor:
     A = _prep_matrix("compose", R1, "R1")
     B = _prep_matrix("compose", R2, "R2")
     _c.check_pair("so3.compose", R1, R2, 2, 2)
-    return (_c.poison(A, 2) @ _c.poison(B, 2)).to(R1.dtype)
+    return _c.mark_output(A @ B, 2).to(R1.dtype)
 
 
 def inverse(R: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3, 3)``: Rᵀ."""
     A = _prep_matrix("inverse", R)
-    return _c.poison(A, 2).mT.contiguous().to(R.dtype)
+    return _c.mark_output(A.mT.contiguous(), 2).to(R.dtype)
 
 
 def act(R: Tensor, p: Tensor) -> Tensor:
@@ -259,7 +259,7 @@ def act(R: Tensor, p: Tensor) -> Tensor:
     A = _prep_matrix("act", R)
     _c.check_shape("so3.act", p, (3,), "p")
     _c.check_pair("so3.act", R, p, 2, 1)
-    return mv(_c.poison(A, 2), _c.poison(_c.upcast(p), 1)).to(p.dtype)
+    return _c.mark_output(mv(A, _c.upcast(p)), 1).to(p.dtype)
 
 
 def adjoint(R: Tensor) -> Tensor:
