@@ -117,3 +117,33 @@ def nearest_rotation_reference(M):
     D = np.ones(A.shape[:-1])
     D[..., -1] = d
     return torch.from_numpy((U * D[..., None, :]) @ Vt)
+
+
+# A small branched chain (prismatic, revolute, continuous and fixed joints), shared by the kinematics tests
+TREE_URDF = """<?xml version="1.0"?>
+<robot name="tree">
+  <link name="base"/> <link name="slider"/> <link name="arm"/> <link name="tool"/>
+  <link name="left"/> <link name="right"/> <link name="camera"/>
+  <joint name="j_slide" type="prismatic">
+    <parent link="base"/> <child link="slider"/> <origin xyz="0.1 0 0.2" rpy="0.1 0.2 0.3"/>
+    <axis xyz="1 1 0"/> <limit lower="-0.5" upper="0.5" effort="1" velocity="1"/>
+  </joint>
+  <joint name="j_spin" type="continuous">
+    <parent link="slider"/> <child link="arm"/> <origin xyz="0 0.3 0" rpy="0 0 0.5"/> <axis xyz="0 0 1"/>
+  </joint>
+  <joint name="j_tool" type="fixed">
+    <parent link="arm"/> <child link="tool"/> <origin xyz="0.4 0 0" rpy="1.0 0 0"/>
+  </joint>
+  <joint name="j_left" type="revolute">
+    <parent link="tool"/> <child link="left"/> <origin xyz="0 0.05 0.1" rpy="0 0.3 0"/> <axis xyz="0 -1 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/>
+  </joint>
+  <joint name="j_right" type="prismatic">
+    <parent link="tool"/> <child link="right"/> <origin xyz="0 -0.05 0.1" rpy="0 0 0"/> <axis xyz="0 0 1"/>
+    <limit lower="0" upper="0.2" effort="1" velocity="1"/>
+  </joint>
+  <joint name="j_cam" type="fixed">
+    <parent link="slider"/> <child link="camera"/> <origin xyz="0 0 0.5" rpy="0 1.57 0"/>
+  </joint>
+</robot>
+"""

@@ -15,7 +15,7 @@ import torchlie as tl
 from torchlie import kinematics as kin
 from torchlie import linalg
 from torchlie import nn as tnn
-from helpers import GROUP_IDS, GROUPS, name, sample_tangent
+from helpers import GROUP_IDS, GROUPS, TREE_URDF, name, sample_tangent
 
 # Batch sizes for the "one graph" checks. Dynamo specialises sizes 0 and 1, and under dynamic=True it gives
 # equal input sizes one symbol ("duck sizing"), so a batch equal to a trailing size (2, 3, 4, 6, 9 here)
@@ -126,34 +126,8 @@ def _nn_make(n):
 
 
 # ------------------------------------------------------------------------------------------------
-# kinematics: a small branched chain (prismatic, revolute, continuous and fixed joints)
+# kinematics: the small branched chain of helpers.TREE_URDF
 # ------------------------------------------------------------------------------------------------
-TREE_URDF = """<?xml version="1.0"?>
-<robot name="tree">
-  <link name="base"/> <link name="slider"/> <link name="arm"/> <link name="tool"/>
-  <link name="left"/> <link name="right"/>
-  <joint name="j_slide" type="prismatic">
-    <parent link="base"/> <child link="slider"/> <origin xyz="0.1 0 0.2" rpy="0.1 0.2 0.3"/>
-    <axis xyz="1 1 0"/> <limit lower="-0.5" upper="0.5" effort="1" velocity="1"/>
-  </joint>
-  <joint name="j_spin" type="continuous">
-    <parent link="slider"/> <child link="arm"/> <origin xyz="0 0.3 0" rpy="0 0 0.5"/> <axis xyz="0 0 1"/>
-  </joint>
-  <joint name="j_tool" type="fixed">
-    <parent link="arm"/> <child link="tool"/> <origin xyz="0.4 0 0" rpy="1.0 0 0"/>
-  </joint>
-  <joint name="j_left" type="revolute">
-    <parent link="tool"/> <child link="left"/> <origin xyz="0 0.05 0.1" rpy="0 0.3 0"/> <axis xyz="0 -1 0"/>
-    <limit lower="-1" upper="1" effort="1" velocity="1"/>
-  </joint>
-  <joint name="j_right" type="prismatic">
-    <parent link="tool"/> <child link="right"/> <origin xyz="0 -0.05 0.1" rpy="0 0 0"/> <axis xyz="0 0 1"/>
-    <limit lower="0" upper="0.2" effort="1" velocity="1"/>
-  </joint>
-</robot>
-"""
-
-
 def _kinematics_case(learnable: bool) -> Case:
     pk = pytest.importorskip("pytorch_kinematics", reason="pytorch-kinematics is a test extra")
     fk = kin.ForwardKinematics(pk.build_chain_from_urdf(TREE_URDF.encode()).to(dtype=torch.float64), learnable)

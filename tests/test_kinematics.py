@@ -13,6 +13,7 @@ pybullet_data = pytest.importorskip("pybullet_data", reason="pybullet is a test 
 
 import torchlie as tl  # noqa: E402
 from torchlie import kinematics as kin  # noqa: E402
+from helpers import TREE_URDF  # noqa: E402
 
 D = pybullet_data.getDataPath()
 MODELS = {
@@ -21,33 +22,6 @@ MODELS = {
     "xarm6": ("xarm/xarm6_robot.urdf", "link6"),
 }
 
-TREE_URDF = """<?xml version="1.0"?>
-<robot name="tree">
-  <link name="base"/> <link name="slider"/> <link name="arm"/> <link name="tool"/>
-  <link name="left"/> <link name="right"/> <link name="camera"/>
-  <joint name="j_slide" type="prismatic">
-    <parent link="base"/> <child link="slider"/> <origin xyz="0.1 0 0.2" rpy="0.1 0.2 0.3"/>
-    <axis xyz="1 1 0"/> <limit lower="-0.5" upper="0.5" effort="1" velocity="1"/>
-  </joint>
-  <joint name="j_spin" type="continuous">
-    <parent link="slider"/> <child link="arm"/> <origin xyz="0 0.3 0" rpy="0 0 0.5"/> <axis xyz="0 0 1"/>
-  </joint>
-  <joint name="j_tool" type="fixed">
-    <parent link="arm"/> <child link="tool"/> <origin xyz="0.4 0 0" rpy="1.0 0 0"/>
-  </joint>
-  <joint name="j_left" type="revolute">
-    <parent link="tool"/> <child link="left"/> <origin xyz="0 0.05 0.1" rpy="0 0.3 0"/> <axis xyz="0 -1 0"/>
-    <limit lower="-1" upper="1" effort="1" velocity="1"/>
-  </joint>
-  <joint name="j_right" type="prismatic">
-    <parent link="tool"/> <child link="right"/> <origin xyz="0 -0.05 0.1" rpy="0 0 0"/> <axis xyz="0 0 1"/>
-    <limit lower="0" upper="0.2" effort="1" velocity="1"/>
-  </joint>
-  <joint name="j_cam" type="fixed">
-    <parent link="slider"/> <child link="camera"/> <origin xyz="0 0 0.5" rpy="0 1.57 0"/>
-  </joint>
-</robot>
-"""
 
 
 def urdf_bytes(model):
