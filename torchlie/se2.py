@@ -166,11 +166,6 @@ def _prep_matrix(fn: str, T: Tensor, arg: str = "T") -> Tensor:
     return _c.prep_matrix("se2." + fn, T, (3, 3), arg, check, "an SE(2) matrix")
 
 
-def _prep_top(fn: str, T: Tensor, arg: str = "T") -> Tensor:
-    """The validated top rows ``(..., 2, 3)`` of T, poisoned (README "Non-finite input")."""
-    return _c.poison_rigid(_prep_matrix(fn, T, arg))
-
-
 def _prep_jac(fn: str, xi: Tensor) -> Tensor:
     return _c.poison(_prep_tangent(fn, xi), 1)
 
@@ -261,7 +256,7 @@ def act(T: Tensor, p: Tensor) -> Tensor:
 
 def adjoint(T: Tensor) -> Tensor:
     """``(..., 3, 3) -> (..., 3, 3)``: Ad(T) = [[R, (ty, −tx)ᵀ], [0, 1]] in the [ρx, ρy, θ] order."""
-    R, t = _rt(_prep_top("adjoint", T))
+    R, t = _rt(_c.poison_rigid(_prep_matrix("adjoint", T)))  # README "Non-finite input"
     col = torch.stack([t[..., 1], -t[..., 0]], -1)
     return _c.homogeneous(R, col).to(T.dtype)
 

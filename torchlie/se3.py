@@ -201,11 +201,6 @@ def _prep_matrix(fn: str, T: Tensor, arg: str = "T") -> Tensor:
     return _c.prep_matrix("se3." + fn, T, (4, 4), arg, check, "an SE(3) matrix")
 
 
-def _prep_top(fn: str, T: Tensor, arg: str = "T") -> Tensor:
-    """The validated top rows ``(..., 3, 4)`` of T, poisoned (README "Non-finite input")."""
-    return _c.poison_rigid(_prep_matrix(fn, T, arg))
-
-
 def _prep_jac(fn: str, xi: Tensor) -> Tensor:
     return _c.poison(_prep_tangent(fn, xi), 1)
 
@@ -296,7 +291,7 @@ def act(T: Tensor, p: Tensor) -> Tensor:
 
 def adjoint(T: Tensor) -> Tensor:
     """``(..., 4, 4) -> (..., 6, 6)``: Ad(T) = [[R, t^R], [0, R]] in the [ρ, φ] order."""
-    R, t = _rt(_prep_top("adjoint", T))
+    R, t = _rt(_c.poison_rigid(_prep_matrix("adjoint", T)))  # README "Non-finite input"
     return _c.block_upper(R, skew3(t) @ R, R).to(T.dtype)
 
 
