@@ -1,4 +1,5 @@
-"""The accuracy sweep of the core issue, shared by tests/test_numerics.py and benchmarks/accuracy.py.
+"""The accuracy sweep behind the project's accuracy targets (README, "Numerics"), shared by
+tests/test_numerics.py and benchmarks/accuracy.py.
 
 θ ∈ THETAS × random axes (and axis-aligned ones), for every group. ``errors_float64`` compares each
 function with an independent reference; ``errors_float32`` compares float32 with float64 evaluated on

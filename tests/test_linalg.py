@@ -60,7 +60,8 @@ def test_complex_input():
 
 
 def test_logm_of_group_elements_equals_group_logs():
-    # the seed's remark that the general and the group-specific logs share one domain, made a test
+    # the principal logarithm (docs/theory.md eq. 43) and each group's closed-form log agree where both are
+    # defined (θ < π), made a test
     gen = torch.Generator().manual_seed(0)
     for g in (tl.so2, tl.so3, tl.se2, tl.se3):
         X = g.rand(200, generator=gen, dtype=torch.float64)

@@ -1,4 +1,4 @@
-"""The accuracy targets of the core issue over the angle sweep, and the NaN/Inf sweep."""
+"""The project's accuracy targets (README, "Numerics") over the angle sweep, and the NaN/Inf sweep."""
 
 import math
 
@@ -86,7 +86,8 @@ def test_so3_log_at_pi_about_each_axis():
 
 
 def test_so3_log_at_pi_regression_generic_branch_divides_by_sin():
-    # the seed's eq. 7 divides vee(R − Rᵀ) by 2 sin θ; at θ = π − 1e-9 that loses ~7 digits
+    # the skew-part formula (docs/theory.md eq. 10) divides vee(R − Rᵀ) by 2 sin θ; at θ = π − 1e-9 it keeps
+    # only ~6 significant digits, so the log must take the near-π branch (eq. 11) there
     w = torch.tensor([1.0, 2.0, 2.0], dtype=torch.float64) / 3.0 * (math.pi - 1e-9)
     assert (tl.so3.log(tl.so3.exp(w)) - w).abs().max() < 1e-14
 

@@ -1,23 +1,25 @@
 """Batched, differentiable matrix exponential and principal matrix logarithm of square matrices.
 
-Section III of the design document: the matrix exponential (Taylor series, eq. 1), the power-series
-logarithm that converges only for ‖A − I‖ < 1 (eq. 2), and the principal logarithm by inverse scaling
-and squaring with a Padé approximant of log(1 + x) (eq. 3).
+The maths is docs/theory.md §11: the matrix exponential (its Taylor series, docs/theory.md eq. 41), the
+power-series logarithm that converges only for ‖A − I‖ < 1 (docs/theory.md eq. 46), and the principal
+logarithm by inverse scaling and squaring with a Padé approximant of log(1 + x) (docs/theory.md eqs. 43-45).
 
 * :func:`expm` — ``(..., n, n)``: scaling and squaring with the [m/m] Padé approximant, m ∈ {3, 5, 7, 9, 13}
-  chosen by the 1-norm (Higham 2005; float32 uses m ≤ 7 with its own θ_m).
+  chosen by the 1-norm (docs/theory.md eq. 42; Higham 2005; float32 uses m ≤ 7 with its own θ_m).
 * :func:`logm` — ``(..., n, n)``: the principal logarithm, the one whose eigenvalues have imaginary parts
-  in (−π, π), defined when A has no eigenvalue on the closed negative real axis (the seed's "−1 ∉ eig(A)"
-  is too weak: any eigenvalue ≤ 0 rules it out). Inverse scaling and squaring: repeated square roots by the
-  determinant-scaled product-form Denman–Beavers iteration until ‖A^(1/2^s) − I‖₁ ≤ 0.25, then the [7/7]
-  Padé approximant of log(1 + X) in partial fractions (Gauss–Legendre nodes), times 2^s.
+  in (−π, π), defined when A has no eigenvalue on the closed negative real axis (the design document's
+  "−1 ∉ eig(A)" is too weak: any eigenvalue ≤ 0 rules it out; docs/theory.md, Errata 5). Inverse scaling and
+  squaring (docs/theory.md eq. 43): repeated square roots by the determinant-scaled product-form
+  Denman–Beavers iteration (docs/theory.md eq. 44) until ‖A^(1/2^s) − I‖₁ ≤ 0.25, then the [7/7] Padé
+  approximant of log(1 + X) in partial fractions (Gauss–Legendre nodes; docs/theory.md eq. 45), times 2^s.
   Real input gives real output; float32/complex64 are computed in double precision (single precision
   would lose ~2e-5 relative over the square roots).
-* :func:`logm_series` — eq. (2), for teaching and tests.
+* :func:`logm_series` — the power series (docs/theory.md eq. 46), for teaching and tests.
 
 Derivatives (both maps are Functions): the adjoint of the Fréchet derivative, from the upper-right
-block of the same function of the 2n × 2n block matrix [[Aᵀ, Ḡ], [0, Aᵀ]] (Mathias 1996), so double
-backward and higher orders recurse through the same Function. Forward mode uses [[A, dA], [0, A]].
+block of the same function of the 2n × 2n block matrix [[Aᴴ, Ḡ], [0, Aᴴ]] (Mathias 1996; docs/theory.md
+eqs. 47-48), so double backward and higher orders recurse through the same Function. Forward mode uses
+[[A, dA], [0, A]].
 
 The number of square roots, Denman–Beavers iterations and squarings depends on the data: in eager mode it
 is read from the data (one host sync per step). Under ``torch.compile`` the counts are fixed
@@ -42,10 +44,12 @@ COMPILED_DB_SCHEDULE = (18, 10, 7, 6, 6, 5, 5, 5)
 _MAX_ROOTS = 64
 _MAX_DB_ITERS = 60
 _LOG_THETA = 0.25  # ‖X − I‖₁ below which the [7/7] Padé approximant of log(1 + x) is used
-_LOG_PADE_M = 7    # the [7/7] approximant is exact to double precision for ‖X‖ ≤ 0.288 (Higham 2001)
+# the [7/7] approximant's forward error bound |r₇(−‖X‖) − log(1 − ‖X‖)| (Kenney & Laub 1989) is below
+# the float64 unit roundoff for ‖X‖ ≤ 0.26 (docs/theory.md eq. 45)
+_LOG_PADE_M = 7
 
 # Padé [m/m] coefficients of exp (Higham 2005, "The scaling and squaring method revisited") and the
-# 1-norm bound θ_m up to which each is accurate to the unit roundoff of the dtype.
+# 1-norm bound θ_m up to which each is accurate to the unit roundoff of the dtype (docs/theory.md eq. 42).
 _EXPM_B = {
     3: (120.0, 60.0, 12.0, 1.0),
     5: (30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0),
@@ -120,7 +124,7 @@ def _data_count(x: Tensor) -> int:
 # expm
 # ------------------------------------------------------------------------------------------------
 def _pade_exp(A: Tensor, b) -> Tensor:
-    """[m/m] Padé approximant r_m(A) = (V − U)⁻¹(V + U) (Higham 2005, Algorithm 2.3)."""
+    """[m/m] Padé approximant r_m(A) = (V − U)⁻¹(V + U) (Higham 2005, Algorithm 2.3; docs/theory.md eq. 42)."""
     I = _eye_like(A)
     A2 = A @ A
     m = len(b) - 1
@@ -174,7 +178,7 @@ def _block(A: Tensor, E: Tensor) -> Tuple[Tensor, Tensor]:
 
 
 def _frechet(fn, A: Tensor, E: Tensor) -> Tensor:
-    """L_f(A, E), the upper-right block of f([[A, E], [0, A]])."""
+    """L_f(A, E), the upper-right block of f([[A, E], [0, A]]) (docs/theory.md eq. 47)."""
     n = A.shape[-1]
     M, c = _block(A, E)
     return fn(M)[..., :n, n:] / c
@@ -216,10 +220,11 @@ _expm_fn = _make("Expm", _expm_impl)
 
 
 def expm(A: Tensor) -> Tensor:
-    """``(..., n, n) -> (..., n, n)``: the matrix exponential exp(A) = Σ Aᵏ/k! (seed eq. 1).
+    """``(..., n, n) -> (..., n, n)``: the matrix exponential exp(A) = Σ Aᵏ/k! (docs/theory.md eq. 41).
 
     Real or complex input; float16/bfloat16 are computed in float32. Scaling and squaring with the Padé
-    approximant of degree chosen by ‖A‖₁. Gradients: the adjoint Fréchet derivative (exact, any order).
+    approximant of degree chosen by ‖A‖₁ (docs/theory.md eq. 42). Gradients: the adjoint Fréchet derivative
+    (exact, any order).
     A non-finite matrix gives NaN for that batch element only.
     """
     X = _prep("expm", A)
@@ -230,7 +235,8 @@ def expm(A: Tensor) -> Tensor:
 # logm
 # ------------------------------------------------------------------------------------------------
 def _sqrtm_db(A: Tensor, iters: int, eager: bool) -> Tuple[Tensor, Tensor]:
-    """Principal square root by the determinant-scaled product form of Denman–Beavers (Higham 2008, §6.3).
+    """Principal square root by the determinant-scaled product form of Denman–Beavers (Higham 2008, ch. 6;
+    docs/theory.md eq. 44).
 
     M₀ = X₀ = A; μ = |det M|^(−1/2n); X ← ½μX(I + μ⁻²M⁻¹); M ← ½(I + (μ²M + μ⁻²M⁻¹)/2); M → I,
     X → A^(1/2). Returns X and a mask of the batch elements that converged.
@@ -258,7 +264,8 @@ def _sqrtm_db(A: Tensor, iters: int, eager: bool) -> Tuple[Tensor, Tensor]:
 
 
 def _log_pade(X: Tensor) -> Tensor:
-    """[m/m] Padé approximant of log(I + X) in partial fractions: Σ w_j·X·(I + x_j·X)⁻¹ (Higham 2001)."""
+    """[m/m] Padé approximant of log(I + X) in partial fractions: Σ w_j·X·(I + x_j·X)⁻¹ (Higham 2001;
+    docs/theory.md eq. 45)."""
     I = _eye_like(X)
     nodes, weights = _pade_log_rule()
     out = 0
@@ -304,7 +311,7 @@ def _negative_axis_indices(A: Tensor) -> list:
 
 
 def logm(A: Tensor, check: bool = False) -> Tensor:
-    """``(..., n, n) -> (..., n, n)``: the principal matrix logarithm (seed eq. 3).
+    """``(..., n, n) -> (..., n, n)``: the principal matrix logarithm (docs/theory.md eqs. 43-45).
 
     Defined when A has no eigenvalue on the closed negative real axis (0 included); such a batch element
     gives NaN and the rest of the batch is unaffected, or, with ``check=True``, a ``ValueError`` lists the
@@ -333,7 +340,8 @@ def _divergent_indices(D: Tensor) -> list:
 
 
 def logm_series(A: Tensor, terms: int = 60) -> Tensor:
-    """``(..., n, n) -> (..., n, n)``: log(A) = Σₖ₌₁ (−1)^(k+1)(A − I)ᵏ/k, ``terms`` terms (seed eq. 2).
+    """``(..., n, n) -> (..., n, n)``: log(A) = Σₖ₌₁ (−1)^(k+1)(A − I)ᵏ/k, ``terms`` terms
+    (docs/theory.md eq. 46).
 
     For teaching and tests: it converges only for ‖A − I‖ < 1, and slowly near 1 (the error after K
     terms is about ‖A − I‖^(K+1)/(K+1)). Raises ``ValueError`` where ‖A − I‖₂ ≥ 1. Differentiated by
