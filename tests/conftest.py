@@ -1,26 +1,31 @@
-"""The core suite runs under both backends: every test in CORE_MODULES is parametrised over
-``torchlie_backend`` = "cpp" (skipped where the extension is not available) and "python"."""
+"""Backends of the suite: a test marked ``both_backends`` (a module via ``pytestmark =
+pytest.mark.both_backends``, a class or a function) is parametrised over ``torchlie_backend`` = "cpp"
+(skipped where the extension is not available) and "python", as the first part of its id
+(``test_x[cpp-so3]``, ``test_x[python-so3]``; tests/mutation_check.py selects them with ``-k``). Every other
+test runs once, under the default backend."""
 
 import pytest
 
 import torchlie as tl
 
-CORE_MODULES = {
-    "test_properties", "test_numerics", "test_gradients", "test_func_transforms", "test_compile",
-    "test_errors", "test_review_regressions", "test_nn", "test_nonfinite",
-}
 BACKENDS = ["cpp", "python"]
 
 
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers", "both_backends: run the test under the C++ and the Python backend (fixture torchlie_backend)"
+    )
+
+
 def pytest_generate_tests(metafunc):
-    if metafunc.module.__name__.split(".")[-1] in CORE_MODULES:
+    if metafunc.definition.get_closest_marker("both_backends") is not None:
         metafunc.parametrize("torchlie_backend", BACKENDS, indirect=True)
 
 
 @pytest.fixture(autouse=True)
 def torchlie_backend(request):
     name = getattr(request, "param", None)
-    if name is None:  # not a core test: the default backend
+    if name is None:  # not marked both_backends: the default backend
         yield tl.get_backend()
         return
     if name == "cpp" and not tl.cpp_available():

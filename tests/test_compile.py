@@ -14,6 +14,8 @@ import torchlie as tl
 import public_api as api
 from helpers import each_group, name, sample_tangent
 
+pytestmark = pytest.mark.both_backends
+
 
 @pytest.fixture(autouse=True)
 def _fresh_dynamo():

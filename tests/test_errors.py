@@ -6,6 +6,8 @@ import torch
 import torchlie as tl
 from helpers import each_group, name
 
+pytestmark = pytest.mark.both_backends
+
 
 @each_group()
 def test_wrong_trailing_shape(g):
@@ -49,6 +51,14 @@ def test_non_broadcastable_batches(g):
     k = g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0)
     with pytest.raises(ValueError, match=rf"{name(g)}\.act: batch shapes"):
         g.act(X, torch.zeros(4, k, dtype=torch.float64))
+
+
+# regression: inputs of two dtypes reached torch's matmul, whose error did not name the torchlie function
+@each_group()
+def test_mixed_dtypes_regression_error_did_not_name_the_function(g):
+    X = g.rand(2, dtype=torch.float64)
+    with pytest.raises(TypeError, match=rf"torchlie\.{name(g)}\.compose: inputs must have one dtype"):
+        g.compose(X, X.float())
 
 
 @each_group()
@@ -122,6 +132,12 @@ def test_constructors_reject_non_real_float_dtypes(g, dtype):
             getattr(g, ctor)(2, dtype=dtype)
 
 
+# regression: identity built an integer "identity matrix" for an integer dtype instead of raising
+def test_identity_regression_integer_dtype_accepted():
+    with pytest.raises(TypeError, match="floating dtype"):
+        tl.se3.identity(2, dtype=torch.int64)
+
+
 @each_group()
 def test_interpolate_t_must_broadcast_with_the_batch(g):
     X1, X2 = g.rand(4, dtype=torch.float64), g.rand(4, dtype=torch.float64)
@@ -151,6 +167,20 @@ def test_losses_name_themselves_for_wrong_shapes():
     with pytest.raises(ValueError, match=r"torchlie\.nn\.geodesic_loss: inputs must be on one device"):
         tl.nn.geodesic_loss(R, R.to("meta"))
     assert torch.isnan(tl.nn.rotation_angle(torch.full((3, 3), float("nan"), dtype=torch.float64)))
+
+
+# regression: chordal_loss and pose_error let torch's broadcast error through (naming neither function), and
+# SO3FromMatrix indexed the shape of a 0-d input before so3.project could name the expected shape
+def test_losses_and_pose_error_regression_bad_broadcast_errors_unnamed():
+    R = tl.so3.rand(2, dtype=torch.float64)
+    R3 = tl.so3.rand(3, dtype=torch.float64)
+    with pytest.raises(ValueError, match=r"torchlie\.nn\.chordal_loss: batch shapes"):
+        tl.nn.chordal_loss(R, R3)
+    T, T3 = tl.se3.rand(2, dtype=torch.float64), tl.se3.rand(3, dtype=torch.float64)
+    with pytest.raises(ValueError, match=r"torchlie\.kinematics\.pose_error: batch shapes"):
+        tl.kinematics.pose_error(T, T3)
+    with pytest.raises(ValueError, match=r"so3\.project: M must have shape \(\.\.\., 3, 3\), got \(\)"):
+        tl.nn.SO3FromMatrix()(torch.tensor(1.0, dtype=torch.float64))
 
 
 # --------------------------------------------------------------------------------------------------

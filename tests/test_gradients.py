@@ -9,6 +9,8 @@ from torch.autograd import gradcheck, gradgradcheck
 import torchlie as tl
 from helpers import each_group, name, sample_tangent, split, tangent_with_angle
 
+pytestmark = pytest.mark.both_backends
+
 EDGE_ANGLES = [0.0, 1e-8, 1e-4, 0.5, 1.0 - 1e-9, 1.0 + 1e-9, 2.5, math.pi - 1e-6]
 JACS = ("jac_right", "jac_left", "jac_right_inv", "jac_left_inv")
 
@@ -90,6 +92,16 @@ def test_project_gradient(g):
         check(g.project, Xr)
 
 
+# regression: the derivative solved its 3×3 system with torch.linalg.solve, which raised for the whole batch
+# where the system is singular (the nearest rotation is not unique, e.g. rank 1) instead of NaN there only
+def test_so3_project_gradient_regression_singular_system_raised_for_the_whole_batch():
+    M = torch.randn(4, 3, 3, dtype=torch.float64)
+    M[2] = torch.diag(torch.tensor([1.0, 0.0, 0.0], dtype=torch.float64))  # rank 1
+    x = M.clone().requires_grad_()
+    (g,) = torch.autograd.grad(tl.so3.project(x).pow(2).sum() + tl.so3.project(x)[..., 0, 1].sum(), x)
+    assert torch.isnan(g[2]).all() and torch.isfinite(g[[0, 1, 3]]).all()
+
+
 def test_quaternion_gradients_finite_and_correct_at_180_degrees():
     gen = torch.Generator().manual_seed(0)
     angles = torch.tensor([0.0, 1.0, math.pi - 1e-6, math.pi], dtype=torch.float64)
@@ -107,3 +119,13 @@ def test_quaternion_gradients_finite_and_correct_at_180_degrees():
     check(lambda z: tl.so3.to_quaternion(tl.so3.compose(R0[keep], tl.so3.exp(z[keep]))), z)
     qq = torch.randn(5, 4, dtype=torch.float64, requires_grad=True)
     check(tl.so3.from_quaternion, qq)
+
+
+# regression: from_quaternion normalised q by its norm, 0/0 for a zero quaternion (a network output, say):
+# NaN values and gradients instead of the identity
+def test_from_quaternion_regression_zero_quaternion_divided_zero_by_zero():
+    q = torch.zeros(2, 4, dtype=torch.float64, requires_grad=True)
+    R = tl.so3.from_quaternion(q)
+    assert torch.equal(R.detach(), torch.eye(3, dtype=torch.float64).expand(2, 3, 3))
+    (g,) = torch.autograd.grad(R.sum(), q)
+    assert torch.isfinite(g).all()

@@ -11,6 +11,8 @@ from helpers import nearest_rotation_reference
 from scipy.spatial.transform import Rotation
 from torchlie import nn as tnn
 
+pytestmark = pytest.mark.both_backends
+
 
 def test_exp_layers_shapes_and_values():
     for layer, g in ((tnn.SO2Exp(), tl.so2), (tnn.SO3Exp(), tl.so3), (tnn.SE2Exp(), tl.se2), (tnn.SE3Exp(), tl.se3)):

@@ -11,6 +11,8 @@ import torch
 import torchlie as tl
 from helpers import GROUPS, name
 
+pytestmark = pytest.mark.both_backends
+
 BAD_VALUES = [math.nan, math.inf, -math.inf]
 BATCH = 3
 BAD = 1  # the batch element that gets the non-finite entry
@@ -123,3 +125,19 @@ def test_unread_last_row_does_not_poison(g):
     X[BAD, -1, 0] = math.nan
     assert torch.equal(g.log(X), ref)
     assert not bool(g.check(X)[BAD])  # check reads the whole matrix
+
+
+# regression: se3.check tested the rotation block and the bottom row only, so a NaN translation passed
+def test_se3_check_regression_nan_translation_accepted():
+    T = tl.se3.rand(2, dtype=torch.float64)
+    T[0, 0, 3] = float("nan")
+    assert tl.se3.check(T).tolist() == [False, True]
+
+
+# regression: so3.project called the SVD on the whole batch, which raises on a non-finite entry, instead of
+# giving NaN for that batch element only
+def test_so3_project_regression_svd_raised_on_nan_input():
+    M = torch.randn(3, 3, 3, dtype=torch.float64)
+    M[1, 0, 0] = float("nan")
+    P = tl.so3.project(M)
+    assert torch.isnan(P[1]).all() and tl.so3.check(P[[0, 2]]).all()

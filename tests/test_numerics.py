@@ -9,6 +9,8 @@ import torchlie as tl
 from helpers import GROUPS, GROUP_IDS, THETAS, each_group, name, split
 from sweep import errors_float32, errors_float64, sweep_tangents
 
+pytestmark = pytest.mark.both_backends
+
 F64_TOL = 1e-13  # worst measured 8.8e-15 (benchmarks/accuracy.py); a wrong series term shows at ~1e-11
 F32_TOL = 2e-6
 
@@ -139,6 +141,33 @@ def test_half_precision_computed_in_float32(g, dtype):
         ref = fn(*[a.double() for a in args])
         err = ((out.double() - ref).abs() / ref.abs().clamp_min(1.0)).max()
         assert err <= eps, (fn.__name__, float(err))
+
+
+# regression: check's tolerance was float32's for float16/bfloat16, so it rejected their own (correctly rounded)
+# outputs and set_checks(True) made log and compose raise on them
+@pytest.mark.parametrize("dtype", [torch.float16, torch.bfloat16])
+@each_group()
+def test_half_precision_regression_check_tolerance_rejected_valid_outputs(g, dtype):
+    X = g.exp(torch.randn(200, g.DOF).to(dtype))
+    assert g.check(X).all()
+    tl.set_checks(True)
+    try:
+        assert g.log(X).dtype == dtype
+        assert g.compose(X, X).dtype == dtype
+    finally:
+        tl.set_checks(False)
+
+
+# regression: compose and act multiplied float16/bfloat16 matrices in their own dtype instead of computing in
+# float32 and rounding once
+@each_group()
+def test_half_precision_regression_compose_and_act_computed_in_half(g):
+    X = g.rand(50, dtype=torch.float64)
+    Xh = X.half()
+    assert torch.equal(g.compose(Xh, Xh), g.compose(Xh.float(), Xh.float()).half())
+    k = g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0)
+    p = torch.randn(50, k).half()
+    assert torch.equal(g.act(Xh, p), g.act(Xh.float(), p.float()).half())
 
 
 def _with_singular_values(n, sigmas, det_sign, seed):

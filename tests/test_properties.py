@@ -6,6 +6,8 @@ import torch
 import torchlie as tl
 from helpers import ad_matrix, each_group, jac_right_reference, group_params, name, sample_tangent, split
 
+pytestmark = pytest.mark.both_backends
+
 TOL = 1e-10
 
 
