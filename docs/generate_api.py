@@ -44,7 +44,49 @@ def render():
                     m = obj.__dict__.get(meth)
                     if m is not None and m.__doc__:
                         lines += [f"- `{meth}{signature(m)}`: {inspect.cleandoc(m.__doc__)}", ""]
+    lines += render_objects()
     return "\n".join(lines).rstrip() + "\n"
+
+
+def _members(cls):
+    """The public methods and properties a class defines itself, in definition order (and its constructor)."""
+    for item, raw in cls.__dict__.items():
+        if item.startswith("_") and item != "__init__":
+            continue
+        if isinstance(raw, property):
+            yield item, f"`{item}` (property)", raw.__doc__
+        elif isinstance(raw, (classmethod, staticmethod)) or inspect.isfunction(raw):
+            obj = getattr(cls, item)
+            sig = signature(obj).replace("self: 'G'", "self").replace("'G'", "'Self'")  # the TypeVar: this class
+            yield item, f"`{item}{sig}`", obj.__doc__
+
+
+def _bullet(head, doc):
+    text = inspect.cleandoc(doc) if doc else "(no docstring)"
+    return [f"- {head}: " + "\n".join(("  " + line) if line else "" for line in text.splitlines()).lstrip()]
+
+
+def render_objects():
+    """The object API: the base classes' members once, then each group class's own."""
+    from torchlie import _objects
+
+    body = inspect.cleandoc(_objects.__doc__).split("\n", 1)[1].strip()  # the summary line is the heading
+    lines = ["## Object API: `torchlie.SO2`, `SO3`, `SE2`, `SE3`", "", body, ""]
+    for cls in (_objects.LieGroup, _objects.SOBase, _objects.SEBase):
+        lines += [f"### `{cls.__name__}` (`torchlie._objects`)", "", inspect.cleandoc(cls.__doc__), ""]
+        for _, head, doc in _members(cls):
+            lines += _bullet(head, doc)
+        lines.append("")
+    for item in ("SO2", "SO3", "SE2", "SE3"):
+        cls = getattr(torchlie, item)
+        lines += [f"### `torchlie.{item}`", "", inspect.cleandoc(cls.__doc__), ""]
+        own = [(name, head, doc) for name, head, doc in _members(cls) if name not in _objects._STATIC]
+        for _, head, doc in own:
+            lines += _bullet(head, doc)
+        mod = cls.functional.__name__.split(".")[-1]
+        static = ", ".join(f"`{name}` = `{mod}.{name}`" for name in _objects._STATIC if name in cls.__dict__)
+        lines += [f"- static: {static}", ""]
+    return lines
 
 
 if __name__ == "__main__":

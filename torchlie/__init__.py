@@ -7,6 +7,7 @@ Modules: :mod:`torchlie.so2`, :mod:`torchlie.so3`, :mod:`torchlie.se2`, :mod:`to
 
 from ._common import get_checks, set_checks
 from . import kinematics, linalg, nn, so2, so3, se2, se3  # noqa: E402
+from ._objects import SO2, SO3, SE2, SE3  # noqa: E402
 from . import _cpp  # noqa: E402
 from ._cpp import cpp_available, cpp_status, get_backend, set_backend, use_backend  # noqa: E402
 
@@ -16,4 +17,5 @@ __version__ = "0.1.0"
 __all__ = [
     "kinematics", "linalg", "nn", "so2", "so3", "se2", "se3", "set_checks", "get_checks",
     "get_backend", "set_backend", "use_backend", "cpp_available", "cpp_status", "__version__",
+    "SO2", "SO3", "SE2", "SE3",
 ]
