@@ -30,6 +30,22 @@ struct Threshold<double> {
   static constexpr double pi_cos = -0.5;
 };
 
+// The groups with C++ kernels, from torchlie/_group.py (each Group's name, dof, n and the number of
+// entries of an element its maps read): X(grp, Grp, DOF, N, READ, ...) for each, the rest passed on
+#define TORCHLIE_GROUPS(X, ...) \
+  X(so2, SO2, 1, 2, 4, __VA_ARGS__) \
+  X(so3, SO3, 3, 3, 9, __VA_ARGS__) \
+  X(se2, SE2, 3, 3, 6, __VA_ARGS__) \
+  X(se3, SE3, 6, 4, 12, __VA_ARGS__)
+
+// The schemas of every group's ops (torchlie/_cpp.py SCHEMAS)
+#define TORCHLIE_SCHEMA_exp "(Tensor x) -> Tensor"
+#define TORCHLIE_SCHEMA_log "(Tensor X) -> Tensor"
+#define TORCHLIE_SCHEMA_exp_backward "(Tensor grad, Tensor x) -> Tensor"
+#define TORCHLIE_SCHEMA_log_backward "(Tensor grad, Tensor X, Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_exp_backward_vjp "(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_log_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X, Tensor xi) -> (Tensor, Tensor, Tensor)"
+
 // Horner form of the Taylor series of A(s), in the precision of T
 template <typename T>
 C10_HOST_DEVICE inline T series_A(T s) {

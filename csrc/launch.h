@@ -3,6 +3,8 @@
 
 #include <ATen/ATen.h>
 
+#include "constants.h"
+
 #include <initializer_list>
 
 namespace torchlie {
@@ -26,8 +28,8 @@ enum class Kind { Exp, Log, ExpBackward, LogBackward };
 at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_list<at::Tensor> inputs,
                   Kernel kernel);
 
-// m.impl of the four ops of a group, for one device ; KERNEL is the device's kernel template
-#define TORCHLIE_IMPL_GROUP(m, grp, Grp, DOF, N, KERNEL)                                                     \
+// m.impl of the four ops of a group, for one device; KERNEL is the device's kernel template
+#define TORCHLIE_IMPL_GROUP(grp, Grp, DOF, N, READ, m, KERNEL)                                               \
   m.impl(#grp "_exp", [](const at::Tensor& x) {                                                              \
     return launch(#grp "_exp", DOF, N, Kind::Exp, {x}, &KERNEL<Grp##Exp>);                                   \
   });                                                                                                        \
@@ -50,11 +52,7 @@ C10_HOST_DEVICE inline const T* element(const Arg& a, int64_t i, T* buf) {
   return buf;
 }
 
-// the ops of every group, for one device
-#define TORCHLIE_IMPL_ALL(m, KERNEL)               \
-  TORCHLIE_IMPL_GROUP(m, so2, SO2, 1, 2, KERNEL)   \
-  TORCHLIE_IMPL_GROUP(m, so3, SO3, 3, 3, KERNEL)   \
-  TORCHLIE_IMPL_GROUP(m, se2, SE2, 3, 3, KERNEL)   \
-  TORCHLIE_IMPL_GROUP(m, se3, SE3, 6, 4, KERNEL)
+// the ops of every group (csrc/constants.h: TORCHLIE_GROUPS), for one device
+#define TORCHLIE_IMPL_ALL(m, KERNEL) TORCHLIE_GROUPS(TORCHLIE_IMPL_GROUP, m, KERNEL)
 
 }  // namespace torchlie

@@ -114,9 +114,9 @@ C10_HOST_DEVICE inline void tmatmul3(const T* R, int rs, const T* G, int gs, T* 
     for (int j = 0; j < 3; ++j) out[3 * i + j] = R[i] * G[j] + R[rs + i] * G[gs + j] + R[2 * rs + i] * G[2 * gs + j];
 }
 
-// wedge3(M) = vee(M − Mᵀ) (torchlie/_common.py: wedge3)
+// skew3_dual(M) = vee(M − Mᵀ) (torchlie/_common.py: skew3_dual)
 template <typename T>
-C10_HOST_DEVICE inline void wedge3(const T* M, T* v) {
+C10_HOST_DEVICE inline void skew3_dual(const T* M, T* v) {
   v[0] = M[7] - M[5];
   v[1] = M[2] - M[6];
   v[2] = M[3] - M[1];
@@ -176,7 +176,7 @@ C10_HOST_DEVICE inline T norm2(const T* v) { return v[0] * v[0] + v[1] * v[1] + 
 template <typename T>
 C10_HOST_DEVICE inline void so3_exp(const T* w, T* R) { so3_exp_rs(w, Coefs<T>(norm2(w)), R, 3); }
 
-// Principal logarithm (so3._log_impl): θ = atan2(|v|/2, (tr R − 1)/2), v = wedge3(R); ω = v/(2A) away
+// Principal logarithm (so3._log_impl): θ = atan2(|v|/2, (tr R − 1)/2), v = skew3_dual(R); ω = v/(2A) away
 // from π; near π (cos θ < pi_cos) the axis from the largest column of (R + Rᵀ)/2 − cos θ·I, signed by v.
 template <typename T>
 C10_HOST_DEVICE inline void so3_log_rs(const T* R, int rs, T* w) {
@@ -213,14 +213,14 @@ C10_HOST_DEVICE inline void so3_log_rs(const T* R, int rs, T* w) {
 template <typename T>
 C10_HOST_DEVICE inline void so3_log(const T* R, T* w) { so3_log_rs(R, 3, w); }
 
-// ω̄ = Jr(ω)ᵀ·wedge3(RᵀḠ), Jr(ω)ᵀ = I + B·ω^ + C·ω^² (exp_log_functions: exp_backward)
+// ω̄ = Jr(ω)ᵀ·skew3_dual(RᵀḠ), Jr(ω)ᵀ = I + B·ω^ + C·ω^² (exp_log_functions: exp_backward)
 template <typename T>
 C10_HOST_DEVICE inline void so3_exp_backward(const T* G, const T* w, T* gw) {
   T R[9], M[9], u[3];
   Coefs<T> k(norm2(w));
   so3_exp_rs(w, k, R, 3);
   tmatmul3(R, 3, G, 3, M);
-  wedge3(M, u);
+  skew3_dual(M, u);
   jac_apply(w, k.B(), k.C(), u, gw);
 }
 
@@ -354,7 +354,7 @@ C10_HOST_DEVICE inline void se3_exp_backward(const T* G, const T* xi, T* gxi) {
   so3_exp_rs(phi, k, R, 3);
   for (int i = 0; i < 3; ++i) d_rho[i] = R[i] * G[3] + R[3 + i] * G[7] + R[6 + i] * G[11];  // Rᵀ·Ḡ_t
   tmatmul3(R, 3, G, 4, M);                                                                 // Rᵀ·Ḡ_R
-  wedge3(M, d_phi);
+  skew3_dual(M, d_phi);
   T B = k.B(), C = k.C();
   jac_apply(phi, B, C, d_rho, gxi);  // Jr(φ)ᵀ·d_ρ
   T Q[9], mrho[3] = {-rho[0], -rho[1], -rho[2]}, mphi[3] = {-phi[0], -phi[1], -phi[2]};
@@ -444,21 +444,12 @@ C10_HOST_DEVICE inline void mark(T* out, T p) {
     }                                                                                               \
   };
 
-TORCHLIE_OP1(SO2Exp, so2_exp, 1, 4, 1)
-TORCHLIE_OP1(SO2Log, so2_log, 4, 1, 4)
-TORCHLIE_OP2(SO2ExpBackward, so2_exp_backward, 4, 1, 1)
-TORCHLIE_OP3(SO2LogBackward, so2_log_backward, 1, 4, 1, 4, 4)
-TORCHLIE_OP1(SO3Exp, so3_exp, 3, 9, 3)
-TORCHLIE_OP1(SO3Log, so3_log, 9, 3, 9)
-TORCHLIE_OP2(SO3ExpBackward, so3_exp_backward, 9, 3, 3)
-TORCHLIE_OP3(SO3LogBackward, so3_log_backward, 3, 9, 3, 9, 9)
-TORCHLIE_OP1(SE2Exp, se2_exp, 3, 9, 3)
-TORCHLIE_OP1(SE2Log, se2_log, 9, 3, 6)
-TORCHLIE_OP2(SE2ExpBackward, se2_exp_backward, 9, 3, 3)
-TORCHLIE_OP3(SE2LogBackward, se2_log_backward, 3, 9, 3, 9, 6)
-TORCHLIE_OP1(SE3Exp, se3_exp, 6, 16, 6)
-TORCHLIE_OP1(SE3Log, se3_log, 16, 6, 12)
-TORCHLIE_OP2(SE3ExpBackward, se3_exp_backward, 16, 6, 6)
-TORCHLIE_OP3(SE3LogBackward, se3_log_backward, 6, 16, 6, 16, 12)
+// the four ops of each group (csrc/constants.h: TORCHLIE_GROUPS, the sizes from torchlie/_group.py)
+#define TORCHLIE_GROUP_OPS(grp, Grp, DOF, N, READ, ...)                                    \
+  TORCHLIE_OP1(Grp##Exp, grp##_exp, DOF, N * N, DOF)                                        \
+  TORCHLIE_OP1(Grp##Log, grp##_log, N * N, DOF, READ)                                       \
+  TORCHLIE_OP2(Grp##ExpBackward, grp##_exp_backward, N * N, DOF, DOF)                       \
+  TORCHLIE_OP3(Grp##LogBackward, grp##_log_backward, DOF, N * N, DOF, N * N, READ)
+TORCHLIE_GROUPS(TORCHLIE_GROUP_OPS, _)
 
 }  // namespace torchlie

@@ -12,6 +12,8 @@
 #include <torch/autograd.h>
 #include <torch/library.h>
 
+#include "constants.h"
+
 namespace torchlie {
 namespace {
 
@@ -101,7 +103,7 @@ at::Tensor autograd_kernel(const char* name, const Args&... args) {
   return Fn::apply(args...);
 }
 
-#define TORCHLIE_NAMES(Grp, grp)                                                           \
+#define TORCHLIE_NAMES(grp, Grp, DOF, N, READ, ...)                                       \
   struct Grp##Names {                                                                      \
     static constexpr const char* exp = "torchlie::" #grp "_exp";                           \
     static constexpr const char* log = "torchlie::" #grp "_log";                           \
@@ -110,29 +112,22 @@ at::Tensor autograd_kernel(const char* name, const Args&... args) {
     static constexpr const char* exp_backward_vjp = "torchlie::" #grp "_exp_backward_vjp"; \
     static constexpr const char* log_backward_vjp = "torchlie::" #grp "_log_backward_vjp"; \
   };
-TORCHLIE_NAMES(SO2, so2)
-TORCHLIE_NAMES(SO3, so3)
-TORCHLIE_NAMES(SE2, se2)
-TORCHLIE_NAMES(SE3, se3)
+TORCHLIE_GROUPS(TORCHLIE_NAMES, _)
 
 }  // namespace
 
-#define TORCHLIE_DEF_GROUP(m, grp)                                                        \
-  m.def(#grp "_exp(Tensor x) -> Tensor");                                                 \
-  m.def(#grp "_log(Tensor X) -> Tensor");                                                 \
-  m.def(#grp "_exp_backward(Tensor grad, Tensor x) -> Tensor");                           \
-  m.def(#grp "_log_backward(Tensor grad, Tensor X, Tensor xi) -> Tensor");                \
-  m.def(#grp "_exp_backward_vjp(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)"); \
-  m.def(#grp "_log_backward_vjp(Tensor grad_out, Tensor grad, Tensor X, Tensor xi) -> (Tensor, Tensor, Tensor)");
+// the schemas are generated from torchlie/_cpp.py SCHEMAS (csrc/constants.h)
+#define TORCHLIE_DEF_GROUP(grp, Grp, DOF, N, READ, m)                    \
+  m.def(#grp "_exp" TORCHLIE_SCHEMA_exp);                                 \
+  m.def(#grp "_log" TORCHLIE_SCHEMA_log);                                 \
+  m.def(#grp "_exp_backward" TORCHLIE_SCHEMA_exp_backward);               \
+  m.def(#grp "_log_backward" TORCHLIE_SCHEMA_log_backward);               \
+  m.def(#grp "_exp_backward_vjp" TORCHLIE_SCHEMA_exp_backward_vjp);       \
+  m.def(#grp "_log_backward_vjp" TORCHLIE_SCHEMA_log_backward_vjp);
 
-TORCH_LIBRARY(torchlie, m) {
-  TORCHLIE_DEF_GROUP(m, so2)
-  TORCHLIE_DEF_GROUP(m, so3)
-  TORCHLIE_DEF_GROUP(m, se2)
-  TORCHLIE_DEF_GROUP(m, se3)
-}
+TORCH_LIBRARY(torchlie, m) { TORCHLIE_GROUPS(TORCHLIE_DEF_GROUP, m) }
 
-#define TORCHLIE_AUTOGRAD_GROUP(m, grp, Grp)                                                               \
+#define TORCHLIE_AUTOGRAD_GROUP(grp, Grp, DOF, N, READ, m)                                                 \
   m.impl(#grp "_exp", [](const at::Tensor& x) {                                                           \
     return autograd_kernel<ExpFunction<Grp##Names>>(Grp##Names::exp, x);                                  \
   });                                                                                                     \
@@ -146,11 +141,6 @@ TORCH_LIBRARY(torchlie, m) {
     return autograd_kernel<LogBackwardFunction<Grp##Names>>(Grp##Names::log_backward, g, X, xi);          \
   });
 
-TORCH_LIBRARY_IMPL(torchlie, Autograd, m) {
-  TORCHLIE_AUTOGRAD_GROUP(m, so2, SO2)
-  TORCHLIE_AUTOGRAD_GROUP(m, so3, SO3)
-  TORCHLIE_AUTOGRAD_GROUP(m, se2, SE2)
-  TORCHLIE_AUTOGRAD_GROUP(m, se3, SE3)
-}
+TORCH_LIBRARY_IMPL(torchlie, Autograd, m) { TORCHLIE_GROUPS(TORCHLIE_AUTOGRAD_GROUP, m) }
 
 }  // namespace torchlie

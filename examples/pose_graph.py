@@ -5,8 +5,9 @@
 Ground truth: N poses on a rising spiral. Measurements: noisy relative poses between consecutive poses
 (odometry) and between poses that revisit the same place (loop closures). The initial estimate chains
 the noisy odometry and drifts. The residual of an edge i→j with measurement Z is r = log(Z⁻¹·T_i⁻¹·T_j);
-with right perturbations T ← T·exp(δ) its Jacobians are ∂r/∂δ_j = Jr(r)⁻¹ and
-∂r/∂δ_i = −Jr(r)⁻¹·Ad(T_j⁻¹·T_i), from torchlie's closed-form right Jacobians. The first pose is fixed.
+with right perturbations T ← T·exp(δ) its Jacobians come from the chain rule through torchlie's group
+Jacobians (``se3.minus_jacobians``, ``compose_jacobians``, ``inverse_jacobian``): ∂r/∂δ_j = Jr(r)⁻¹ and
+∂r/∂δ_i = −Jr(r)⁻¹·Ad(T_j⁻¹·T_i). The first pose is fixed.
 Prints the cost and the trajectory error before and after, and plots both trajectories.
 """
 
@@ -57,19 +58,23 @@ def residuals(T, I, J, Z):
     return se3.log(se3.compose(se3.inverse(Z), se3.compose(se3.inverse(T[I]), T[J])))
 
 
-def jacobians(T, I, J, r):
-    Jinv = se3.jac_right_inv(r)
-    Jj = Jinv
-    Ji = -Jinv @ se3.adjoint(se3.compose(se3.inverse(T[J]), T[I]))
-    return Ji, Jj
+def residuals_and_jacobians(T, I, J, Z):
+    """r = minus(T_i⁻¹·T_j, Z) per edge, and its Jacobians with respect to T_i and T_j (right perturbations),
+    by the chain rule through the group Jacobians of minus, compose and inverse."""
+    T_i_inv = se3.inverse(T[I])
+    T_ij = se3.compose(T_i_inv, T[J])
+    r = se3.minus(T_ij, Z)
+    J_r_Tij, _ = se3.minus_jacobians(T_ij, Z)
+    J_Tij_Tiinv, J_Tij_Tj = se3.compose_jacobians(T_i_inv, T[J])
+    J_Tiinv_Ti = se3.inverse_jacobian(T[I])
+    return r, J_r_Tij @ J_Tij_Tiinv @ J_Tiinv_Ti, J_r_Tij @ J_Tij_Tj
 
 
 def optimise(T, I, J, Z, iters, lam=1e-4):
     n = T.shape[0]
     costs = [residuals(T, I, J, Z).pow(2).sum().item()]
     for _ in progress(range(iters), desc="Levenberg-Marquardt"):
-        r = residuals(T, I, J, Z)
-        Ji, Jj = jacobians(T, I, J, r)
+        r, Ji, Jj = residuals_and_jacobians(T, I, J, Z)
         # normal equations, assembled block by block: H[a, b] += J_aᵀ·J_b over the edges touching a and b
         blocks = torch.zeros(n * n, 6, 6, dtype=T.dtype)
         g = torch.zeros(n, 6, dtype=T.dtype)

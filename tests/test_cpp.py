@@ -21,7 +21,7 @@ import torch.utils.cpp_extension
 from torch.library import opcheck
 
 import torchlie as tl
-from torchlie import _common, _cpp
+from torchlie import _backend, _common, _cpp
 
 from helpers import GROUPS, GROUP_IDS, KINDS, THETAS, name, sample_tangent, tangent_with_angle
 
@@ -272,16 +272,16 @@ def selectable(monkeypatch):
     """Both backends selectable, and the process default restored after. Only the selection is
     exercised (no op is called), so without the C++ library "cpp" is made selectable."""
     if not tl.cpp_available():
-        monkeypatch.setitem(_cpp._STATE, "loaded", True)
-    default = _common._BACKEND["default"]
+        monkeypatch.setitem(_backend._AVAILABLE, "cpp", True)
+    default = _backend._BACKEND["default"]
     yield
-    _common._BACKEND["default"] = default
+    _backend._BACKEND["default"] = default
 
 
 def _seen():
     """This thread's backend, as get_backend and as the hot path (cpp_ops) see it."""
     name = tl.get_backend()
-    assert (_common.cpp_ops(torch.zeros(3)) is not None) == (name == "cpp")
+    assert (_backend.cpp_ops(torch.zeros(3)) is not None) == (name == "cpp")
     return name
 
 
@@ -464,9 +464,14 @@ def test_no_ext_false_keeps_the_extension_and_an_unknown_value_warns():
 # without the library the torchlie:: ops still exist (from Python): exported and traced graphs run
 # --------------------------------------------------------------------------------------------------
 def test_python_schemas_are_the_ones_csrc_defines():
+    # csrc/ops.cpp defines each op with the schema macro generated from _cpp.SCHEMAS (constants.h is checked
+    # current by test_constants_header_is_generated_from_the_python_tables)
     text = (REPO / "csrc" / "ops.cpp").read_text(encoding="utf-8")
-    defined = dict(re.findall(r'm\.def\(#grp "_(\w+)(\(.*?\) -> .*?)"\)', text))
-    assert defined == _cpp.SCHEMAS
+    defined = re.findall(r'm\.def\(#grp "_(\w+)" TORCHLIE_SCHEMA_(\w+)\)', text)
+    assert [op for op, _ in defined] == list(_cpp.SCHEMAS)
+    assert all(op == macro for op, macro in defined)
+    header = (REPO / "csrc" / "constants.h").read_text(encoding="utf-8")
+    assert dict(re.findall(r'#define TORCHLIE_SCHEMA_(\w+) "(.*)"', header)) == _cpp.SCHEMAS
 
 
 _FALLBACK_OPS = textwrap.dedent("""

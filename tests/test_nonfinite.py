@@ -67,6 +67,8 @@ SIGNATURES = {
     "jac_left_inv": ("tangent",), "plus": ("group", "tangent"), "minus": ("group", "group"),
     "interpolate": ("group", "group", "t"), "project": ("matrix",), "check": ("group",),
     "to_quaternion": ("group",), "from_quaternion": ("quaternion",),
+    "compose_jacobians": ("group", "group"), "inverse_jacobian": ("group",), "act_jacobians": ("group", "point"),
+    "minus_jacobians": ("group", "group"),
 }
 CASES = [(g, f) for g in GROUPS for f in SIGNATURES if f in g.__all__]
 
@@ -78,13 +80,17 @@ def test_every_public_function_with_tensor_input_is_covered():
 
 
 def _evaluate(fn, args, differentiable):
+    """The outputs (a tuple: the Jacobian functions return two) and the gradients of a weighted sum of them."""
     args = [a.detach().clone().requires_grad_(differentiable) for a in args]
     out = fn(*args)
+    outs = out if isinstance(out, tuple) else (out,)
     if not differentiable:
-        return out, None
-    weights = torch.linspace(0.5, 1.5, out[0].numel(), dtype=out.dtype).reshape(out.shape[1:])
-    grads = torch.autograd.grad((out * weights).sum(), args, allow_unused=True)
-    return out, [torch.zeros_like(a) if gr is None else gr for a, gr in zip(args, grads)]
+        return outs, None
+    loss = 0
+    for o in outs:
+        loss = loss + (o * torch.linspace(0.5, 1.5, o[0].numel(), dtype=o.dtype).reshape(o.shape[1:])).sum()
+    grads = torch.autograd.grad(loss, args, allow_unused=True)
+    return outs, [torch.zeros_like(a) if gr is None else gr for a, gr in zip(args, grads)]
 
 
 @pytest.mark.parametrize("g,fn_name", CASES, ids=[f"{name(g)}.{f}" for g, f in CASES])
@@ -93,8 +99,8 @@ def test_non_finite_entry_poisons_its_batch_element_only(g, fn_name):
     kinds = SIGNATURES[fn_name]
     clean = [_sample(g, kind, seed=10 + i) for i, kind in enumerate(kinds)]
     differentiable = fn_name != "check"
-    ref_out, ref_grads = _evaluate(fn, clean, differentiable)
-    assert torch.isfinite(ref_out.float()).all()
+    ref_outs, ref_grads = _evaluate(fn, clean, differentiable)
+    assert all(torch.isfinite(o.float()).all() for o in ref_outs)
     good = [b for b in range(BATCH) if b != BAD]
     for i, kind in enumerate(kinds):
         mask = _read_mask(g, kind)
@@ -103,12 +109,13 @@ def test_non_finite_entry_poisons_its_batch_element_only(g, fn_name):
                 args = [a.clone() for a in clean]
                 args[i][BAD].view(-1)[pos] = value
                 where = f"{name(g)}.{fn_name}: argument {i} entry {pos} = {value}"
-                out, grads = _evaluate(fn, args, differentiable)
-                if fn_name == "check":
-                    assert not bool(out[BAD]), where
-                else:
-                    assert torch.isnan(out[BAD]).all(), f"{where}: output {out[BAD]}"
-                assert torch.equal(out[good], ref_out[good]), where
+                outs, grads = _evaluate(fn, args, differentiable)
+                for out, ref_out in zip(outs, ref_outs):
+                    if fn_name == "check":
+                        assert not bool(out[BAD]), where
+                    else:
+                        assert torch.isnan(out[BAD]).all(), f"{where}: output {out[BAD]}"
+                    assert torch.equal(out[good], ref_out[good]), where
                 if not differentiable:
                     continue
                 for j, (gr, ref) in enumerate(zip(grads, ref_grads)):

@@ -6,12 +6,13 @@ Modules: :mod:`torchlie.so2`, :mod:`torchlie.so3`, :mod:`torchlie.se2`, :mod:`to
 """
 
 from ._common import get_checks, set_checks
-from . import kinematics, linalg, nn, so2, so3, se2, se3  # noqa: E402
+from . import so2, so3, se2, se3  # noqa: E402  (first: their order is the C++ op table's)
 from ._objects import SO2, SO3, SE2, SE3  # noqa: E402
+from . import kinematics, linalg, nn  # noqa: E402
 from . import _cpp  # noqa: E402
-from ._cpp import cpp_available, cpp_status, get_backend, set_backend, use_backend  # noqa: E402
+from ._backend import cpp_available, cpp_status, get_backend, set_backend, use_backend  # noqa: E402
 
-_cpp.init({"so2": so2, "so3": so3, "se2": se2, "se3": se3})
+_cpp.init()
 
 __version__ = "0.1.0"
 __all__ = [

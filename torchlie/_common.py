@@ -1,23 +1,23 @@
-"""Shared machinery of every group module: thresholds, series coefficients, checks, Function factories.
+"""Shared numerics of every group module: thresholds, series coefficients, checks, Function factories.
 
-Nothing here is public. Each group module (``so2``, ``so3``, ``se2``, ``se3``) builds its maps from
-these pieces:
+Nothing here is public. The group modules (``so2``, ``so3``, ``se2``, ``se3``, ``sim3``) write their maths
+with these pieces, and the group base (``_group.py``) its validation and derived operations:
 
 * :data:`THRESHOLDS`, the single per-dtype table of numerical thresholds;
-* :func:`coefs`, the NaN-safe coefficient functions of s = θ² (values and d/ds) used by every
-  Rodrigues-type formula and every Jacobian;
+* :class:`Coefficients`, the NaN-safe coefficient functions of s = θ² (values and d/ds) used by every
+  Rodrigues-type formula and every Jacobian (docs/theory.md eq. 4);
 * :func:`make_function`, which turns ``forward`` / ``setup_context`` / ``backward`` / ``jvp`` into a
   modern ``torch.autograd.Function`` (and a twin without ``jvp`` for ``torch.compile``);
-* :func:`exp_log_functions`, the generic closed-form backward of exp and log, written once for all
-  four groups in terms of each group's right Jacobian;
-* input validation (shapes, dtypes, broadcasting) and the ``set_checks`` switch.
+* :func:`exp_log_functions`, the generic closed-form derivatives of exp and log, written once for every
+  group in terms of its right Jacobian (docs/theory.md eqs. 29-32);
+* the rule for non-finite input, and input validation (shapes, dtypes, broadcasting, ``set_checks``).
 """
 
 from __future__ import annotations
 
 import math
 from fractions import Fraction
-from typing import Callable, Dict, Sequence, Tuple
+from typing import Callable, Dict, NamedTuple, Sequence, Tuple
 
 import torch
 
@@ -31,7 +31,7 @@ Tensor = torch.Tensor
 #            the dtype's precision at s = small, and the closed forms lose at most ~60·eps/s there.
 # terms:     how many Taylor terms (powers s^0 … s^(terms-1)) are evaluated.
 # pi_cos:    the SO(3) log takes the rotation axis from the symmetric part of R when
-#            cos θ < pi_cos (θ > 2π/3), where the skew part (the seed's eq. 7) loses accuracy.
+#            cos θ < pi_cos (θ > 2π/3), where the skew-part formula (docs/theory.md eq. 10) loses accuracy.
 # check_atol: default tolerance of ``check``, by the dtype of the input (float16/bfloat16 are computed in
 #            float32, but their own rounding, ~1e-3 and ~1e-2, sets what counts as a group element).
 # --------------------------------------------------------------------------------------------------
@@ -63,14 +63,15 @@ def threshold(dtype: torch.dtype, key: str) -> float:
 
 
 # --------------------------------------------------------------------------------------------------
-# Coefficient functions of s = θ² (θ ≥ 0), each with its Taylor series and its closed form.
+# Coefficient functions of s = θ² (θ ≥ 0), each with its Taylor series and its closed form
+# (docs/theory.md eq. 4):
 #
 #   A = sin θ / θ                      B = (1 - cos θ) / θ²           C = (θ - sin θ) / θ³
 #   D = (1 - (θ/2) cot(θ/2)) / θ²      E = (θ² + 2 cos θ - 2) / (2θ⁴)  F = (2θ - 3 sin θ + θ cos θ) / (2θ⁵)
 #
-# A, B give Rodrigues (seed eq. 4); B, C the left/right Jacobian of SO(3) (the seed's B(X));
-# D its inverse (the seed's B⁻¹(X)); C, E, F the Q block of the SE(3) Jacobian (Barfoot, eq. 102).
-# D is finite for θ < 2π, so it is finite at θ = π, where the SO(3) log ends.
+# A, B give Rodrigues (eq. 8); B, C the right Jacobian of SO(3) (eq. 12); D its inverse (eq. 13);
+# C, E, F the Q block of the SE(3) Jacobian (eq. 22). D is finite for θ < 2π, so at θ = π, where the SO(3)
+# log ends.
 # --------------------------------------------------------------------------------------------------
 _BERNOULLI_2N = [  # |B_{2n}|, n = 1 … 13
     Fraction(1, 6), Fraction(1, 30), Fraction(1, 42), Fraction(1, 30), Fraction(5, 66),
@@ -102,8 +103,8 @@ def _horner(s: Tensor, c: Sequence[float]) -> Tensor:
     return out
 
 
-class _Large:
-    """Closed forms at s (≥ the threshold), memoised so that shared trigonometry is computed once."""
+class _ClosedForms:
+    """The closed forms at s (≥ the threshold), each computed once: they share their trigonometry."""
 
     def __init__(self, s: Tensor):
         self.s = s
@@ -119,10 +120,10 @@ class _Large:
     def _sin(self):
         return torch.sin(self.theta)
 
-    def _sinh2(self):  # sin(θ/2)
+    def _sin_half(self):  # sin(θ/2)
         return torch.sin(0.5 * self.theta)
 
-    def _cosh2(self):  # cos(θ/2)
+    def _cos_half(self):  # cos(θ/2)
         return torch.cos(0.5 * self.theta)
 
     # values
@@ -130,14 +131,14 @@ class _Large:
         return self["sin"] / self.theta
 
     def _B(self):  # 2 sin²(θ/2)/θ²: no cancellation, unlike (1 - cos θ)/θ²
-        r = self["sinh2"] / self.theta
+        r = self["sin_half"] / self.theta
         return 2.0 * r * r
 
     def _C(self):
         return (1.0 - self["A"]) / self.s
 
     def _D(self):
-        return (1.0 - 0.5 * self.theta * self["cosh2"] / self["sinh2"]) / self.s
+        return (1.0 - 0.5 * self.theta * self["cos_half"] / self["sin_half"]) / self.s
 
     def _E(self):
         return (0.5 - self["B"]) / self.s
@@ -156,8 +157,8 @@ class _Large:
         return (self["B"] - 3.0 * self["C"]) / (2.0 * self.s)
 
     def _dD(self):
-        t, sh = self.theta, self["sinh2"]
-        return (0.25 * t * self["cosh2"] / sh - 1.0 + self.s / (8.0 * sh * sh)) / (self.s * self.s)
+        t, sh = self.theta, self["sin_half"]
+        return (0.25 * t * self["cos_half"] / sh - 1.0 + self.s / (8.0 * sh * sh)) / (self.s * self.s)
 
     def _dE(self):
         return (-self["dB"] - self["E"]) / self.s
@@ -166,26 +167,42 @@ class _Large:
         return (0.5 * (3.0 * self["dC"] - self["dB"]) - self["F"]) / self.s
 
 
-def coefs(s: Tensor, names: str) -> Tuple[Tensor, ...]:
-    """Coefficient functions of ``s = θ²``, NaN-safe in value and in every derivative.
-
-    ``names`` is a string of keys: ``"A"`` … ``"F"`` for values, ``"a"`` … ``"f"`` for their
-    derivatives with respect to ``s``. Returns one tensor per key, shaped like ``s``.
+class Coefficients:
+    """The coefficient functions of ``s = θ²`` (docs/theory.md eq. 4), NaN-safe in value and in every
+    derivative, each computed when first read: ``k = Coefficients(s)``, then ``k.A`` … ``k.F`` (values) and
+    ``k.dA`` … ``k.dF`` (their derivatives with respect to s), each shaped like ``s``. The closed forms share
+    their trigonometry (sin θ, sin θ/2, cos θ/2 are computed once per object).
     """
-    dtype = s.dtype
-    small_s = threshold(dtype, "small")
-    terms = int(threshold(dtype, "terms"))
-    small = s < small_s
-    # "Safe where": the closed-form branch is evaluated at a substitute s where it is finite, so the
-    # branch torch.where discards carries no NaN/Inf into the gradient (0 * NaN = NaN otherwise).
-    large = _Large(torch.where(small, torch.full_like(s, 2.0 * small_s), s))
-    out = []
-    for key in names:
-        upper = key.upper()
-        series = _horner(s, _taylor(upper, terms, key != upper))
-        closed = large[upper] if key == upper else large["d" + upper]
-        out.append(torch.where(small, series, closed))
-    return tuple(out)
+
+    def __init__(self, s: Tensor):
+        small_s = threshold(s.dtype, "small")
+        self._s = s
+        self._terms = int(threshold(s.dtype, "terms"))
+        self._small = s < small_s
+        # "Safe where" (docs/theory.md eq. 5): the closed-form branch is evaluated at a substitute s where it
+        # is finite, so the branch torch.where discards carries no NaN/Inf into the gradient (0·NaN = NaN).
+        self._closed = _ClosedForms(torch.where(self._small, torch.full_like(s, 2.0 * small_s), s))
+        self._memo: Dict[str, Tensor] = {}
+
+    def _get(self, key: str, derivative: bool) -> Tensor:
+        name = "d" + key if derivative else key
+        if name not in self._memo:
+            series = _horner(self._s, _taylor(key, self._terms, derivative))
+            self._memo[name] = torch.where(self._small, series, self._closed[name])
+        return self._memo[name]
+
+    A = property(lambda self: self._get("A", False), doc="sin θ / θ")
+    B = property(lambda self: self._get("B", False), doc="(1 − cos θ) / θ²")
+    C = property(lambda self: self._get("C", False), doc="(θ − sin θ) / θ³")
+    D = property(lambda self: self._get("D", False), doc="(1 − (θ/2) cot(θ/2)) / θ²")
+    E = property(lambda self: self._get("E", False), doc="(θ² + 2 cos θ − 2) / (2θ⁴)")
+    F = property(lambda self: self._get("F", False), doc="(2θ − 3 sin θ + θ cos θ) / (2θ⁵)")
+    dA = property(lambda self: self._get("A", True), doc="dA/ds")
+    dB = property(lambda self: self._get("B", True), doc="dB/ds")
+    dC = property(lambda self: self._get("C", True), doc="dC/ds")
+    dD = property(lambda self: self._get("D", True), doc="dD/ds")
+    dE = property(lambda self: self._get("E", True), doc="dE/ds")
+    dF = property(lambda self: self._get("F", True), doc="dF/ds")
 
 
 # --------------------------------------------------------------------------------------------------
@@ -198,15 +215,15 @@ def skew3(v: Tensor) -> Tensor:
     return torch.stack([o, -z, y, z, o, -x, -y, x, o], dim=-1).unflatten(-1, (3, 3))
 
 
-def wedge3(M: Tensor) -> Tensor:
-    """(..., 3, 3) -> (..., 3): ``vee(M - Mᵀ)``, the vector with ⟨M, skew3(v)⟩ = wedge3(M)·v."""
+def skew3_dual(M: Tensor) -> Tensor:
+    """(..., 3, 3) -> (..., 3): ``vee(M - Mᵀ)``, the vector with ⟨M, skew3(v)⟩ = skew3_dual(M)·v."""
     return torch.stack(
         [M[..., 2, 1] - M[..., 1, 2], M[..., 0, 2] - M[..., 2, 0], M[..., 1, 0] - M[..., 0, 1]], dim=-1
     )
 
 
-def wedge2(M: Tensor) -> Tensor:
-    """(..., 2, 2) -> (..., 1): ``M10 - M01``, so ⟨M, θ·[[0, -1], [1, 0]]⟩ = wedge2(M)·θ."""
+def skew2_dual(M: Tensor) -> Tensor:
+    """(..., 2, 2) -> (..., 1): ``M10 - M01``, so ⟨M, θ·[[0, -1], [1, 0]]⟩ = skew2_dual(M)·θ."""
     return (M[..., 1, 0] - M[..., 0, 1]).unsqueeze(-1)
 
 
@@ -259,13 +276,14 @@ def default_check_atol(dtype: torch.dtype, atol) -> float:
     return threshold(dtype, "check_atol") if atol is None else atol
 
 
-def rigid_check(X: Tensor, tol: float) -> Tensor:
-    """Rotation block in SO(n) and bottom row [0, …, 0, 1] within ``tol``."""
+def rigid_check(X: Tensor, tol: float, block_check: Callable[[Tensor, float], Tensor] = rotation_check) -> Tensor:
+    """The n × n block passes ``block_check`` (in SO(n), by default) and the bottom row is [0, …, 0, 1],
+    within ``tol``."""
     n = X.shape[-1] - 1
     bottom = torch.zeros(n + 1, dtype=X.dtype, device=X.device)
     bottom[n] = 1.0
-    finite = torch.isfinite(X[..., :n, n]).all(-1)  # the rotation tests already fail on NaN
-    return rotation_check(X[..., :n, :n], tol) & ((X[..., n, :] - bottom).abs().amax(-1) <= tol) & finite
+    finite = torch.isfinite(X[..., :n, n]).all(-1)  # the block tests already fail on NaN
+    return block_check(X[..., :n, :n], tol) & ((X[..., n, :] - bottom).abs().amax(-1) <= tol) & finite
 
 
 def block_upper(A: Tensor, B: Tensor, D: Tensor) -> Tensor:
@@ -327,6 +345,9 @@ def poison_rigid(T: Tensor) -> Tensor:
 # --------------------------------------------------------------------------------------------------
 # autograd.Function factory
 # --------------------------------------------------------------------------------------------------
+_FUNCTIONS: Dict[str, Tuple[type, type]] = {}  # name -> (the Function, its twin for torch.compile)
+
+
 def make_function(name: str, forward, setup_context, backward, jvp) -> Callable[..., Tensor]:
     """Build a modern ``torch.autograd.Function`` and return its ``apply``.
 
@@ -343,13 +364,20 @@ def make_function(name: str, forward, setup_context, backward, jvp) -> Callable[
         generate_vmap_rule=True,
         __module__="torchlie",
     )
-    eager = type(name, (torch.autograd.Function,), dict(attrs, jvp=staticmethod(jvp)))
-    traced = type(name + "Traced", (torch.autograd.Function,), attrs)
+    if name in _FUNCTIONS:
+        raise RuntimeError(f"torchlie: Function {name} defined twice")
+    _FUNCTIONS[name] = (
+        type(name, (torch.autograd.Function,), dict(attrs, jvp=staticmethod(jvp))),
+        type(name + "Traced", (torch.autograd.Function,), attrs),
+    )
 
+    # The classes are looked up in the module-level table, not captured: Dynamo resolves a Function's
+    # attributes only when it knows where the class came from, and an ``apply`` reached through another
+    # function's closure (a Function used inside another's backward) has no such source.
     def apply(*args):
         if torch.compiler.is_compiling():
-            return traced.apply(*args)
-        return eager.apply(*args)
+            return _FUNCTIONS[name][1].apply(*args)
+        return _FUNCTIONS[name][0].apply(*args)
 
     apply.__name__ = name
     return apply
@@ -361,9 +389,8 @@ def save_io(ctx, inputs, output):
     ctx.save_for_forward(inputs[0], output)
 
 
-def save_input_and_kind(ctx, inputs, output):
-    """setup_context for Functions ``f(x, kind)``: saves x, keeps the (string) kind on ctx."""
-    ctx.kind = inputs[1]
+def save_input(ctx, inputs, output):
+    """setup_context that saves the (one) input."""
     ctx.save_for_backward(inputs[0])
     ctx.save_for_forward(inputs[0])
 
@@ -380,7 +407,7 @@ def exp_log_functions(
     jac_right_inv: Callable[[Tensor], Tensor],
     read: Callable[[Tensor], Tensor] = lambda X: X,
 ):
-    """The closed-form derivatives of exp and log, written once for every group.
+    """The closed-form derivatives of exp and log, written once for every group (docs/theory.md eqs. 29-32).
 
     Non-finite input (README "Non-finite input"): ``read(X)`` is the part of a group element the log
     reads (all of a rotation, the top rows of a homogeneous matrix). A batch element with a NaN or ±Inf
@@ -419,72 +446,23 @@ def exp_log_functions(
         X, xi = ctx.saved_tensors
         return mv(jac_right_inv(xi), log_tangent(X, dX))
 
-    exp_fn = make_function(name + "Exp", exp_forward, save_io, exp_backward, exp_jvp)
-    log_fn = make_function(name + "Log", log_forward, save_io, log_backward, log_jvp)
-    # the C++ backend differentiates its backward ops with these formulas (double backward)
-    exp_fn.impl, exp_fn.backward_formula = exp_forward, exp_backward
-    log_fn.impl, log_fn.backward_formula = log_forward, log_backward
-    return exp_fn, log_fn
+    return ExpLog(
+        exp=make_function(name + "Exp", exp_forward, save_io, exp_backward, exp_jvp),
+        log=make_function(name + "Log", log_forward, save_io, log_backward, log_jvp),
+        exp_forward=exp_forward, exp_backward=exp_backward, log_forward=log_forward, log_backward=log_backward,
+    )
 
 
-# --------------------------------------------------------------------------------------------------
-# Backend switch. The process default is _BACKEND["default"] (torchlie.set_backend); torchlie.use_backend
-# overrides it in its own thread or asyncio task only, through a ContextVar (None: no override). Both hold
-# one of the two states below, so eagerly cpp_ops reads the effective one with a ContextVar.get() and an
-# ``or``. Dynamo cannot trace a ContextVar: under torch.compile the override is read once, when the
-# function is traced (a constant_result function: not guarded), and the default through the dict
-# (guarded: set_backend recompiles).
-# --------------------------------------------------------------------------------------------------
-import contextvars  # noqa: E402
+class ExpLog(NamedTuple):
+    """What :func:`exp_log_functions` makes: the two Functions (``apply``), and the formulas they are made of,
+    which the C++ backend's Python side uses (the ops defined without the library, and double backward)."""
 
-BACKEND_PYTHON = {"cpp": False, "cuda": False}
-BACKEND_CPP = {"cpp": True, "cuda": False}  # "cuda": set by torchlie._cpp when CUDA kernels are loaded
-_BACKEND = {"default": BACKEND_PYTHON}
-_BACKEND_OVERRIDE: contextvars.ContextVar = contextvars.ContextVar("torchlie_backend", default=None)
-CPP_OPS: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.default, filled by _cpp
-CPP_EAGER: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.default._op
-_override = _BACKEND_OVERRIDE.get
-_is_compiling = torch.compiler.is_compiling
-_peek_functorch = torch._C._functorch.peek_interpreter_stack
-from torch.autograd import forward_ad as _forward_ad  # noqa: E402
-
-
-def backend_state() -> Dict[str, bool]:
-    """The effective backend of this thread / task: ``use_backend``'s if inside one, else the default."""
-    return _BACKEND_OVERRIDE.get() or _BACKEND["default"]
-
-
-@constant_result
-def _traced_override():
-    """Under torch.compile: use_backend's override when the function is traced (None, True for "cpp",
-    False for "python")."""
-    state = _BACKEND_OVERRIDE.get()
-    return None if state is None else state["cpp"]
-
-
-def cpp_ops(x: Tensor):
-    """The table of C++ ops that exp/log of ``x`` call, or None for the Python Functions.
-
-    None unless the effective backend (:func:`backend_state`) is "cpp" and the device has kernels; None
-    also under forward-mode AD and torch.func transforms (the C++ ops have reverse-mode derivatives only;
-    the Python Functions have jvp and vmap rules). Eagerly the table holds the ops' C++ entry points
-    (``OpOverload._op``, one Python call less); under torch.compile the ``OpOverload``s, which Dynamo
-    traces.
-    """
-    if _is_compiling():
-        cpp = _traced_override()
-        state = _BACKEND["default"] if cpp is None else BACKEND_CPP if cpp else BACKEND_PYTHON
-        if state["cpp"] and (x.is_cpu or (x.is_cuda and state["cuda"])):
-            return CPP_OPS
-        return None
-    state = _override() or _BACKEND["default"]
-    if not state["cpp"]:
-        return None
-    if not (x.is_cpu or (x.is_cuda and state["cuda"])):
-        return None
-    if _forward_ad._current_level >= 0 or _peek_functorch() is not None:
-        return None
-    return CPP_EAGER
+    exp: Callable[[Tensor], Tensor]
+    log: Callable[[Tensor], Tensor]
+    exp_forward: Callable[[Tensor], Tensor]  # xi -> X
+    exp_backward: Callable  # (ctx with saved_tensors (xi, X), grad X) -> grad xi
+    log_forward: Callable[[Tensor], Tensor]  # X -> xi
+    log_backward: Callable  # (ctx with saved_tensors (X, xi), grad xi) -> grad X
 
 
 def cast(y: Tensor, dtype: torch.dtype) -> Tensor:

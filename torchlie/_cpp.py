@@ -69,16 +69,17 @@ from typing import Callable, Dict, Iterator, Optional, Tuple
 
 import torch
 
+from . import _backend
 from . import _common as _c
+from . import _group
 
 try:
     import fcntl
 except ImportError:  # not POSIX: no build lock
     fcntl = None
 
-GROUPS = ("so2", "so3", "se2", "se3")
-_SHAPES = {"so2": (1, 2), "so3": (3, 3), "se2": (3, 3), "se3": (6, 4)}  # (dof, n)
-# the op schemas of csrc/ops.cpp (TORCH_LIBRARY), per group: "<g>_<name><schema>"
+# the op schemas of every group with C++ kernels, "<g>_<name><schema>" (csrc/constants.h has them for
+# csrc/ops.cpp's TORCH_LIBRARY)
 SCHEMAS = {
     "exp": "(Tensor x) -> Tensor",
     "log": "(Tensor X) -> Tensor",
@@ -138,6 +139,16 @@ def constants_header() -> str:
             f"  static constexpr double pi_cos = {t['pi_cos']!r};",
             "};",
         ]
+    out += [
+        "",
+        "// The groups with C++ kernels, from torchlie/_group.py (each Group's name, dof, n and the number of",
+        "// entries of an element its maps read): X(grp, Grp, DOF, N, READ, ...) for each, the rest passed on",
+        "#define TORCHLIE_GROUPS(X, ...) \\",
+    ]
+    rows = [f"  X({g.name}, {g.name.upper()}, {g.dof}, {g.n}, {g.read_entries}, __VA_ARGS__)" for g in cpp_groups()]
+    out += [row + " \\" for row in rows[:-1]] + [rows[-1], ""]
+    out.append("// The schemas of every group's ops (torchlie/_cpp.py SCHEMAS)")
+    out += [f'#define TORCHLIE_SCHEMA_{op} "{schema}"' for op, schema in SCHEMAS.items()]
     out.append("")
     for key in "ABCDEF":
         out += ["// Horner form of the Taylor series of " + key + "(s), in the precision of T",
@@ -247,7 +258,8 @@ def build_dir(src: Optional[Path] = None, cuda: Optional[bool] = None) -> Path:
     cuda = _with_cuda() if cuda is None else cuda
     sources = _CPU_SOURCES + (_CUDA_SOURCES if cuda else ())
     h = hashlib.sha256()
-    for name in sorted(sources + ("lie.h", "launch.h", "constants.h", "simd.h")):
+    headers = tuple(sorted(path.name for path in src.glob("*.h")))
+    for name in sorted(sources + headers):
         h.update(name.encode() + b"\0" + (src / name).read_bytes())
     h.update(repr((_cflags(), _CUDA_FLAGS if cuda else (), torch.__version__, sys.platform)).encode())
     tag = f"torch{torch.__version__.replace('+', '_')}-{'cuda' if cuda else 'cpu'}-{h.hexdigest()[:12]}"
@@ -568,22 +580,29 @@ def _loaded(lib: Path, cuda: bool) -> None:
 # Python-side registrations: fake kernels, the derivatives of the backward ops, and, without the C++
 # library, the ops themselves
 # --------------------------------------------------------------------------------------------------
+def cpp_groups():
+    """The groups whose exp and log have C++ kernels (csrc/lie.h), in definition order."""
+    return [g for g in _group.GROUPS.values() if g.cpp]
+
+
 def _backward_refs(g):
     """The Python backend's first-order formulas, as functions of the backward ops' inputs."""
-    exp_fn, log_fn = g._exp_fn, g._log_fn
+    maps = g.maps
 
     def exp_bwd_ref(grad, x):
-        return exp_fn.backward_formula(SimpleNamespace(saved_tensors=(x, exp_fn.impl(x))), grad)
+        return maps.exp_backward(SimpleNamespace(saved_tensors=(x, maps.exp_forward(x))), grad)
 
     def log_bwd_ref(grad, X, xi):
-        return log_fn.backward_formula(SimpleNamespace(saved_tensors=(X, xi)), grad)
+        return maps.log_backward(SimpleNamespace(saved_tensors=(X, xi)), grad)
 
     return exp_bwd_ref, log_bwd_ref
 
 
-def _register(groups, cpp: bool) -> None:
-    for name in GROUPS:
-        dof, n = _SHAPES[name]
+def _register() -> Dict[str, Callable]:
+    """Fake kernels and the derivatives of the backward ops, for every group; returns the ops by name."""
+    ops = {}
+    for g in cpp_groups():
+        name, dof, n = g.name, g.dof, g.n
 
         def exp_fake(x, n=n):
             return x.new_empty(x.shape[:-1] + (n, n))
@@ -602,15 +621,12 @@ def _register(groups, cpp: bool) -> None:
         torch.library.register_fake(f"torchlie::{name}_exp_backward", exp_bwd_fake)
         torch.library.register_fake(f"torchlie::{name}_log_backward", log_bwd_fake)
 
-        exp_bwd_ref, log_bwd_ref = _backward_refs(groups[name])
+        exp_bwd_ref, log_bwd_ref = _backward_refs(g)
         for op, ref in ((f"{name}_exp_backward", exp_bwd_ref), (f"{name}_log_backward", log_bwd_ref)):
             torch.library.impl(f"torchlie::{op}_vjp", "CompositeImplicitAutograd")(_vjp_of(ref))
-        if not cpp:
-            continue
         for op in ("exp", "log", "exp_backward", "log_backward"):
-            overload = getattr(torch.ops.torchlie, f"{name}_{op}").default
-            OPS[f"{name}_{op}"] = overload
-            _c.CPP_EAGER[f"{name}_{op}"] = overload._op
+            ops[f"{name}_{op}"] = getattr(torch.ops.torchlie, f"{name}_{op}").default
+    return ops
 
 
 def _vjp_of(ref: Callable) -> Callable:
@@ -642,23 +658,22 @@ def _in_dtype(fn: Callable) -> Callable:
 _PY_LIBRARY = []  # the torch.library.Library of the Python-defined ops (its registrations live as long as it)
 
 
-def _define_python_ops(groups) -> None:
+def _define_python_ops() -> None:
     """The ``torchlie::`` ops, defined from Python where the C++ library is not loaded: the same schemas,
     the Python backend's formulas as CompositeExplicitAutograd kernels, and their derivatives as autograd
     registrations (the backward ops, then the ``*_vjp`` ops, so every order)."""
     lib = torch.library.Library("torchlie", "DEF")
     _PY_LIBRARY.append(lib)
-    for name in GROUPS:
+    for g in cpp_groups():
         for op, schema in SCHEMAS.items():
-            lib.define(f"{name}_{op}{schema}")
-        g = groups[name]
+            lib.define(f"{g.name}_{op}{schema}")
         exp_bwd_ref, log_bwd_ref = _backward_refs(g)
-        for op, fn in (("exp", g._exp_fn.impl), ("log", g._log_fn.impl), ("exp_backward", exp_bwd_ref),
+        for op, fn in (("exp", g.maps.exp_forward), ("log", g.maps.log_forward), ("exp_backward", exp_bwd_ref),
                        ("log_backward", log_bwd_ref)):
-            lib.impl(f"{name}_{op}", _in_dtype(fn), "CompositeExplicitAutograd")
-    _register(groups, cpp=False)
-    for name in GROUPS:
-        _register_autograd(name)
+            lib.impl(f"{g.name}_{op}", _in_dtype(fn), "CompositeExplicitAutograd")
+    _register()
+    for g in cpp_groups():
+        _register_autograd(g.name)
     _STATE["python_ops"] = True
 
 
@@ -692,65 +707,6 @@ def _register_autograd(name: str) -> None:
         torch.library.register_autograd(f"torchlie::{name}_{op}", backward, setup_context=setup)
 
 
-OPS = _c.CPP_OPS
-
-
-# --------------------------------------------------------------------------------------------------
-# Backend selection (public through torchlie.get_backend and friends)
-# --------------------------------------------------------------------------------------------------
-_NAMES = ("cpp", "python")
-
-
-def cpp_available() -> bool:
-    """Whether the C++ extension is built and loaded in this process."""
-    return bool(_STATE["loaded"])
-
-
-def cpp_status() -> str:
-    """One line: where the loaded C++ library is, or why it is not in use."""
-    if _STATE["loaded"]:
-        return f"loaded from {_STATE['path']} (CUDA kernels: {'yes' if _STATE['cuda'] else 'no'})"
-    return f"not available: {_STATE['reason']}"
-
-
-def _state(fn: str, name: str) -> Dict[str, bool]:
-    if name not in _NAMES:
-        raise ValueError(f"torchlie.{fn}: backend must be one of {_NAMES}, got {name!r}")
-    if name == "python":
-        return _c.BACKEND_PYTHON
-    if not cpp_available():
-        raise RuntimeError(f"torchlie.{fn}('cpp'): the C++ extension is {cpp_status()}")
-    return _c.BACKEND_CPP
-
-
-def get_backend() -> str:
-    """``"cpp"`` or ``"python"``: which implementation exp and log of every group use in this thread or
-    asyncio task (``use_backend``'s inside one, else the process default)."""
-    return "cpp" if _c.backend_state()["cpp"] else "python"
-
-
-def set_backend(name: str) -> None:
-    """Set the process default backend, ``"cpp"`` or ``"python"`` (``"cpp"`` raises RuntimeError if not
-    available). Threads and tasks inside a ``use_backend`` block keep that block's backend until it ends.
-    """
-    _c._BACKEND["default"] = _state("set_backend", name)
-
-
-@contextlib.contextmanager
-def use_backend(name: str) -> Iterator[None]:
-    """Context manager: ``with torchlie.use_backend("python"): ...`` uses that backend in this thread (or
-    asyncio task) only, until the block ends; other threads keep theirs.
-
-    Under torch.compile, the backend is read when a function is traced: a function compiled inside the
-    block keeps the block's backend (``torch._dynamo.reset()`` to trace it again).
-    """
-    token = _c._BACKEND_OVERRIDE.set(_state("use_backend", name))
-    try:
-        yield
-    finally:
-        _c._BACKEND_OVERRIDE.reset(token)
-
-
 # --------------------------------------------------------------------------------------------------
 # Start-up
 # --------------------------------------------------------------------------------------------------
@@ -772,16 +728,16 @@ def _run_as_build_command() -> bool:
     return False
 
 
-def init(groups) -> None:
-    """Called once by ``torchlie/__init__.py``: load the extension, then apply ``TORCHLIE_BACKEND``."""
-    _STATE["groups"] = groups
+def init() -> None:
+    """Called once by ``torchlie/__init__.py`` (after the group modules): load the extension, then apply
+    ``TORCHLIE_BACKEND``."""
     if _run_as_build_command():
         _STATE["deferred"] = True
-        _STATE["reason"] = "python -m torchlie.build loads it"
-        _c._BACKEND["default"] = _c.BACKEND_PYTHON
+        _unavailable("python -m torchlie.build loads it")
+        _backend._BACKEND["default"] = _backend.BACKEND_PYTHON
         return
     if env_flag("TORCHLIE_NO_EXT"):
-        _STATE["reason"] = "TORCHLIE_NO_EXT is set"
+        _unavailable("TORCHLIE_NO_EXT is set")
     else:
         try:
             activate()
@@ -791,15 +747,15 @@ def init(groups) -> None:
     if not cpp_available():
         _python_ops()
     requested = os.environ.get("TORCHLIE_BACKEND", "").strip().lower()
-    if requested and requested not in _NAMES:
-        warnings.warn(f"torchlie: TORCHLIE_BACKEND={requested!r} is not one of {_NAMES}; ignored",
+    if requested and requested not in _backend._NAMES:
+        warnings.warn(f"torchlie: TORCHLIE_BACKEND={requested!r} is not one of {_backend._NAMES}; ignored",
                       RuntimeWarning, stacklevel=3)
         requested = ""
     if requested == "cpp" and not cpp_available():
         warnings.warn("torchlie: TORCHLIE_BACKEND=cpp but the C++ backend is not available; using Python",
                       RuntimeWarning, stacklevel=3)
         requested = "python"
-    set_backend(requested or ("cpp" if cpp_available() else "python"))
+    _backend.set_backend(requested or ("cpp" if cpp_available() else "python"))
 
 
 def activate(force: bool = False, clean: bool = False) -> None:
@@ -807,15 +763,24 @@ def activate(force: bool = False, clean: bool = False) -> None:
     _Unavailable and record why in cpp_status()."""
     try:
         _load_extension(force=force, clean=clean)
-        _register(_STATE["groups"], cpp=True)
+        ops = _register()
     except _Unavailable as e:
-        _STATE["reason"] = str(e)
+        _unavailable(str(e))
         raise
     except Exception as e:  # noqa: BLE001 - never an ImportError: fall back to Python
-        _STATE["reason"] = f"{type(e).__name__}: {e}"
+        _unavailable(f"{type(e).__name__}: {e}")
         raise _Unavailable(_STATE["reason"]) from e
     _STATE["loaded"] = True
-    _c.BACKEND_CPP["cuda"] = bool(_STATE["cuda"])
+    status = f"loaded from {_STATE['path']} (CUDA kernels: {'yes' if _STATE['cuda'] else 'no'})"
+    _backend.install(ops, cuda=bool(_STATE["cuda"]), status=status)
+
+
+def _unavailable(reason: str) -> None:
+    _STATE["reason"] = reason
+    _backend.unavailable(reason)
+
+
+cpp_available, cpp_status = _backend.cpp_available, _backend.cpp_status
 
 
 def _python_ops() -> None:
@@ -823,7 +788,7 @@ def _python_ops() -> None:
     if _STATE["python_ops"] or hasattr(torch.ops.torchlie, "so3_exp"):
         return
     try:
-        _define_python_ops(_STATE["groups"])
+        _define_python_ops()
     except Exception as e:  # noqa: BLE001 - the ops are for loading exported graphs; the import goes on
         warnings.warn(f"torchlie: the torchlie:: ops could not be defined from Python ({type(e).__name__}: {e})",
                       RuntimeWarning, stacklevel=4)

@@ -24,7 +24,7 @@ from torch import nn
 
 from . import _common as _c
 from . import se3, so3
-from ._common import Tensor, skew3, wedge3
+from ._common import Tensor, skew3, skew3_dual
 
 __all__ = ["ForwardKinematics", "IKResult", "solve_ik", "pose_error", "from_transform3d", "to_transform3d"]
 
@@ -249,7 +249,7 @@ def _fk_backward(ctx, G):
         return _fk_backward_soa(G, T, screws, ctx.struct), None, None, None
     # top rows of M = Ḡ·Tᵀ (the bottom row of T is constant), as multiply-adds
     M = sum(G[..., :3, k, None] * T[..., None, :, k] for k in range(4))  # (..., F, 3, 4)
-    w = torch.cat([M[..., :, 3], wedge3(M[..., :, :3])], -1)  # (..., F, 6)
+    w = torch.cat([M[..., :, 3], skew3_dual(M[..., :, :3])], -1)  # (..., F, 6)
     W = list(w.unbind(-2))
     for f in range(len(parents) - 1, 0, -1):
         if parents[f] >= 0:

@@ -355,7 +355,7 @@ def logm_series(A: Tensor, terms: int = 60) -> Tensor:
     bad = [] if torch.compiler.is_compiling() else _divergent_indices(D)  # a data check: eager only
     if bad:
         raise ValueError(
-            "torchlie.linalg.logm_series: the power series (eq. 2) converges only for ‖A − I‖ < 1;"
+            "torchlie.linalg.logm_series: the power series (docs/theory.md eq. 46) converges only for ‖A − I‖ < 1;"
             f" ‖A − I‖₂ ≥ 1 at flat batch indices {bad[:20]}"
         )
     out = torch.zeros_like(D)

@@ -16,18 +16,13 @@ as the C++ ops ``torch.ops.torchlie.so3_exp`` / ``so3_log``, with the same value
 
 from __future__ import annotations
 
-from typing import Optional
-
 import torch
 
 from . import _common as _c
-from ._common import Tensor, coefs, mv, skew3, wedge3
+from . import _group
+from ._common import Coefficients, Tensor, mv, skew3, skew3_dual
 
-__all__ = [
-    "exp", "log", "hat", "vee", "compose", "inverse", "act", "adjoint",
-    "jac_right", "jac_left", "jac_right_inv", "jac_left_inv", "plus", "minus", "interpolate",
-    "identity", "rand", "project", "check", "to_quaternion", "from_quaternion",
-]
+__all__ = list(_group.FUNCTIONS) + ["to_quaternion", "from_quaternion"]
 
 DOF = 3
 MATRIX_SHAPE = (3, 3)
@@ -36,16 +31,19 @@ MATRIX_SHAPE = (3, 3)
 # ------------------------------------------------------------------------------------------------
 # Forward formulas (shared with SE(3))
 # ------------------------------------------------------------------------------------------------
-def _exp_impl(omega: Tensor) -> Tensor:
-    """Rodrigues (seed eq. 4) with unnormalised ω: R = cos θ·I + A·ω^ + B·ωωᵀ, A = sinθ/θ, B = (1−cosθ)/θ².
-
-    (I + A·ω^ + B·ω^² with ω^² = ωωᵀ − θ²I.) cos θ is computed as 1 − B·θ² so that R is exact at θ = 0.
-    """
-    s = (omega * omega).sum(-1)
-    A, B = coefs(s, "AB")
+def _rodrigues(omega: Tensor, s: Tensor, k: Coefficients) -> Tensor:
+    """R = cos θ·I + A·ω^ + B·ωωᵀ (docs/theory.md eq. 8) from ω, s = θ² and its coefficients (SE(3) and Sim(3)
+    pass theirs, so the trigonometry is computed once). cos θ is computed as 1 − B·θ², exact at θ = 0."""
+    A, B = k.A, k.B
     cos = (1.0 - B * s)[..., None, None]
     eye = torch.eye(3, dtype=omega.dtype, device=omega.device)
     return cos * eye + A[..., None, None] * skew3(omega) + B[..., None, None] * (omega[..., :, None] * omega[..., None, :])
+
+
+def _exp_impl(omega: Tensor) -> Tensor:
+    """Rodrigues (docs/theory.md eq. 8) with unnormalised ω, A = sin θ/θ, B = (1 − cos θ)/θ²."""
+    s = (omega * omega).sum(-1)
+    return _rodrigues(omega, s, Coefficients(s))
 
 
 def _pick(x: Tensor, k: Tensor, dim: int) -> Tensor:
@@ -65,21 +63,20 @@ def _pick(x: Tensor, k: Tensor, dim: int) -> Tensor:
 def _log_impl(R: Tensor) -> Tensor:
     """Principal logarithm, |ω| ≤ π, accurate at every angle including θ = π.
 
-    θ = atan2(|v|/2, (tr R − 1)/2) with v = vee(R − Rᵀ) = 2 sin θ·n (seed eqs. 5-6; atan2 rather than the
-    seed's arccos, which loses half the digits near 0 and π). Away from π, ω = v·θ/(2 sin θ) (seed eq. 7).
-    Near π, where eq. 7 divides by sin θ → 0 (the case the seed leaves open), the axis comes from the
-    symmetric part, (R + Rᵀ)/2 − cos θ·I = (1 − cos θ)·nnᵀ: its largest column gives ±n, and the sign is
-    the one that makes n·v ≥ 0. At θ = π exactly either sign is a valid logarithm; n·v = 0 picks +.
-    Errata of the seed: log(I) is the zero matrix (eq. 8 says I).
+    θ = atan2(|v|/2, (tr R − 1)/2) with v = vee(R − Rᵀ) = 2 sin θ·n (docs/theory.md eq. 9; atan2 rather than
+    arccos, which loses half the digits near 0 and π). Away from π, ω = v·θ/(2 sin θ) (eq. 10). Near π,
+    where eq. 10 divides by sin θ → 0, the axis comes from the symmetric part, (R + Rᵀ)/2 − cos θ·I =
+    (1 − cos θ)·nnᵀ (eq. 11): its largest column gives ±n, and the sign is the one that makes n·v ≥ 0. At
+    θ = π exactly either sign is a valid logarithm; n·v = 0 picks +. log(I) is the zero matrix.
     """
-    v = wedge3(R)
+    v = skew3_dual(R)
     cos = 0.5 * (R.diagonal(dim1=-2, dim2=-1).sum(-1) - 1.0)
     sin = 0.5 * torch.linalg.vector_norm(v, dim=-1)
     theta = torch.atan2(sin, cos)
-    # generic branch: ω = v / (2A(θ²)), A = sin θ/θ ≥ 2/(3π) on the branch's domain θ ≤ 2π/3
+    # generic branch: ω = v / (2A(θ²)), A = sin θ/θ ≥ 3√3/(4π) ≈ 0.41 on the branch's domain θ ≤ 2π/3
     near_pi = cos < _c.threshold(R.dtype, "pi_cos")
     theta_g = torch.where(near_pi, torch.zeros_like(theta), theta)  # safe where: keep A away from 0
-    (A,) = coefs(theta_g * theta_g, "A")
+    A = Coefficients(theta_g * theta_g).A
     omega_generic = v / (2.0 * A[..., None])
     # near-π branch: column k of S − cos·I with the largest diagonal entry is (1 − cos)·n_k·n
     S = 0.5 * (R + R.mT) - cos[..., None, None] * torch.eye(3, dtype=R.dtype, device=R.device)
@@ -93,215 +90,62 @@ def _log_impl(R: Tensor) -> Tensor:
     return torch.where(near_pi[..., None], omega_pi, omega_generic)
 
 
-def _jac_coefs(s: Tensor, kind: str):
-    """J = I + a(s)·ω^ + b(s)·ω^² and da/ds, db/ds for kind "r" (Jr) or "ri" (Jr⁻¹).
-
-    Jr = I − B·ω^ + C·ω^² (the transpose of the seed's B(X)); Jr⁻¹ = I + ½ω^ + D·ω^² (the transpose of
-    the seed's B⁻¹(X)), finite for θ < 2π and so at θ = π.
-    """
-    if kind == "r":
-        B, C, dB, dC = coefs(s, "BCbc")
-        return -B, C, -dB, dC
-    D, dD = coefs(s, "Dd")
-    half = torch.full_like(s, 0.5)
-    return half, D, torch.zeros_like(s), dD
+# The right Jacobian and its inverse share the form J = I + a(s)·ω^ + b(s)·ω^², s = |ω|²:
+#   Jr:   a = −B, b = C     (docs/theory.md eq. 12)
+#   Jr⁻¹: a = ½,  b = D     (eq. 13; finite for θ < 2π and so at θ = π)
+# Each is a Function with a closed-form backward and jvp; its form_coefficients give a, b, da/ds, db/ds.
+def _jr_form(s: Tensor):
+    k = Coefficients(s)
+    return -k.B, k.C, -k.dB, k.dC
 
 
-def _jac_forward(omega: Tensor, kind: str) -> Tensor:
-    s = (omega * omega).sum(-1)
-    a, b, _, _ = _jac_coefs(s, kind)
-    H = skew3(omega)
-    eye = torch.eye(3, dtype=omega.dtype, device=omega.device)
-    return eye + a[..., None, None] * H + b[..., None, None] * (H @ H)
+def _jr_inv_form(s: Tensor):
+    k = Coefficients(s)
+    return torch.full_like(s, 0.5), k.D, torch.zeros_like(s), k.dD
 
 
-def _jac_backward(ctx, G):
-    # J = I + a·H + b·H², H = ω^, s = |ω|²:  ∂J/∂ω_k = 2ω_k(a'H + b'H²) + a·E_k + b·(E_k H + H E_k)
-    # with E_k = hat(e_k); ⟨G, E_k⟩ = wedge3(G)_k and ⟨G, E_k H + H E_k⟩ = −wedge3(GH + HG)_k.
-    (omega,) = ctx.saved_tensors
-    s = (omega * omega).sum(-1)
-    a, b, da, db = _jac_coefs(s, ctx.kind)
-    H = skew3(omega)
-    H2 = H @ H
-    radial = 2.0 * (da * (G * H).sum((-1, -2)) + db * (G * H2).sum((-1, -2)))
-    grad = radial[..., None] * omega + a[..., None] * wedge3(G) - b[..., None] * wedge3(G @ H + H @ G)
-    return grad, None
+def _jacobian_function(name: str, form_coefficients):
+    def forward(omega: Tensor) -> Tensor:
+        a, b, _, _ = form_coefficients((omega * omega).sum(-1))
+        H = skew3(omega)
+        eye = torch.eye(3, dtype=omega.dtype, device=omega.device)
+        return eye + a[..., None, None] * H + b[..., None, None] * (H @ H)
+
+    def backward(ctx, G):
+        # J = I + a·H + b·H², H = ω^, s = |ω|²:  ∂J/∂ω_k = 2ω_k(a'H + b'H²) + a·E_k + b·(E_k H + H E_k)
+        # with E_k = hat(e_k); ⟨G, E_k⟩ = skew3_dual(G)_k and ⟨G, E_k H + H E_k⟩ = −skew3_dual(GH + HG)_k.
+        (omega,) = ctx.saved_tensors
+        a, b, da, db = form_coefficients((omega * omega).sum(-1))
+        H = skew3(omega)
+        H2 = H @ H
+        radial = 2.0 * (da * (G * H).sum((-1, -2)) + db * (G * H2).sum((-1, -2)))
+        return radial[..., None] * omega + a[..., None] * skew3_dual(G) - b[..., None] * skew3_dual(G @ H + H @ G)
+
+    def jvp(ctx, domega):
+        (omega,) = ctx.saved_tensors
+        a, b, da, db = form_coefficients((omega * omega).sum(-1))
+        H, dH = skew3(omega), skew3(domega)
+        ds = 2.0 * (omega * domega).sum(-1)
+        return (
+            (ds * da)[..., None, None] * H
+            + (ds * db)[..., None, None] * (H @ H)
+            + a[..., None, None] * dH
+            + b[..., None, None] * (dH @ H + H @ dH)
+        )
+
+    return _c.make_function(name, forward, _c.save_input, backward, jvp)
 
 
-def _jac_jvp(ctx, domega, _):
-    (omega,) = ctx.saved_tensors
-    s = (omega * omega).sum(-1)
-    a, b, da, db = _jac_coefs(s, ctx.kind)
-    H, dH = skew3(omega), skew3(domega)
-    ds = 2.0 * (omega * domega).sum(-1)
-    return (
-        (ds * da)[..., None, None] * H
-        + (ds * db)[..., None, None] * (H @ H)
-        + a[..., None, None] * dH
-        + b[..., None, None] * (dH @ H + H @ dH)
-    )
-
-
-_jac_fn = _c.make_function("SO3Jacobian", _jac_forward, _c.save_input_and_kind, _jac_backward, _jac_jvp)
-
-
-def _dual(M: Tensor) -> Tensor:
-    return wedge3(M)
+_jac_right_fn = _jacobian_function("SO3JacRight", _jr_form)
+_jac_right_inv_fn = _jacobian_function("SO3JacRightInv", _jr_inv_form)
 
 
 def _log_tangent(R: Tensor, dR: Tensor) -> Tensor:
-    return 0.5 * wedge3(R.mT @ dR)
+    return 0.5 * skew3_dual(R.mT @ dR)
 
 
 def _log_cotangent(R: Tensor, u: Tensor) -> Tensor:
     return R @ skew3(0.5 * u)
-
-
-# ------------------------------------------------------------------------------------------------
-# Public API
-# ------------------------------------------------------------------------------------------------
-def _prep_tangent(fn: str, omega: Tensor) -> Tensor:
-    _c.check_shape("so3." + fn, omega, (3,), "omega")
-    return _c.upcast(omega)
-
-
-def _prep_jac(fn: str, omega: Tensor) -> Tensor:
-    return _c.poison(_prep_tangent(fn, omega), 1)
-
-
-def _prep_matrix(fn: str, R: Tensor, arg: str = "R") -> Tensor:
-    return _c.prep_matrix("so3." + fn, R, (3, 3), arg, check, "a rotation matrix")
-
-
-def hat(omega: Tensor) -> Tensor:
-    """``(..., 3) -> (..., 3, 3)``: the skew-symmetric matrix ω^ with ω^·p = ω × p."""
-    _c.check_shape("so3.hat", omega, (3,), "omega")
-    return skew3(_c.poison(omega, 1))
-
-
-def vee(M: Tensor) -> Tensor:
-    """``(..., 3, 3) -> (..., 3)``: inverse of :func:`hat`, applied to the skew part ½(M − Mᵀ)."""
-    _c.check_shape("so3.vee", M, (3, 3), "M")
-    return 0.5 * wedge3(_c.poison(M, 2))
-
-
-def jac_right(omega: Tensor) -> Tensor:
-    """``(..., 3) -> (..., 3, 3)``: right Jacobian Jr(ω) = I − B·ω^ + C·ω^², exp(ω+δ) ≈ exp(ω)exp(Jr·δ)."""
-    x = _prep_jac("jac_right", omega)
-    return _jac_fn(x, "r").to(omega.dtype)
-
-
-def jac_left(omega: Tensor) -> Tensor:
-    """``(..., 3) -> (..., 3, 3)``: left Jacobian Jl(ω) = Jr(−ω), exp(ω+δ) ≈ exp(Jl·δ)exp(ω)."""
-    x = _prep_jac("jac_left", omega)
-    return _jac_fn(-x, "r").to(omega.dtype)
-
-
-def jac_right_inv(omega: Tensor) -> Tensor:
-    """``(..., 3) -> (..., 3, 3)``: Jr(ω)⁻¹ = I + ½ω^ + D·ω^² in closed form (finite for |ω| < 2π)."""
-    x = _prep_jac("jac_right_inv", omega)
-    return _jac_fn(x, "ri").to(omega.dtype)
-
-
-def jac_left_inv(omega: Tensor) -> Tensor:
-    """``(..., 3) -> (..., 3, 3)``: Jl(ω)⁻¹ = Jr(−ω)⁻¹ in closed form (finite for |ω| < 2π)."""
-    x = _prep_jac("jac_left_inv", omega)
-    return _jac_fn(-x, "ri").to(omega.dtype)
-
-
-_exp_fn, _log_fn = _c.exp_log_functions(
-    "SO3", _exp_impl, _log_impl, skew3, _dual, _log_tangent, _log_cotangent,
-    lambda w: _jac_fn(w, "r"), lambda w: _jac_fn(w, "ri"),
-)
-
-
-def exp(omega: Tensor) -> Tensor:
-    """``(..., 3) -> (..., 3, 3)``: exponential map (Rodrigues, seed eq. 4); any |ω|, exact at 0.
-
-    Backward: ω̄ = Jr(ω)ᵀ·vee(M − Mᵀ), M = Rᵀ·R̄ (closed form).
-    """
-    x = _prep_tangent("exp", omega)
-    ops = _c.cpp_ops(x)
-    if ops is not None:
-        return _c.cast(ops["so3_exp"](x), omega.dtype)
-    return _exp_fn(x).to(omega.dtype)
-
-
-def log(R: Tensor) -> Tensor:
-    """``(..., 3, 3) -> (..., 3)``: principal logarithm, |ω| ≤ π, accurate up to and at θ = π.
-
-    The gradient returned lies in the tangent space R·so(3) (for R on the group: that of log(project(R)));
-    on the group it is exact: d log(R·exp(δ))/dδ = Jr(ω)⁻¹.
-    """
-    X = _prep_matrix("log", R)
-    ops = _c.cpp_ops(X)
-    if ops is not None:
-        return _c.cast(ops["so3_log"](X), R.dtype)
-    return _log_fn(X).to(R.dtype)
-
-
-def compose(R1: Tensor, R2: Tensor) -> Tensor:
-    """``(..., 3, 3), (..., 3, 3) -> (..., 3, 3)``: R1·R2, batch dims broadcast."""
-    A = _prep_matrix("compose", R1, "R1")
-    B = _prep_matrix("compose", R2, "R2")
-    _c.check_pair("so3.compose", R1, R2, 2, 2)
-    return _c.mark_output(A @ B, 2).to(R1.dtype)
-
-
-def inverse(R: Tensor) -> Tensor:
-    """``(..., 3, 3) -> (..., 3, 3)``: Rᵀ."""
-    A = _prep_matrix("inverse", R)
-    return _c.mark_output(A.mT.contiguous(), 2).to(R.dtype)
-
-
-def act(R: Tensor, p: Tensor) -> Tensor:
-    """``(..., 3, 3), (..., 3) -> (..., 3)``: R·p, batch dims broadcast."""
-    A = _prep_matrix("act", R)
-    _c.check_shape("so3.act", p, (3,), "p")
-    _c.check_pair("so3.act", R, p, 2, 1)
-    return _c.mark_output(mv(A, _c.upcast(p)), 1).to(p.dtype)
-
-
-def adjoint(R: Tensor) -> Tensor:
-    """``(..., 3, 3) -> (..., 3, 3)``: Ad(R) = R, so R·exp(ω)·Rᵀ = exp(R·ω)."""
-    _prep_matrix("adjoint", R)
-    return _c.poison(R, 2)
-
-
-def plus(R: Tensor, delta: Tensor) -> Tensor:
-    """``(..., 3, 3), (..., 3) -> (..., 3, 3)``: R·exp(δ)."""
-    A = _prep_matrix("plus", R, "R")
-    d = _prep_tangent("plus", delta)
-    _c.check_pair("so3.plus", R, delta, 2, 1)
-    return _c.cast(compose(A, exp(d)), R.dtype)  # float16/bfloat16: rounded once, at the end
-
-
-def minus(R2: Tensor, R1: Tensor) -> Tensor:
-    """``(..., 3, 3), (..., 3, 3) -> (..., 3)``: log(R1ᵀ·R2), so plus(R1, minus(R2, R1)) = R2."""
-    A2 = _prep_matrix("minus", R2, "R2")
-    A1 = _prep_matrix("minus", R1, "R1")
-    _c.check_pair("so3.minus", R2, R1, 2, 2)
-    return _c.cast(log(compose(inverse(A1), A2)), R2.dtype)
-
-
-def interpolate(R1: Tensor, R2: Tensor, t) -> Tensor:
-    """Geodesic R1·exp(t·log(R1ᵀR2)); ``t`` is a float or a tensor broadcasting with the batch."""
-    A1 = _prep_matrix("interpolate", R1, "R1")
-    A2 = _prep_matrix("interpolate", R2, "R2")
-    _c.check_pair("so3.interpolate", R1, R2, 2, 2)
-    return _c.cast(_c.geodesic("so3.interpolate", plus, minus, A1, A2, t), R1.dtype)
-
-
-def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor:
-    """``identity(*batch) -> (*batch, 3, 3)``."""
-    return _c.identity_matrix("so3.identity", 3, batch, dtype, device)
-
-
-def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device=None) -> Tensor:
-    """``rand(*batch) -> (*batch, 3, 3)``: Haar-uniform rotations (normalised Gaussian quaternions)."""
-    shape = _c.batch_args(batch)
-    q = torch.randn(*shape, 4, dtype=_c.float_dtype("so3.rand", dtype), device=device, **_c.rng(generator))
-    return from_quaternion(q)
 
 
 def _project_forward(M: Tensor) -> Tensor:
@@ -335,44 +179,74 @@ def _solve_or_nan(A: Tensor, b: Tensor) -> Tensor:
 
 def _project_backward(ctx, G):
     M, R = ctx.saved_tensors
-    # ⟨G, R·hat(A⁻¹·vee(K))⟩ = ⟨R·hat(y), dM⟩ with y = A⁻¹·wedge3(RᵀG) (A symmetric)
-    return R @ skew3(_solve_or_nan(_project_system(M, R), wedge3(R.mT @ G)))
+    # ⟨G, R·hat(A⁻¹·vee(K))⟩ = ⟨R·hat(y), dM⟩ with y = A⁻¹·skew3_dual(RᵀG) (A symmetric)
+    return R @ skew3(_solve_or_nan(_project_system(M, R), skew3_dual(R.mT @ G)))
 
 
 def _project_jvp(ctx, dM):
     M, R = ctx.saved_tensors
-    return R @ skew3(_solve_or_nan(_project_system(M, R), wedge3(R.mT @ dM)))
+    return R @ skew3(_solve_or_nan(_project_system(M, R), skew3_dual(R.mT @ dM)))
 
 
 _project_fn = _c.make_function("SO3Project", _project_forward, _c.save_io, _project_backward, _project_jvp)
 
 
-def project(M: Tensor) -> Tensor:
-    """``(..., 3, 3) -> (..., 3, 3)``: nearest rotation in the Frobenius norm (SVD with determinant fix).
-
-    A Function whose derivative is the closed-form derivative of the polar factor, finite also where
-    singular values repeat (e.g. at rotations themselves); NaN only where the nearest rotation is not
-    unique (rank ≤ 1, or det M < 0 with σ₂ = σ₃). Non-finite input gives NaN for that batch element.
-    """
-    _c.check_shape("so3.project", M, (3, 3), "M")
-    return _project_fn(_c.upcast(M)).to(M.dtype)
+def _rand(shape, dtype, device, generator) -> Tensor:
+    q = torch.randn(*shape, 4, dtype=dtype, device=device, **_c.rng(generator))
+    return from_quaternion(q)
 
 
-def check(R: Tensor, atol: Optional[float] = None) -> Tensor:
-    """``(..., 3, 3) -> (...)`` bool: RᵀR = I and det R = 1 within ``atol`` (default per dtype)."""
-    _c.check_shape("so3.check", R, (3, 3), "R")
-    X = _c.upcast(R)
-    tol = _c.default_check_atol(R.dtype, atol)
-    return _c.rotation_check(X, tol)
+def _act_jacobian(R: Tensor, p: Tensor) -> Tensor:
+    """d/dδ R·exp(δ)·p at δ = 0 = −R·p^ (docs/theory.md eq. 37)."""
+    return -R @ skew3(p)
+
+
+_G = _group.rotation_group(
+    "so3", dof=3, n=3, tangent="omega", element="R", what="a rotation matrix", cpp=True,
+    exp=_exp_impl, log=_log_impl, hat=skew3, dual=skew3_dual, vee=lambda M: 0.5 * skew3_dual(M),
+    log_tangent=_log_tangent, log_cotangent=_log_cotangent, jac_right=_jac_right_fn,
+    jac_right_inv=_jac_right_inv_fn, adjoint=lambda R: R, act_jacobian=_act_jacobian,
+    project=_project_fn, rand=_rand,
+    docs=dict(
+        exp="""``(..., 3) -> (..., 3, 3)``: exponential map (Rodrigues, docs/theory.md eq. 8); any |ω|, exact at 0.
+
+        Backward: ω̄ = Jr(ω)ᵀ·vee(M − Mᵀ), M = Rᵀ·R̄ (closed form).
+        """,
+        log="""``(..., 3, 3) -> (..., 3)``: principal logarithm, |ω| ≤ π, accurate up to and at θ = π.
+
+        The gradient returned lies in the tangent space R·so(3) (for R on the group: that of log(project(R)));
+        on the group it is exact: d log(R·exp(δ))/dδ = Jr(ω)⁻¹.
+        """,
+        hat="``(..., 3) -> (..., 3, 3)``: the skew-symmetric matrix ω^ with ω^·p = ω × p.",
+        vee="``(..., 3, 3) -> (..., 3)``: inverse of :func:`hat`, applied to the skew part ½(M − Mᵀ).",
+        jac_right="``(..., 3) -> (..., 3, 3)``: right Jacobian Jr(ω) = I − B·ω^ + C·ω^², exp(ω+δ) ≈ exp(ω)exp(Jr·δ).",
+        jac_left="``(..., 3) -> (..., 3, 3)``: left Jacobian Jl(ω) = Jr(−ω), exp(ω+δ) ≈ exp(Jl·δ)exp(ω).",
+        jac_right_inv="``(..., 3) -> (..., 3, 3)``: Jr(ω)⁻¹ = I + ½ω^ + D·ω^² in closed form (finite for |ω| < 2π).",
+        jac_left_inv="``(..., 3) -> (..., 3, 3)``: Jl(ω)⁻¹ = Jr(−ω)⁻¹ in closed form (finite for |ω| < 2π).",
+        adjoint="``(..., 3, 3) -> (..., 3, 3)``: Ad(R) = R, so R·exp(ω)·Rᵀ = exp(R·ω).",
+        rand="``rand(*batch) -> (*batch, 3, 3)``: Haar-uniform rotations (normalised Gaussian quaternions).",
+        project="""``(..., 3, 3) -> (..., 3, 3)``: nearest rotation in the Frobenius norm (SVD with determinant fix).
+
+        A Function whose derivative is the closed-form derivative of the polar factor (docs/theory.md eq. 39),
+        finite also where singular values repeat (e.g. at rotations themselves); NaN only where the nearest
+        rotation is not unique (rank ≤ 1, or det M < 0 with σ₂ = σ₃). Non-finite input gives NaN for that batch
+        element.
+        """,
+        check="``(..., 3, 3) -> (...)`` bool: RᵀR = I and det R = 1 within ``atol`` (default per dtype).",
+    ),
+)
+(exp, log, hat, vee, compose, inverse, act, adjoint, jac_right, jac_left, jac_right_inv, jac_left_inv, plus, minus,
+ interpolate, identity, rand, project, check, compose_jacobians, inverse_jacobian, act_jacobians,
+ minus_jacobians) = _G.functions()
 
 
 def to_quaternion(R: Tensor) -> Tensor:
-    """``(..., 3, 3) -> (..., 4)`` wxyz with w ≥ 0 (Shepperd's method, branch-free).
+    """``(..., 3, 3) -> (..., 4)`` wxyz with w ≥ 0 (Shepperd's method, branch-free; docs/theory.md eq. 40).
 
     Of the four expressions 4w², 4x², 4y², 4z² the largest (≥ 1) is used as the pivot, so the square
     root and the division stay away from zero and gradients are finite at every angle, 180° included.
     """
-    X = _c.poison(_prep_matrix("to_quaternion", R), 2)
+    X = _c.poison(_G._prep("so3.to_quaternion", R, "R"), 2)
     r = X.flatten(-2)
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = r.unbind(-1)
     t = torch.stack([1 + r00 + r11 + r22, 1 + r00 - r11 - r22, 1 - r00 + r11 - r22, 1 - r00 - r11 + r22], -1)

@@ -1,0 +1,138 @@
+"""Which implementation the group maps run: the C++ ops or the Python Functions.
+
+This module owns the backend state and its public switches (``torchlie.get_backend``, ``set_backend``,
+``use_backend``). ``torchlie._cpp`` builds and loads the C++ library and hands the op tables over with
+:func:`install`; the group base (``_group.py``) asks :func:`cpp_ops` on every call.
+
+The process default is ``_BACKEND["default"]`` (``set_backend``); ``use_backend`` overrides it in its own
+thread or asyncio task only, through a ContextVar (None: no override). Both hold one of the two states below,
+so eagerly :func:`cpp_ops` reads the effective one with a ContextVar.get() and an ``or``. Dynamo cannot trace
+a ContextVar: under torch.compile the override is read once, when the function is traced (a constant_result
+function: not guarded), and the default through the dict (guarded: set_backend recompiles).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import contextvars
+from typing import Callable, Dict, Iterator, Optional
+
+import torch
+from torch.autograd import forward_ad as _forward_ad
+
+from ._common import Tensor, constant_result
+
+BACKEND_PYTHON = {"cpp": False, "cuda": False}
+BACKEND_CPP = {"cpp": True, "cuda": False}  # "cuda": whether the loaded library has CUDA kernels
+_BACKEND = {"default": BACKEND_PYTHON}
+_BACKEND_OVERRIDE: contextvars.ContextVar = contextvars.ContextVar("torchlie_backend", default=None)
+CPP_OPS: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.default (traced under compile)
+CPP_EAGER: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.default._op (one call less)
+_AVAILABLE = {"cpp": False, "status": "not available: not loaded yet"}
+_override = _BACKEND_OVERRIDE.get
+_is_compiling = torch.compiler.is_compiling
+_peek_functorch = torch._C._functorch.peek_interpreter_stack
+_NAMES = ("cpp", "python")
+
+
+def install(ops: Dict[str, Callable], cuda: bool, status: str) -> None:
+    """Called by ``torchlie._cpp`` once the library is loaded: the ops by name (``"so3_exp"`` -> its
+    ``OpOverload``), whether they have CUDA kernels, and the line ``cpp_status`` reports."""
+    CPP_OPS.update(ops)
+    CPP_EAGER.update({name: op._op for name, op in ops.items()})
+    BACKEND_CPP["cuda"] = bool(cuda)
+    _AVAILABLE.update(cpp=True, status=status)
+
+
+def unavailable(reason: str) -> None:
+    """Called by ``torchlie._cpp`` when the library is not in use: why."""
+    _AVAILABLE.update(cpp=False, status=f"not available: {reason}")
+
+
+def backend_state() -> Dict[str, bool]:
+    """The effective backend of this thread / task: ``use_backend``'s if inside one, else the default."""
+    return _BACKEND_OVERRIDE.get() or _BACKEND["default"]
+
+
+@constant_result
+def _traced_override():
+    """Under torch.compile: use_backend's override when the function is traced (None, True for "cpp",
+    False for "python")."""
+    state = _BACKEND_OVERRIDE.get()
+    return None if state is None else state["cpp"]
+
+
+def cpp_ops(x: Tensor) -> Optional[Dict[str, Callable]]:
+    """The table of C++ ops that exp/log of ``x`` call, or None for the Python Functions.
+
+    None unless the effective backend (:func:`backend_state`) is "cpp" and the device has kernels; None
+    also under forward-mode AD and torch.func transforms (the C++ ops have reverse-mode derivatives only;
+    the Python Functions have jvp and vmap rules). Eagerly the table holds the ops' C++ entry points
+    (``OpOverload._op``, one Python call less); under torch.compile the ``OpOverload``s, which Dynamo
+    traces.
+    """
+    if _is_compiling():
+        cpp = _traced_override()
+        state = _BACKEND["default"] if cpp is None else BACKEND_CPP if cpp else BACKEND_PYTHON
+        if state["cpp"] and (x.is_cpu or (x.is_cuda and state["cuda"])):
+            return CPP_OPS
+        return None
+    state = _override() or _BACKEND["default"]
+    if not state["cpp"]:
+        return None
+    if not (x.is_cpu or (x.is_cuda and state["cuda"])):
+        return None
+    if _forward_ad._current_level >= 0 or _peek_functorch() is not None:
+        return None
+    return CPP_EAGER
+
+
+# --------------------------------------------------------------------------------------------------
+# The public switches (torchlie.get_backend and friends)
+# --------------------------------------------------------------------------------------------------
+def cpp_available() -> bool:
+    """Whether the C++ extension is built and loaded in this process."""
+    return bool(_AVAILABLE["cpp"])
+
+
+def cpp_status() -> str:
+    """One line: where the loaded C++ library is, or why it is not in use."""
+    return str(_AVAILABLE["status"])
+
+
+def _state(fn: str, name: str) -> Dict[str, bool]:
+    if name not in _NAMES:
+        raise ValueError(f"torchlie.{fn}: backend must be one of {_NAMES}, got {name!r}")
+    if name == "python":
+        return BACKEND_PYTHON
+    if not cpp_available():
+        raise RuntimeError(f"torchlie.{fn}('cpp'): the C++ extension is {cpp_status()}")
+    return BACKEND_CPP
+
+
+def get_backend() -> str:
+    """``"cpp"`` or ``"python"``: which implementation exp and log of every group use in this thread or
+    asyncio task (``use_backend``'s inside one, else the process default)."""
+    return "cpp" if backend_state()["cpp"] else "python"
+
+
+def set_backend(name: str) -> None:
+    """Set the process default backend, ``"cpp"`` or ``"python"`` (``"cpp"`` raises RuntimeError if not
+    available). Threads and tasks inside a ``use_backend`` block keep that block's backend until it ends.
+    """
+    _BACKEND["default"] = _state("set_backend", name)
+
+
+@contextlib.contextmanager
+def use_backend(name: str) -> Iterator[None]:
+    """Context manager: ``with torchlie.use_backend("python"): ...`` uses that backend in this thread (or
+    asyncio task) only, until the block ends; other threads keep theirs.
+
+    Under torch.compile, the backend is read when a function is traced: a function compiled inside the
+    block keeps the block's backend (``torch._dynamo.reset()`` to trace it again).
+    """
+    token = _BACKEND_OVERRIDE.set(_state("use_backend", name))
+    try:
+        yield
+    finally:
+        _BACKEND_OVERRIDE.reset(token)

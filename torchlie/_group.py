@@ -1,0 +1,363 @@
+"""The group base: what every group shares, written once.
+
+A group module states its maths and nothing else — the exp and log formulas, hat, vee, the right Jacobian
+and its inverse, the adjoint, the action's Jacobian, membership check, projection, sampling — as a
+:class:`Group` (:func:`rotation_group` for SO(n), :func:`rigid_group` for SE(n) over its rotation group),
+and takes its public functions from it::
+
+    _G = rotation_group("so3", dof=3, n=3, ...)
+    (exp, log, ...) = _G.functions()
+
+The base owns, once for every group:
+
+* validation at the public entry only (shapes, dtypes, broadcasting; group membership under
+  ``set_checks(True)``) — the derived operations call the unvalidated internals;
+* the dtype boundary: float16/bfloat16 are computed in float32 and the result rounded once, at the end;
+* backend dispatch of exp and log (the C++ ops where the backend is "cpp", the Python Functions else);
+* the rule for non-finite input (README "Non-finite input") on every output;
+* the derived operations: plus, minus, interpolate (docs/theory.md eqs. 33-34), jac_left = jac_right(−ξ)
+  and its inverse (eq. 2), identity, and the Jacobians of the product, inverse, action and minus in the
+  right-perturbation convention (eqs. 35-38);
+* the op table of the C++ backend: :data:`GROUPS` lists every group with its sizes, from which
+  ``torchlie._cpp`` registers the ops and fake kernels and writes the sizes the C++ sources use.
+
+The public functions keep each group's parameter names (``so3.exp(omega)``, ``se3.exp(xi)``) and
+docstrings (given by the group, or written here from a template with the group's shapes).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Dict, Optional, Tuple
+
+import torch
+
+from . import _backend
+from . import _common as _c
+from ._common import Tensor, mark_output, mv, nonfinite, poison
+
+# every group's public functions, in this order (a group module's __all__ starts with these)
+FUNCTIONS = (
+    "exp", "log", "hat", "vee", "compose", "inverse", "act", "adjoint",
+    "jac_right", "jac_left", "jac_right_inv", "jac_left_inv", "plus", "minus", "interpolate",
+    "identity", "rand", "project", "check",
+    "compose_jacobians", "inverse_jacobian", "act_jacobians", "minus_jacobians",
+)
+
+GROUPS: Dict[str, "Group"] = {}  # name -> Group, in the order the modules define them
+
+
+def _read_all(X: Tensor) -> Tensor:
+    return X
+
+
+def _named(fn: Callable, *names: str) -> Callable:
+    """``fn`` with its first parameters renamed to ``names`` (the group's own names: ``so3.exp(omega)``,
+    ``se3.compose(T1, T2)``), so that keyword calls and ``inspect.signature`` see them. The parameters must
+    not be captured by an inner function (they would be cell variables, named elsewhere)."""
+    code = fn.__code__
+    assert not set(code.co_varnames[: len(names)]) & set(code.co_cellvars), fn
+    fn.__code__ = code.replace(co_varnames=tuple(names) + code.co_varnames[len(names):])
+    return fn
+
+
+class Group:
+    """One matrix Lie group: its sizes and maths, and the public functions derived from them.
+
+    Sizes and names: ``name`` (``"so3"``), ``dof`` (tangent entries), ``n`` (matrices are n × n),
+    ``point_dim`` (the points it acts on), ``tangent`` and ``element`` (the parameter names of its
+    functions, e.g. ``"omega"``, ``"R"``), ``what`` (an element, in an error message: "a rotation matrix").
+
+    Maths, every function on validated tensors of float32 or float64:
+
+    * ``exp(xi)``, ``log(X)``: the maps' forward formulas; with ``hat``, ``dual`` (the vector with
+      ⟨M, hat(δ)⟩ = dual(M)·δ), ``log_tangent`` / ``log_cotangent`` (docs/theory.md eqs. 31-32) and the
+      Jacobians, they give the exp and log Functions with closed-form derivatives (``_common.exp_log_functions``);
+    * ``vee(M)`` (of the part ``read`` returns), ``jac_right(xi)``, ``jac_right_inv(xi)``: differentiable;
+    * ``compose(X, Y)``, ``inverse(X)``, ``act(X, p)``, ``adjoint(X)``, ``act_jacobian(X, p)`` (the
+      Jacobian of X·p with respect to X, ``(..., point_dim, dof)``);
+    * ``check(X, tol)`` → bool ``(...)``, ``project(M)``, ``rand(shape, dtype, device, generator)``;
+    * ``read(X)``: the part of an element the maps read (all of a rotation; the top rows of a homogeneous
+      matrix, whose last row is constant) — the non-finite rule looks there.
+
+    ``cpp``: whether csrc/ has exp and log kernels for it. ``docs``: the docstrings of its public functions
+    by name; a function without one gets the template of :data:`_DOCS` with the group's shapes.
+    """
+
+    def __init__(self, name: str, *, dof: int, n: int, point_dim: int, tangent: str, element: str, what: str,
+                 exp, log, hat, dual, vee, log_tangent, log_cotangent, jac_right, jac_right_inv, compose,
+                 inverse, act, adjoint, act_jacobian, check, project, rand, read=_read_all, cpp: bool = False,
+                 docs: Optional[Dict[str, str]] = None):
+        self.name, self.dof, self.n, self.point_dim = name, dof, n, point_dim
+        self.tangent, self.element, self.what = tangent, element, what
+        self.hat, self.dual, self.vee, self.jac_right, self.jac_right_inv = hat, dual, vee, jac_right, jac_right_inv
+        self.compose, self.inverse, self.act, self.adjoint = compose, inverse, act, adjoint
+        self.act_jacobian, self.check, self.project, self.rand, self.read = act_jacobian, check, project, rand, read
+        self.cpp = cpp
+        self.docs = dict(docs or {})
+        # the entries of an element the maps read (the C++ kernels' non-finite rule, csrc/lie.h READ)
+        self.read_entries = int(read(torch.empty(n, n, device="meta")).numel())
+        self.maps = _c.exp_log_functions(name.upper(), exp, log, hat, dual, log_tangent, log_cotangent,
+                                         jac_right, jac_right_inv, read=read)
+        if name in GROUPS:
+            raise RuntimeError(f"torchlie: group {name!r} defined twice")
+        GROUPS[name] = self
+        self._internals()
+
+    # ----------------------------------------------------------------------------------------------
+    # The unvalidated internals the derived operations call (inputs already checked and upcast)
+    # ----------------------------------------------------------------------------------------------
+    def _internals(self) -> None:
+        exp_fn, log_fn = self.maps.exp, self.maps.log
+        compose, inverse = self.compose, self.inverse
+        if self.cpp:
+            exp_op, log_op, cpp_ops = f"{self.name}_exp", f"{self.name}_log", _backend.cpp_ops
+
+            def exp_(x):
+                ops = cpp_ops(x)
+                return exp_fn(x) if ops is None else ops[exp_op](x)
+
+            def log_(X):
+                ops = cpp_ops(X)
+                return log_fn(X) if ops is None else ops[log_op](X)
+        else:
+            exp_, log_ = exp_fn, log_fn
+
+        def plus_(X, delta):  # X·exp(δ), eq. 33
+            return mark_output(compose(X, exp_(delta)), 2)
+
+        def minus_(Y, X):  # log(X⁻¹·Y), eq. 33; one output marker for the product and the inverse
+            return log_(mark_output(compose(inverse(X), Y), 2))
+
+        self._exp, self._log, self._plus, self._minus = exp_, log_, plus_, minus_
+
+    def _membership(self, X: Tensor) -> Tensor:
+        return self.check(_c.upcast(X), _c.default_check_atol(X.dtype, None))
+
+    def _prep(self, fn: str, X: Tensor, arg: str) -> Tensor:
+        """A group-element argument: shape, dtype and (under ``set_checks(True)``) membership; upcast."""
+        return _c.prep_matrix(fn, X, (self.n, self.n), arg, self._membership, self.what)
+
+    def _marker(self, *parts: Tuple[Tensor, int]) -> Tensor:
+        """1 + Σ nonfinite(part): 1 per batch element where every (tensor, event dims) part is finite, NaN
+        elsewhere; shaped (batch..., 1, 1) to multiply matrices."""
+        m = 1.0
+        for x, dims in parts:
+            p = nonfinite(x, dims)
+            m = m + (p[..., None] if dims == 1 else p)
+        return m
+
+    # ----------------------------------------------------------------------------------------------
+    # The public functions
+    # ----------------------------------------------------------------------------------------------
+    def functions(self) -> Tuple[Callable, ...]:
+        """The public functions, in the order of :data:`FUNCTIONS`, with the group's parameter names,
+        ``__module__`` and docstrings."""
+        g, name = self, self.name
+        dof, n, point_dim = self.dof, self.n, self.point_dim
+        tangent_shape, matrix_shape, point_shape = (dof,), (n, n), (point_dim,)
+        check_shape, check_pair, upcast, cast = _c.check_shape, _c.check_pair, _c.upcast, _c.cast
+        prep, read, marker = self._prep, self.read, self._marker
+        exp_, log_, plus_, minus_ = self._exp, self._log, self._plus, self._minus
+        hat, vee, compose, inverse, act = self.hat, self.vee, self.compose, self.inverse, self.act
+        jr, jr_inv, adjoint, act_jacobian = self.jac_right, self.jac_right_inv, self.adjoint, self.act_jacobian
+        f = {k: f"{name}.{k}" for k in FUNCTIONS}  # the names errors give
+        T, X1, X2 = self.tangent, self.element + "1", self.element + "2"
+        E = self.element
+
+        def exp(x):
+            check_shape(f["exp"], x, tangent_shape, T)
+            return cast(exp_(upcast(x)), x.dtype)
+
+        def log(X):
+            return cast(log_(prep(f["log"], X, E)), X.dtype)
+
+        def hat_(x):
+            check_shape(f["hat"], x, tangent_shape, T)
+            return hat(poison(x, 1))
+
+        def vee_(M):
+            check_shape(f["vee"], M, matrix_shape, "M")
+            return vee(poison(read(M), 2))
+
+        def compose_(X, Y):
+            A, B = prep(f["compose"], X, X1), prep(f["compose"], Y, X2)
+            check_pair(f["compose"], X, Y, 2, 2)
+            return cast(mark_output(compose(A, B), 2), X.dtype)
+
+        def inverse_(X):
+            return cast(mark_output(inverse(prep(f["inverse"], X, E)), 2), X.dtype)
+
+        def act_(X, p):
+            A = prep(f["act"], X, E)
+            check_shape(f["act"], p, point_shape, "p")
+            check_pair(f["act"], X, p, 2, 1)
+            return cast(mark_output(act(A, upcast(p)), 1), p.dtype)
+
+        def adjoint_(X):
+            return cast(adjoint(poison(read(prep(f["adjoint"], X, E)), 2)), X.dtype)
+
+        def jacobian(fn, negate, J):
+            def jac(x):
+                check_shape(fn, x, tangent_shape, T)
+                u = poison(upcast(x), 1)
+                return cast(J(-u if negate else u), x.dtype)
+            return _named(jac, T)
+
+        def plus(X, delta):
+            A = prep(f["plus"], X, E)
+            check_shape(f["plus"], delta, tangent_shape, "delta")
+            check_pair(f["plus"], X, delta, 2, 1)
+            return cast(plus_(A, upcast(delta)), X.dtype)
+
+        def minus(Y, X):
+            B, A = prep(f["minus"], Y, X2), prep(f["minus"], X, X1)
+            check_pair(f["minus"], Y, X, 2, 2)
+            return cast(minus_(B, A), Y.dtype)
+
+        def interpolate(X, Y, t):
+            A, B = prep(f["interpolate"], X, X1), prep(f["interpolate"], Y, X2)
+            check_pair(f["interpolate"], X, Y, 2, 2)
+            return cast(_c.geodesic(f["interpolate"], plus_, minus_, A, B, t), X.dtype)
+
+        def identity(*batch, dtype: Optional[torch.dtype] = None, device=None) -> Tensor:
+            return _c.identity_matrix(f["identity"], n, batch, dtype, device)
+
+        def rand(*batch, generator: Optional[torch.Generator] = None, dtype=None, device=None) -> Tensor:
+            shape = _c.batch_args(batch)
+            return g.rand(shape, _c.float_dtype(f["rand"], dtype), device, generator)
+
+        def project(M):
+            check_shape(f["project"], M, matrix_shape, "M")
+            return cast(g.project(upcast(M)), M.dtype)
+
+        def check(X, atol: Optional[float] = None) -> Tensor:
+            check_shape(f["check"], X, matrix_shape, E)
+            return g.check(upcast(X), _c.default_check_atol(X.dtype, atol))
+
+        eye = torch.eye(dof)
+
+        def compose_jacobians(X, Y):
+            A, B = prep(f["compose_jacobians"], X, X1), prep(f["compose_jacobians"], Y, X2)
+            check_pair(f["compose_jacobians"], X, Y, 2, 2)
+            A, B = poison(read(A), 2), poison(read(B), 2)  # the non-finite rule reaches the gradient through these
+            m = marker((A, 2), (B, 2))
+            J_XY_X = adjoint(read(inverse(B))) * m  # eq. 35: Ad(Y⁻¹)
+            J_XY_Y = eye.to(A) * m  # the identity, with the batch shape and the non-finite rule
+            return cast(J_XY_X, X.dtype), cast(J_XY_Y, X.dtype)
+
+        def inverse_jacobian(X):
+            A = prep(f["inverse_jacobian"], X, E)
+            return cast(-adjoint(poison(read(A), 2)), X.dtype)  # eq. 36
+
+        def act_jacobians(X, p):
+            A = prep(f["act_jacobians"], X, E)
+            check_shape(f["act_jacobians"], p, point_shape, "p")
+            check_pair(f["act_jacobians"], X, p, 2, 1)
+            A, q = poison(read(A), 2), poison(upcast(p), 1)
+            batch = torch.broadcast_shapes(A.shape[:-2], q.shape[:-1])
+            A, q = A.expand(batch + A.shape[-2:]), q.expand(batch + q.shape[-1:])
+            m = marker((A, 2), (q, 1))
+            J_Xp_X = act_jacobian(A, q) * m  # eq. 37
+            J_Xp_p = A[..., :point_dim, :point_dim] * m  # the linear part of x ↦ X·x
+            return cast(J_Xp_X, p.dtype), cast(J_Xp_p, p.dtype)
+
+        def minus_jacobians(Y, X):
+            B, A = prep(f["minus_jacobians"], Y, X2), prep(f["minus_jacobians"], X, X1)
+            check_pair(f["minus_jacobians"], Y, X, 2, 2)
+            d = minus_(B, A)
+            return cast(jr_inv(d), Y.dtype), cast(-jr_inv(-d), Y.dtype)  # eq. 38: Jr⁻¹(d), −Jl⁻¹(d)
+
+        fns = dict(
+            exp=_named(exp, T), log=_named(log, E), hat=_named(hat_, T), vee=vee_,
+            compose=_named(compose_, X1, X2), inverse=_named(inverse_, E), act=_named(act_, E),
+            adjoint=_named(adjoint_, E), jac_right=jacobian(f["jac_right"], False, jr),
+            jac_left=jacobian(f["jac_left"], True, jr), jac_right_inv=jacobian(f["jac_right_inv"], False, jr_inv),
+            jac_left_inv=jacobian(f["jac_left_inv"], True, jr_inv), plus=_named(plus, E),
+            minus=_named(minus, X2, X1), interpolate=_named(interpolate, X1, X2), identity=identity, rand=rand,
+            project=project, check=_named(check, E), compose_jacobians=_named(compose_jacobians, X1, X2),
+            inverse_jacobian=_named(inverse_jacobian, E), act_jacobians=_named(act_jacobians, E),
+            minus_jacobians=_named(minus_jacobians, X2, X1),
+        )
+        module = f"torchlie.{name}"
+        for key, fn in fns.items():
+            fn.__name__ = fn.__qualname__ = key
+            fn.__module__ = module
+            fn.__doc__ = self.docs.get(key) or _DOCS[key].format(**self._doc_names())
+        return tuple(fns[k] for k in FUNCTIONS)
+
+    def _doc_names(self) -> Dict[str, str]:
+        e = self.element
+        return dict(
+            X=e, X1=e + "1", X2=e + "2", tangent=f"(..., {self.dof})", matrix=f"(..., {self.n}, {self.n})",
+            point=f"(..., {self.point_dim})", jac=f"(..., {self.dof}, {self.dof})",
+            act_jac=f"(..., {self.point_dim}, {self.dof})", rot=f"(..., {self.point_dim}, {self.point_dim})",
+            n=str(self.n), inv="ᵀ" if self.read is _read_all else "⁻¹",
+        )
+
+
+# the docstrings of the derived functions, and the defaults of the others
+_DOCS = {
+    "compose": "``{matrix}, {matrix} -> {matrix}``: {X1}·{X2}, batch dims broadcast.",
+    "inverse": "``{matrix} -> {matrix}``: {X}{inv}.",
+    "act": "``{matrix}, {point} -> {point}``: {X}·p, batch dims broadcast.",
+    "plus": "``{matrix}, {tangent} -> {matrix}``: {X}·exp(δ).",
+    "minus": "``{matrix}, {matrix} -> {tangent}``: log({X1}{inv}·{X2}), so plus({X1}, minus({X2}, {X1})) = {X2}.",
+    "interpolate": ("Geodesic {X1}·exp(t·log({X1}{inv}{X2})); ``t`` is a float or a tensor broadcasting with the "
+                    "batch."),
+    "identity": "``identity(*batch) -> (*batch, {n}, {n})``.",
+    "compose_jacobians": (
+        "``{matrix}, {matrix} -> ({jac}, {jac})``: the Jacobians (J_Z_{X1}, J_Z_{X2}) of Z = {X1}·{X2} in the right "
+        "convention, Z(X·exp(δ)) ≈ Z·exp(J·δ): Ad({X2}⁻¹) and the identity (docs/theory.md eq. 35); batch dims "
+        "broadcast."),
+    "inverse_jacobian": ("``{matrix} -> {jac}``: the Jacobian of {X}⁻¹ in the right convention, −Ad({X}) "
+                         "(docs/theory.md eq. 36)."),
+    "act_jacobians": (
+        "``{matrix}, {point} -> ({act_jac}, {rot})``: the Jacobians (J_out_{X}, J_out_p) of out = {X}·p, with "
+        "respect to {X} (right perturbation: d/dδ ({X}·exp(δ))·p at δ = 0, docs/theory.md eq. 37) and to p; "
+        "batch dims broadcast."),
+    "minus_jacobians": (
+        "``{matrix}, {matrix} -> ({jac}, {jac})``: the Jacobians (J_d_{X2}, J_d_{X1}) of d = minus({X2}, {X1}) "
+        "in the right convention: Jr⁻¹(d) and −Jl⁻¹(d) (docs/theory.md eq. 38)."),
+    "jac_left": "``{tangent} -> {jac}``: Jl(ξ) = Jr(−ξ).",
+    "jac_left_inv": "``{tangent} -> {jac}``: Jl(ξ)⁻¹ = Jr(−ξ)⁻¹.",
+}
+
+
+# --------------------------------------------------------------------------------------------------
+# The two families
+# --------------------------------------------------------------------------------------------------
+def rotation_group(name: str, *, n: int, **maths) -> Group:
+    """SO(n): compose, inverse and act are the matrix product, the transpose and R·p; check is RᵀR = I and
+    det R = 1 (``_common.rotation_check``); the maps read every entry."""
+    maths.setdefault("compose", torch.matmul)
+    maths.setdefault("inverse", lambda R: R.mT.contiguous())
+    maths.setdefault("act", mv)
+    maths.setdefault("check", _c.rotation_check)
+    return Group(name, n=n, point_dim=n, **maths)
+
+
+def rigid_group(name: str, rotation: Group, **maths) -> Group:
+    """SE(n) over its rotation group SO(n): homogeneous matrices [[R, t], [0, 1]] (``_common.homogeneous``),
+    with compose, inverse, act, check, project and rand written once over the rotation block; the maps read
+    the top rows only."""
+    k = rotation.n
+
+    def project(M):
+        top = _c.poison_rigid(M)
+        return _c.homogeneous(rotation.project(top[..., :k, :k]), top[..., :k, k])
+
+    def rand(shape, dtype, device, generator):  # the rotation first, then the translation
+        R = rotation.rand(shape, dtype, device, generator)
+        t = torch.randn(*shape, k, dtype=dtype, device=device, **_c.rng(generator))
+        return _c.homogeneous(R, t)
+
+    def check(X, tol):
+        return _c.rigid_check(X, tol, rotation.check)
+
+    maths.setdefault("compose", _c.rigid_compose)
+    maths.setdefault("inverse", _c.rigid_inverse)
+    maths.setdefault("act", _c.rigid_act)
+    maths.setdefault("check", check)
+    maths.setdefault("project", project)
+    maths.setdefault("rand", rand)
+    return Group(name, n=k + 1, point_dim=k, read=_c.rigid_top, **maths)
