@@ -37,7 +37,7 @@ template <typename T>
 C10_HOST_DEVICE inline T select(bool m, T a, T b) { return m ? a : b; }
 
 // ------------------------------------------------------------------------------------------------
-// Coefficient functions of s = θ² (torchlie/_common.py: coefs, _Large):
+// Coefficient functions of s = θ² (torchlie/_common.py: Coefficients, _ClosedForms; docs/theory.md eq. 4):
 //   A = sin θ/θ, B = (1 − cos θ)/θ², C = (θ − sin θ)/θ³, D = (1 − (θ/2)cot(θ/2))/θ²,
 //   E = (θ² + 2cos θ − 2)/(2θ⁴), F = (2θ − 3sin θ + θcos θ)/(2θ⁵).
 // Below Threshold<T>::small the Taylor series (constants.h), above it the closed forms written in

@@ -414,7 +414,7 @@ def test_project():
 def test_act_jacobians_against_jacrev():
     X = sim3._exp_impl(random_tangents(2, seed=11)).reshape(2, 1, 4, 4)
     p = torch.randn(3, 3, generator=torch.Generator().manual_seed(12), dtype=F64)  # broadcasts to (2, 3)
-    J_X, J_p = sim3._act_jacobians(X, p)
+    J_X, J_p = sim3.act_jacobians(X, p)
     assert J_X.shape == (2, 3, 3, 7) and J_p.shape == (2, 3, 3, 3)
     Xb, pb = X.expand(2, 3, 4, 4).reshape(6, 4, 4), p.expand(2, 3, 3).reshape(6, 3)
 

@@ -1,4 +1,4 @@
-"""Object API: ``torchlie.SO2``, ``SO3``, ``SE2``, ``SE3``, one class per group wrapping its matrix.
+"""Object API: ``torchlie.SO2``, ``SO3``, ``SE2``, ``SE3``, ``Sim3``, one class per group wrapping its matrix.
 
 An object holds one tensor, ``.matrix`` of shape ``(*batch, n, n)``, and every method is one call of the
 group's functional module (``torchlie.so3.log(X.matrix)`` and so on), so values, gradients, dtypes, devices
@@ -32,11 +32,11 @@ from typing import ClassVar, Dict, Optional, Tuple, Type, TypeVar
 import torch
 import torch.utils._pytree as _pytree
 
-from . import se2, se3, so2, so3
+from . import se2, se3, sim3, so2, so3
 
 Tensor = torch.Tensor
 
-__all__ = ["LieGroup", "SOBase", "SEBase", "SO2", "SO3", "SE2", "SE3"]
+__all__ = ["LieGroup", "SOBase", "SEBase", "SO2", "SO3", "SE2", "SE3", "Sim3"]
 
 G = TypeVar("G", bound="LieGroup")
 
@@ -497,3 +497,27 @@ class SE3(SEBase):
     def to_quaternion(self) -> Tensor:
         """``(*batch) -> (*batch, 4)``: the rotation's quaternion, wxyz with w ≥ 0 (``so3.to_quaternion``)."""
         return so3.to_quaternion(self.matrix[..., :3, :3])
+
+
+class Sim3(LieGroup):
+    """Sim(3), similarity transforms of 3-space: ``.matrix`` ``(*batch, 4, 4)`` [[s·R, t], [0, 1]]; tangent
+    ``(..., 7)`` = [ρ, φ, σ] (translation, rotation vector, log-scale); points ``(..., 3)``, acted on as
+    s·R·p + t. Wraps :mod:`torchlie.sim3`."""
+
+    __slots__ = ()
+    _extra_dim = 1
+    functional = sim3
+    tangent_dim = 7
+    point_dim = 3
+
+    def scale(self) -> Tensor:
+        """``(*batch)``: s = ‖s·R‖_F/√3, the scale of the block (``torchlie.sim3.log``'s)."""
+        return torch.linalg.matrix_norm(self.matrix[..., :3, :3]) / 3.0**0.5
+
+    def rotation(self) -> SO3:
+        """``(*batch)`` SO3 object of R = block/s."""
+        return SO3._wrap(self.matrix[..., :3, :3] / self.scale()[..., None, None])
+
+    def translation(self) -> Tensor:
+        """``(*batch, 3)``: t (a view of the matrix)."""
+        return self.matrix[..., :3, 3]

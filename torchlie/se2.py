@@ -23,9 +23,6 @@ from ._common import Coefficients, Tensor, mv, skew2_dual
 
 __all__ = list(_group.FUNCTIONS)
 
-DOF = 3
-MATRIX_SHAPE = (3, 3)
-
 
 def _rt(T: Tensor):
     return T[..., :2, :2], T[..., :2, 2]
@@ -197,3 +194,4 @@ _G = _group.rigid_group(
 (exp, log, hat, vee, compose, inverse, act, adjoint, jac_right, jac_left, jac_right_inv, jac_left_inv, plus, minus,
  interpolate, identity, rand, project, check, compose_jacobians, inverse_jacobian, act_jacobians,
  minus_jacobians) = _G.functions()
+DOF, MATRIX_SHAPE = _G.dof, (_G.n, _G.n)  # the tangent size and the matrix shape

@@ -25,9 +25,6 @@ from ._common import Coefficients, Tensor, mv, skew3, skew3_dual
 
 __all__ = list(_group.FUNCTIONS)
 
-DOF = 6
-MATRIX_SHAPE = (4, 4)
-
 
 def _split(xi: Tensor):
     return xi[..., :3], xi[..., 3:]
@@ -156,3 +153,4 @@ _G = _group.rigid_group(
 (exp, log, hat, vee, compose, inverse, act, adjoint, jac_right, jac_left, jac_right_inv, jac_left_inv, plus, minus,
  interpolate, identity, rand, project, check, compose_jacobians, inverse_jacobian, act_jacobians,
  minus_jacobians) = _G.functions()
+DOF, MATRIX_SHAPE = _G.dof, (_G.n, _G.n)  # the tangent size and the matrix shape

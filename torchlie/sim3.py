@@ -6,11 +6,13 @@ hat(ξ) = [[φ^ + σ·I, ρ], [0, 0]] (docs/theory.md eq. 25), so in the same or
 ad(ξ) = [[φ^ + σI, ρ^, −ρ], [0, φ^, 0], [0, 0, 0]].
 Right Jacobian: exp(ξ + δ) ≈ exp(ξ)·exp(Jr(ξ)·δ); Jl(ξ) = Jr(−ξ) = Ad(exp ξ)·Jr(ξ).
 
-Only the maths lives here: private functions on validated float32/float64 tensors. The functions of a group
-element read its top three rows (``_common.rigid_top``), and accept them alone, ``(..., 3, 4)``; the last row
-[0, 0, 0, 1] is read by ``_check`` only. Validation, the dtype boundary, backend dispatch, the rule for non-finite
-input and the derived operations belong to the group base; compose and act are the homogeneous ones
-(``_common.rigid_compose``, ``rigid_act``), which do not assume an orthogonal block. No public API yet.
+Only the maths lives here, as private functions on validated float32/float64 tensors; the public functions
+come from the group base (``_group.rigid_group``), as for SE(3). The functions of a group element read its top
+three rows (``_common.rigid_top``), and accept them alone, ``(..., 3, 4)``; the last row [0, 0, 0, 1] is read by
+``check`` only. compose and act are the homogeneous ones (``_common.rigid_compose``, ``rigid_act``), which do not
+assume an orthogonal block; inverse, check, project and rand are Sim(3)'s own. ``exp`` and ``log`` are
+``torch.autograd.Function``s with closed-form derivatives (``_common.exp_log_functions`` over Jr and Jr⁻¹ in
+closed form); the Python backend computes them (no C++ kernels for Sim(3) yet).
 
 The scale of a block M is s = ‖M‖_F/√3 wherever one is read off (log, inverse, adjoint, log_tangent, check): it
 is exact on the group (‖s·R‖_F = √3·s for every rotation R), positive and smooth for every M ≠ 0, and its
@@ -27,13 +29,10 @@ from typing import Dict, Tuple
 import torch
 
 from . import _common as _c
-from . import so3
+from . import _group, so3
 from ._common import Coefficients, Tensor, mv, skew3, skew3_dual
 
-__all__: list = []
-
-DOF = 7
-MATRIX_SHAPE = (4, 4)
+__all__ = list(_group.FUNCTIONS)
 
 
 def _split(xi: Tensor) -> Tuple[Tensor, Tensor, Tensor]:
@@ -410,9 +409,48 @@ def _act_jacobian(X: Tensor, p: Tensor) -> Tensor:
     return torch.cat([M.expand(M_px.shape), -M_px, (M @ p[..., :, None]).expand(*M_px.shape[:-1], 1)], -1)
 
 
-def _act_jacobians(X: Tensor, p: Tensor) -> Tuple[Tensor, Tensor]:
-    """``(..., 4, 4), (..., 3) -> ((..., 3, 7), (..., 3, 3))``: the Jacobians of X·p = s·R·p + t with respect to X
-    (right perturbation, :func:`_act_jacobian`) and to p (the block s·R), batch dims broadcast
-    (docs/theory.md eq. 37)."""
-    J_X = _act_jacobian(X, p)
-    return J_X, X[..., :3, :3].expand(J_X.shape[:-1] + (3,))
+def _rand(shape, dtype, device, generator) -> Tensor:
+    """Haar-uniform rotation, standard-normal translation and log-scale (drawn in that order)."""
+    R = so3._rand(shape, dtype, device, generator)
+    t = torch.randn(*shape, 3, dtype=dtype, device=device, **_c.rng(generator))
+    sigma = torch.randn(*shape, 1, 1, dtype=dtype, device=device, **_c.rng(generator))
+    return _c.homogeneous(torch.exp(sigma) * R, t)
+
+
+_G = _group.rigid_group(
+    "sim3", so3._G, dof=7, tangent="xi", element="X", what="a Sim(3) matrix",
+    exp=_exp_impl, log=_log_impl, hat=_hat, dual=_dual, vee=_vee, log_tangent=_log_tangent,
+    log_cotangent=_log_cotangent, jac_right=_jac_right, jac_right_inv=_jac_right_inv, adjoint=_adjoint,
+    act_jacobian=_act_jacobian, inverse=_inverse, check=_check, project=_project, rand=_rand,
+    docs=dict(
+        exp="""``(..., 7) -> (..., 4, 4)``: exponential map [[e^σ·exp(φ), W(φ, σ)·ρ], [0, 1]] (docs/theory.md eq. 25);
+        any |φ| and σ, exact at 0.
+
+        Backward: ξ̄ = Jr(ξ)ᵀ·dual(Xᵀ·X̄) (closed form, eq. 29).
+        """,
+        log="""``(..., 4, 4) -> (..., 7)``: principal logarithm [W⁻¹·t, log(R), log s] (docs/theory.md eq. 26),
+        |φ| ≤ π, accurate at π; the scale is s = ‖block‖_F/√3.
+
+        The gradient returned lies in the tangent space of Sim(3) at X and is zero on the bottom row; on the group,
+        d log(X·exp(δ))/dδ = Jr(ξ)⁻¹ exactly.
+        """,
+        hat="``(..., 7) -> (..., 4, 4)``: [[φ^ + σ·I, ρ], [0, 0]].",
+        vee="``(..., 4, 4) -> (..., 7)``: inverse of :func:`hat` ([ρ, φ, σ]; φ from the skew part of the block, σ "
+            "from its trace/3).",
+        jac_right="``(..., 7) -> (..., 7, 7)``: right Jacobian Jr(ξ) in closed form (docs/theory.md eq. 27).",
+        jac_right_inv="``(..., 7) -> (..., 7, 7)``: Jr(ξ)⁻¹ in closed form (block-triangular; finite for |φ| < 2π).",
+        inverse="``(..., 4, 4) -> (..., 4, 4)``: [[Rᵀ/s, −Rᵀt/s], [0, 1]].",
+        act="``(..., 4, 4), (..., 3) -> (..., 3)``: s·R·p + t, batch dims broadcast.",
+        adjoint="``(..., 4, 4) -> (..., 7, 7)``: Ad(X) = [[s·R, t^·R, −t], [0, R, 0], [0, 0, 1]] in the [ρ, φ, σ] "
+                "order (docs/theory.md eq. 28).",
+        rand="``rand(*batch) -> (*batch, 4, 4)``: Haar-uniform rotation, standard-normal translation and log-scale.",
+        project="""``(..., 4, 4) -> (..., 4, 4)``: nearest s·R to the block in the Frobenius norm (R: so3.project,
+        s = tr(RᵀB)/3), translation kept, bottom row set to [0, 0, 0, 1].""",
+        check="``(..., 4, 4) -> (...)`` bool: block s·R with s > 0 and R in SO(3), bottom row [0, 0, 0, 1], within "
+              "``atol`` (on R).",
+    ),
+)
+(exp, log, hat, vee, compose, inverse, act, adjoint, jac_right, jac_left, jac_right_inv, jac_left_inv, plus, minus,
+ interpolate, identity, rand, project, check, compose_jacobians, inverse_jacobian, act_jacobians,
+ minus_jacobians) = _G.functions()
+DOF, MATRIX_SHAPE = _G.dof, (_G.n, _G.n)  # the tangent size and the matrix shape

@@ -22,9 +22,6 @@ from ._common import Tensor, skew2_dual
 
 __all__ = list(_group.FUNCTIONS)
 
-DOF = 1
-MATRIX_SHAPE = (2, 2)
-
 
 def _rot(c: Tensor, s: Tensor) -> Tensor:
     return torch.stack([c, -s, s, c], -1).unflatten(-1, (2, 2))
@@ -114,3 +111,4 @@ _G = _group.rotation_group(
 (exp, log, hat, vee, compose, inverse, act, adjoint, jac_right, jac_left, jac_right_inv, jac_left_inv, plus, minus,
  interpolate, identity, rand, project, check, compose_jacobians, inverse_jacobian, act_jacobians,
  minus_jacobians) = _G.functions()
+DOF, MATRIX_SHAPE = _G.dof, (_G.n, _G.n)  # the tangent size and the matrix shape

@@ -24,9 +24,6 @@ from ._common import Coefficients, Tensor, mv, skew3, skew3_dual
 
 __all__ = list(_group.FUNCTIONS) + ["to_quaternion", "from_quaternion"]
 
-DOF = 3
-MATRIX_SHAPE = (3, 3)
-
 
 # ------------------------------------------------------------------------------------------------
 # Forward formulas (shared with SE(3))
@@ -238,6 +235,7 @@ _G = _group.rotation_group(
 (exp, log, hat, vee, compose, inverse, act, adjoint, jac_right, jac_left, jac_right_inv, jac_left_inv, plus, minus,
  interpolate, identity, rand, project, check, compose_jacobians, inverse_jacobian, act_jacobians,
  minus_jacobians) = _G.functions()
+DOF, MATRIX_SHAPE = _G.dof, (_G.n, _G.n)  # the tangent size and the matrix shape
 
 
 def to_quaternion(R: Tensor) -> Tensor:
