@@ -10,7 +10,7 @@ import sys
 
 import torchlie
 
-MODULES = ["so2", "so3", "se2", "se3", "linalg", "kinematics", "nn"]
+MODULES = ["so2", "so3", "se2", "se3", "sim3", "linalg", "kinematics", "nn"]
 OUT = pathlib.Path(__file__).resolve().parent / "api.md"
 
 
@@ -71,13 +71,13 @@ def render_objects():
     from torchlie import _objects
 
     body = inspect.cleandoc(_objects.__doc__).split("\n", 1)[1].strip()  # the summary line is the heading
-    lines = ["## Object API: `torchlie.SO2`, `SO3`, `SE2`, `SE3`", "", body, ""]
+    lines = ["## Object API: `torchlie.SO2`, `SO3`, `SE2`, `SE3`, `Sim3`", "", body, ""]
     for cls in (_objects.LieGroup, _objects.SOBase, _objects.SEBase):
         lines += [f"### `{cls.__name__}` (`torchlie._objects`)", "", inspect.cleandoc(cls.__doc__), ""]
         for _, head, doc in _members(cls):
             lines += _bullet(head, doc)
         lines.append("")
-    for item in ("SO2", "SO3", "SE2", "SE3"):
+    for item in ("SO2", "SO3", "SE2", "SE3", "Sim3"):
         cls = getattr(torchlie, item)
         lines += [f"### `torchlie.{item}`", "", inspect.cleandoc(cls.__doc__), ""]
         own = [(name, head, doc) for name, head, doc in _members(cls) if name not in _objects._STATIC]
