@@ -3,7 +3,7 @@ from setuptools import find_packages, setup
 setup(
     name="torchlie",
     version="0.1.0",
-    description="Batched Lie-group maths (SO(2), SO(3), SE(2), SE(3)) for PyTorch with closed-form autograd",
+    description="Batched Lie-group maths (SO(2), SO(3), SE(2), SE(3), Sim(3)) for PyTorch with closed-form autograd",
     long_description=open("README.md", encoding="utf-8").read(),
     long_description_content_type="text/markdown",
     # csrc/ is compiled on first import (torchlie/_cpp.py) against the torch that is installed, so it
