@@ -408,6 +408,12 @@ C10_HOST_DEVICE inline void mark(T* out, T p) {
   for (int k = 0; k < K; ++k) out[k] = out[k] * m;
 }
 
+}  // namespace torchlie
+
+#include "sim3.h"  // Sim(3), on the helpers above (before the op table, which expands its row)
+
+namespace torchlie {
+
 // ------------------------------------------------------------------------------------------------
 // Op table: each op is apply(inputs…, output) on one batch element, with its per-element sizes.
 // The device drivers (cpu.cpp, cuda.cu) loop over the batch and call Op::apply.

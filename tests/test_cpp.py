@@ -9,6 +9,7 @@ import json
 import math
 import os
 import re
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -23,14 +24,39 @@ from torch.library import opcheck
 import torchlie as tl
 from torchlie import _backend, _common, _cpp
 
-from helpers import GROUPS, GROUP_IDS, KINDS, THETAS, name, sample_tangent, tangent_with_angle
+from helpers import KINDS, THETAS, has_scale, name, rotation_part, sample_tangent, tangent_with_angle
 
 needs_cpp = pytest.mark.skipif(not tl.cpp_available(), reason=f"C++ backend {tl.cpp_status()}")
 REPO = Path(__file__).resolve().parent.parent
 
+# The groups with C++ kernels, from the registry (torchlie._group.GROUPS, cpp=True): every test of the ops runs
+# for each of them, whatever the rest of the suite's group list holds
+CPP_GROUPS = [getattr(tl, g.name) for g in _cpp.cpp_groups()]
+each_cpp_group = pytest.mark.parametrize("g", CPP_GROUPS, ids=[g.name for g in _cpp.cpp_groups()])
+SIGMAS = [0.0, 1e-8, -1e-8, 1e-3, -1e-3, 0.5, -0.5, 1.0, -1.0, 3.0, -3.0]  # the log-scales of the sweep (Sim(3))
+F32_TOL = 2e-6  # float32 against float64, per element's largest entry (tests/test_sim3.py's bound)
+
 
 def test_constants_header_is_generated_from_the_python_tables():
     assert (REPO / "csrc" / "constants.h").read_text(encoding="utf-8") == _cpp.constants_header()
+
+
+def _sweep(g, n=16, seed=0, dtype=torch.float64):
+    """Every angle of the sweep, ``n`` axes each (for a group with a log-scale, with every σ of SIGMAS)."""
+    gen = torch.Generator().manual_seed(seed)
+    scales = SIGMAS if has_scale(g) else ["random"]
+    return torch.cat([tangent_with_angle(g, (n,), t, gen, dtype, scale=sg) for t in THETAS for sg in scales])
+
+
+def _rel(a, b):
+    """max |a − b| / max(1, |b|), entrywise."""
+    return ((a - b).abs() / b.abs().clamp_min(1.0)).max().item()
+
+
+def _rel_per_element(a, b):
+    """Per batch element: max |a − b| over its entries / max(1, its largest |b|), shape (N,)."""
+    d = (a - b).abs().flatten(1).amax(1)
+    return d / b.abs().flatten(1).amax(1).clamp_min(1.0)
 
 
 def _op(group, kind):
@@ -55,7 +81,7 @@ def _op_inputs(g, batch, dtype, seed=0):
 
 
 @needs_cpp
-@pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+@each_cpp_group
 @pytest.mark.parametrize("requires_grad", [False, True])
 @pytest.mark.parametrize("batch", [(4,), (), (2, 0)])
 def test_opcheck_every_op(g, requires_grad, batch):
@@ -83,12 +109,11 @@ def _values_and_grads(g, xi, X, seed=3):
 
 
 @needs_cpp
-@pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+@each_cpp_group
 def test_backends_agree_on_the_angle_sweep_float64(g):
-    # every angle of the sweep, 16 axes each, plus the three sample kinds of the harness
-    gen = torch.Generator().manual_seed(0)
-    xi = torch.cat([tangent_with_angle(g, (16,), t, gen) for t in THETAS]
-                   + [sample_tangent(g, (16,), k, seed=1) for k in KINDS])
+    # the sweep, plus the three sample kinds of the harness; measured (this machine): ≤ 2.5e-15 for SO(2) … SE(3),
+    # 3.9e-14 for Sim(3) (exp grad at θ = π, σ = 3, where the entries are ~e^σ)
+    xi = torch.cat([_sweep(g)] + [sample_tangent(g, (16,), k, seed=1) for k in KINDS])
     with tl.use_backend("python"):
         X = g.exp(xi)
         ref = _values_and_grads(g, xi, X)
@@ -96,8 +121,7 @@ def test_backends_agree_on_the_angle_sweep_float64(g):
         got = _values_and_grads(g, xi, X)
     for what, a, b in zip(["exp", "log", "exp grad", "log grad"], ref, got):
         assert torch.isfinite(b).all(), what
-        scale = 1.0 + a.abs().amax().item()
-        assert (a - b).abs().max().item() <= 1e-12 * scale, what
+        assert _rel(b, a) <= 1e-12, (what, _rel(b, a))
 
 
 @needs_cpp
@@ -109,7 +133,7 @@ def test_backends_agree_bit_for_bit_on_signed_zeros_at_pi():
     T3 = torch.eye(4, dtype=torch.float64).repeat(2, 1, 1)
     T3[:, 1, 1] = T3[:, 2, 2] = -1.0
     T3[1, 2, 1] = z
-    cases = [(tl.so2.log, R2), (tl.se2.log, T2), (tl.so3.log, T3[:, :3, :3]), (tl.se3.log, T3)]
+    cases = [(tl.so2.log, R2), (tl.se2.log, T2), (tl.so3.log, T3[:, :3, :3]), (tl.se3.log, T3), (tl.sim3.log, T3)]
     for fn, x in cases:
         with tl.use_backend("python"):
             ref = fn(x)
@@ -121,7 +145,7 @@ def test_backends_agree_bit_for_bit_on_signed_zeros_at_pi():
 
 
 @needs_cpp
-@pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+@each_cpp_group
 def test_backends_agree_float32(g):
     xi = torch.cat([sample_tangent(g, (64,), k, seed=2, dtype=torch.float32) for k in KINDS])
     with tl.use_backend("python"):
@@ -135,7 +159,36 @@ def test_backends_agree_float32(g):
 
 
 @needs_cpp
-@pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+@each_cpp_group
+def test_float32_kernels_within_the_float32_bound_of_float64(g):
+    # the C++ float32 kernels (SIMD packs on the CPU) against the Python backend in float64, on the same float32
+    # inputs; the log (and its gradient) away from θ = π, where float32 rounding of X makes the axis ambiguous
+    # (tests/test_sim3.py does the same). Measured (this machine): ≤ 7.6e-7 (Sim(3) exp grad).
+    xi64 = torch.cat([_sweep(g, n=8)] + [sample_tangent(g, (16,), k, seed=1) for k in KINDS])
+    with tl.use_backend("python"):
+        X32 = g.exp(xi64).float()
+    xi32 = xi64.float()
+    gen = torch.Generator().manual_seed(2)
+    GX = torch.randn(X32.shape, generator=gen, dtype=torch.float32)
+    gxi = torch.randn(xi32.shape, generator=gen, dtype=torch.float32)
+    L32 = _op(g, "log")(X32)
+    got = {"exp": _op(g, "exp")(xi32), "log": L32, "exp_backward": _op(g, "exp_backward")(GX, xi32),
+           "log_backward": _op(g, "log_backward")(gxi, X32, L32)}
+    exp_bwd_ref, log_bwd_ref = _cpp._backward_refs(tl._group.GROUPS[name(g)])
+    with tl.use_backend("python"):
+        L64 = g.log(X32.double())
+        ref = {"exp": g.exp(xi32.double()), "log": L64, "exp_backward": exp_bwd_ref(GX.double(), xi32.double()),
+               "log_backward": log_bwd_ref(gxi.double(), X32.double(), L64)}
+    inside = rotation_part(g, xi64).norm(dim=-1) < math.pi - 1e-3
+    for kind, a in ref.items():
+        assert got[kind].dtype == torch.float32 and torch.isfinite(got[kind]).all(), kind
+        err = _rel_per_element(got[kind].double(), a)
+        err = err[inside] if kind.startswith("log") else err
+        assert err.max().item() <= F32_TOL, (kind, err.max().item())
+
+
+@needs_cpp
+@each_cpp_group
 def test_gradcheck_and_gradgradcheck_through_the_ops(g):
     xi = sample_tangent(g, (3,), "random", seed=4).requires_grad_()
     exp, log = _op(g, "exp"), _op(g, "log")
@@ -152,7 +205,7 @@ def test_gradcheck_and_gradgradcheck_through_the_ops(g):
 
 
 @needs_cpp
-@pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+@each_cpp_group
 def test_second_and_third_derivatives_against_finite_differences(g):
     # the C++ ops' higher derivatives (the *_vjp ops) against numerical derivatives of their first ones, on
     # both sides of the Taylor switch (θ² = 1) and near π
@@ -172,7 +225,7 @@ def test_second_and_third_derivatives_against_finite_differences(g):
 
 
 @needs_cpp
-@pytest.mark.parametrize("g", GROUPS, ids=GROUP_IDS)
+@each_cpp_group
 def test_ops_accept_strided_expanded_and_half_inputs(g):
     xi = sample_tangent(g, (6, 5), "random", seed=6)
     X = g.exp(xi)
@@ -223,6 +276,150 @@ def test_compiled_graph_calls_the_cpp_ops():
 
 
 @needs_cpp
+@each_cpp_group
+def test_compiled_fullgraph_dynamic_is_one_graph_of_the_cpp_ops(g):
+    # exp, log and their gradients under torch.compile(fullgraph=True, dynamic=True): one graph for every batch
+    # size (it calls the C++ ops), and the eager values and gradients
+    graphs = []
+
+    def capture(gm, example_inputs):
+        graphs.append(gm.code)
+        return gm
+
+    def f(x, X):
+        return g.exp(x), g.log(X)
+
+    torch._dynamo.reset()
+    compiled = torch.compile(f, fullgraph=True, dynamic=True, backend=capture)
+    # batch sizes other than 0, 1 and the matrix sizes, which Dynamo specialises or duck-sizes with them
+    with tl.use_backend("cpp"), torch._dynamo.config.patch(error_on_recompile=True):
+        for n in (5, 7, 11, 16):
+            xi = sample_tangent(g, (n,), "random", seed=n)
+            X = g.exp(xi)
+            x, Xr = xi.clone().requires_grad_(), X.clone().requires_grad_()
+            outs = compiled(x, Xr)
+            grads = torch.autograd.grad(sum((o * o).sum() for o in outs), (x, Xr))
+            x0, X0 = xi.clone().requires_grad_(), X.clone().requires_grad_()
+            ref = f(x0, X0)
+            ref_grads = torch.autograd.grad(sum((o * o).sum() for o in ref), (x0, X0))
+            for a, b in zip(outs + grads, ref + ref_grads):
+                torch.testing.assert_close(a, b, rtol=0, atol=0)
+    assert len(graphs) == 1, len(graphs)
+    assert f"torchlie.{name(g)}_exp" in graphs[0] and f"torchlie.{name(g)}_log" in graphs[0], graphs[0]
+    torch._dynamo.reset()
+
+
+@needs_cpp
+@each_cpp_group
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_ops_follow_the_non_finite_rule(g, dtype):
+    # one batch element with NaN/±Inf in an entry the op reads: NaN in every output entry of that element (in
+    # every gradient entry of what was read: the last row of a homogeneous matrix stays 0); the other elements
+    # bit for bit those of the clean batch. 9 elements: the float32 SIMD packs of 8 and a partial pack.
+    n, k = g.MATRIX_SHAPE[0], g.DOF
+    inputs = _op_inputs(g, (9,), dtype, seed=7)
+    rows = int(tl._group.GROUPS[name(g)].read_entries) // n  # the rows of an element the maps read
+    for kind in ("exp", "log", "exp_backward", "log_backward"):
+        args = inputs[kind]
+        clean = _op(g, kind)(*args)
+        group_arg = {"exp": 0, "log": 0, "exp_backward": 1, "log_backward": 1}[kind]  # x of exp, X of log
+        for bad in (math.nan, math.inf, -math.inf):
+            for entry in (0, k - 1) if args[group_arg].dim() == 2 else ((0, 0), (rows - 1, n - 1)):
+                poisoned = [a.clone() for a in args]
+                poisoned[group_arg][(8, *entry) if isinstance(entry, tuple) else (8, entry)] = bad
+                out = _op(g, kind)(*poisoned)
+                assert torch.equal(out[:8], clean[:8]), (kind, bad, entry)
+                if kind == "log_backward" and rows < n:
+                    assert out[8, rows:].eq(0).all() and out[8, :rows].isnan().all(), (kind, bad, entry)
+                else:
+                    assert out[8].isnan().all(), (kind, bad, entry, out[8])
+
+
+_SIMD_CHECK = r"""
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+#include <vector>
+#include "simd.h"
+using torchlie::F8;
+
+// |got − exact| in units of the float spacing at exact (the smaller one at a power of 2); a special value
+// (NaN, ±Inf, an overflow) other than libm's counts as infinitely wrong
+static double ulps(float got, double exact) {
+  if (isnan(exact)) return isnan(got) ? 0.0 : INFINITY;
+  if (fabs(exact) > 3.4028234663852886e38) return isinf(got) && (got > 0) == (exact > 0) ? 0.0 : INFINITY;
+  if (isnan(got) || isinf(got)) return INFINITY;
+  const float e = fabsf((float)exact);
+  double spacing = (double)nextafterf(e, INFINITY) - e;
+  if (e > 0) spacing = fmin(spacing, e - (double)nextafterf(e, 0.0f));
+  if (!(spacing > 0)) spacing = ldexp(1.0, -149);
+  return fabs((double)got - exact) / spacing;
+}
+
+template <typename F, typename R>
+static void run(const char* name, const std::vector<float>& xs, F f, R ref) {
+  double worst = 0;
+  float at = 0;
+  for (size_t i = 0; i < xs.size(); i += 8) {
+    F8 p;
+    for (int l = 0; l < 8; ++l) p.x[l] = xs[i + l < xs.size() ? i + l : i];
+    const F8 y = f(p);
+    for (size_t l = 0; l < 8 && i + l < xs.size(); ++l) {
+      const double u = ulps(y.x[l], ref((double)xs[i + l]));
+      if (!(u <= worst)) worst = u, at = xs[i + l];
+    }
+  }
+  printf("%s %.4f %.9g\n", name, worst, at);
+}
+
+int main() {
+  std::vector<float> ex, em, lg;
+  for (int i = 0; i <= 2000000; ++i) ex.push_back(-104.0f + 193.0f * i / 2000000.0f);  // to both overflows
+  for (int i = 0; i <= 2000000; ++i) em.push_back(-32.0f + 94.0f * i / 2000000.0f);
+  for (int k = -45; k <= 1; ++k)  // small arguments, relative accuracy
+    for (int j = 1; j < 1000; ++j) {
+      const float v = (float)(j * pow(10.0, k));
+      for (float w : {v, -v}) ex.push_back(w), em.push_back(w);
+    }
+  for (uint32_t b = 1; b < 0x7f800000u; b += 997) {  // every binade of the positive floats, subnormals included
+    float v;
+    memcpy(&v, &b, 4);
+    lg.push_back(v);
+  }
+  for (int j = -200000; j <= 200000; ++j) lg.push_back(1.0f + j * 5.96046448e-8f);  // around 1
+  for (float v : {0.0f, -0.0f, INFINITY, -INFINITY, NAN, -1.0f, 1.0f, 88.72283f, 88.7228394f, 89.0f, 1000.0f,
+                  -87.33655f, -103.97f, -1000.0f, 1e-45f, 1e-40f, 3.4028235e38f})
+    ex.push_back(v), em.push_back(v), lg.push_back(v);
+  run("exp", ex, [](F8 x) { return torchlie::exp_(x); }, [](double x) { return exp(x); });
+  run("expm1", em, [](F8 x) { return torchlie::expm1_(x); }, [](double x) { return expm1(x); });
+  run("log", lg, [](F8 x) { return torchlie::log_(x); }, [](double x) { return log(x); });
+  return 0;
+}
+"""
+
+
+def test_simd_exp_expm1_log_against_libm(tmp_path):
+    # simd.h's float32 exp, expm1 and log (Sim(3)'s kernels run them 8 lanes at a time) against libm in double,
+    # built with the extension's flags: within 2 ulp of the correctly rounded result over their whole range,
+    # and libm's special values. Measured (x86-64, AVX2): 1.0, 1.4 and 0.75 ulp.
+    cxx = os.environ.get("CXX", "c++")
+    if shutil.which(cxx) is None:
+        pytest.skip(f"no C++ compiler ({cxx})")
+    (tmp_path / "check.cpp").write_text(_SIMD_CHECK)
+    inc = torch.utils.cpp_extension.include_paths()[0]
+    flags = [f for f in _cpp._cflags() if f != "-fopenmp"]
+    cmd = [cxx, "-std=c++17", *flags, f"-I{inc}", f"-I{REPO / 'csrc'}", str(tmp_path / "check.cpp"), "-o",
+           str(tmp_path / "check")]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-4000:]
+    out = subprocess.run([str(tmp_path / "check")], capture_output=True, text=True, timeout=120, check=True).stdout
+    worst = {line.split()[0]: float(line.split()[1]) for line in out.splitlines()}
+    assert set(worst) == {"exp", "expm1", "log"}, out
+    assert all(u <= 2.0 for u in worst.values()), out
+
+
+@needs_cpp
 def test_forward_ad_and_functorch_use_the_python_functions():
     w = torch.randn(4, 3, dtype=torch.float64)
     v = torch.randn(4, 3, dtype=torch.float64)
@@ -236,7 +433,7 @@ def test_forward_ad_and_functorch_use_the_python_functions():
     torch.testing.assert_close(jac, torch.eye(3, dtype=torch.float64).expand(4, 3, 3), rtol=0, atol=1e-13)
 
 
-@pytest.mark.skipif(__import__("shutil").which("nvcc") is None, reason="nvcc not installed")
+@pytest.mark.skipif(shutil.which("nvcc") is None, reason="nvcc not installed")
 def test_cuda_source_compiles_with_nvcc(tmp_path):
     # No GPU here: the CUDA kernels (csrc/cuda.cu, on lie.h) are at least compiled, against this torch's
     # headers. A CPU build of torch lacks one generated CUDA header, stubbed for the check.
@@ -401,8 +598,6 @@ def test_set_backend_cpp_without_the_extension_raises():
 
 def test_missing_cpp_sources_fall_back_with_a_warning(tmp_path):
     # an installed package without its csrc/ copy (torchlie/_csrc): Python backend, and a warning that says so
-    import shutil
-
     shutil.copytree(REPO / "torchlie", tmp_path / "torchlie", ignore=shutil.ignore_patterns("__pycache__", "_csrc"))
     env = dict(os.environ, PYTHONPATH=str(tmp_path), TORCHLIE_BUILD_DIR=str(tmp_path / "build"))
     for name in ("TORCHLIE_BACKEND", "TORCHLIE_NO_EXT"):
@@ -478,7 +673,7 @@ _FALLBACK_OPS = textwrap.dedent("""
     import json, torch, torchlie as tl
     from torch.library import opcheck
     assert tl.get_backend() == "python" and not tl.cpp_available()
-    names = [f"{g}_{k}" for g in ("so2", "so3", "se2", "se3") for k in json.loads(%r)]
+    names = [f"{g}_{k}" for g in json.loads(%r) for k in json.loads(%r)]
     print(json.dumps({n: str(getattr(torch.ops.torchlie, n).default._schema) for n in names}))
     w = torch.randn(4, 3, dtype=torch.float64)
     X = tl.so3.exp(w)
@@ -494,9 +689,10 @@ _FALLBACK_OPS = textwrap.dedent("""
 @needs_cpp
 def test_fallback_defines_the_ops_with_the_same_schemas():
     # the ops defined from Python where the library is not loaded, against the C++ library's (this process)
-    out, err = _run({"TORCHLIE_NO_EXT": "1"}, _FALLBACK_OPS % json.dumps(list(_cpp.SCHEMAS)))
+    groups = [g.name for g in _cpp.cpp_groups()]
+    out, err = _run({"TORCHLIE_NO_EXT": "1"}, _FALLBACK_OPS % (json.dumps(groups), json.dumps(list(_cpp.SCHEMAS))))
     schemas = json.loads(out.splitlines()[-1])
-    assert len(schemas) == 4 * len(_cpp.SCHEMAS)
+    assert len(schemas) == len(groups) * len(_cpp.SCHEMAS)
     for name, schema in schemas.items():
         assert schema == str(getattr(torch.ops.torchlie, name).default._schema)
 
@@ -515,7 +711,7 @@ _EXPORT = textwrap.dedent("""
             return self.g.log(self.g.exp(w))
 
     ref = {}
-    for name, g, dof in (("so3", tl.so3, 3), ("se3", tl.se3, 6)):
+    for name, g, dof in (("so3", tl.so3, 3), ("se3", tl.se3, 6), ("sim3", tl.sim3, 7)):
         w = torch.randn(5, dof, dtype=torch.float64, generator=torch.Generator().manual_seed(dof))
         ep = torch.export.export(Round(g), (w,))
         assert f"torchlie.{name}_exp" in ep.graph_module.code, ep.graph_module.code
@@ -548,7 +744,7 @@ _LOAD = textwrap.dedent("""
 def test_exported_and_traced_graphs_run_without_the_library(tmp_path):
     _run({}, _EXPORT, args=[str(tmp_path)])
     out, _ = _run({"TORCHLIE_NO_EXT": "1"}, _LOAD, args=[str(tmp_path)])
-    assert out.split() == [w for n in ("so3", "se3") for h in ("export", "jit") for w in ("OK", n, h)]
+    assert out.split() == [w for n in ("so3", "se3", "sim3") for h in ("export", "jit") for w in ("OK", n, h)]
 
 
 @needs_cpp

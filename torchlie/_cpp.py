@@ -71,7 +71,7 @@ import torch
 
 from . import _backend
 from . import _common as _c
-from . import _group
+from . import _group, sim3
 
 try:
     import fcntl
@@ -103,12 +103,42 @@ _STATE: Dict[str, object] = {
 
 
 # --------------------------------------------------------------------------------------------------
-# csrc/constants.h is generated from the Python backend's one threshold table and Taylor coefficients
+# csrc/constants.h is generated from the Python backend's one threshold table and Taylor coefficients, and
+# Sim(3)'s thresholds and double series of W (torchlie/sim3.py, kept beside their series)
 # --------------------------------------------------------------------------------------------------
+def _wrap(head: str, args, tail: str, indent: str, width: int = 110):
+    """``head + ", ".join(args) + tail`` over lines of at most ``width`` characters (continuations at ``indent``)."""
+    lines, line = [], head
+    for i, arg in enumerate(args):
+        piece = arg + (", " if i < len(args) - 1 else tail)
+        if len(line) + len(piece.rstrip()) > width and line.strip():
+            lines.append(line.rstrip())
+            line = indent
+        line += piece
+    return lines + [line]
+
+
+def _sim3_series(key: str, table, indent: str):
+    """The body of sim3_series_<key>: Σ_n s^n·P_n(σ), Horner in s over the rows n of ``table`` (the coefficients
+    of θ²ⁿσᵐ), each row P_n(σ) = Σ_m c_m σ^m by the header's ``horner`` (trailing zero rows and coefficients left
+    out); and whether it depends on s (a and a' do not)."""
+    rows = [[repr(c) for c in row] for row in table]
+    while len(rows) > 1 and not any(float(c) for c in rows[-1]):
+        rows.pop()
+    out = []
+    for i, row in enumerate(reversed(rows)):
+        while len(row) > 1 and not float(row[-1]):
+            row = row[:-1]
+        head = f"{indent}T r = horner(sigma, " if i == 0 else f"{indent}r = r * s + horner(sigma, "
+        out += _wrap(head, row, ");", indent + "    ")
+    return out + [f"{indent}return r;"], len(rows) > 1
+
+
 def constants_header() -> str:
     """The text of ``csrc/constants.h`` (tests/test_cpp.py checks the file is current)."""
     out = [
-        "// Generated from torchlie/_common.py (THRESHOLDS, _TAYLOR) by",
+        "// Generated from torchlie/_common.py (THRESHOLDS, _TAYLOR), torchlie/sim3.py (_THRESHOLDS, _W_SERIES) and",
+        "// the group table (torchlie/_group.py) by",
         "//   python -c \"import torchlie._cpp as c; c.write_constants()\"",
         "// Do not edit: tests/test_cpp.py checks that this file is current.",
         "#pragma once",
@@ -139,6 +169,21 @@ def constants_header() -> str:
             f"  static constexpr double pi_cos = {t['pi_cos']!r};",
             "};",
         ]
+    out += ["", "template <typename T>", "struct Sim3Threshold;"]
+    weights = {}
+    for dtype, ctype in ((torch.float32, "float"), (torch.float64, "double")):
+        t = sim3._THRESHOLDS[dtype]
+        weights[ctype] = int(t["weight"])
+        out += [
+            "",
+            f"// {dtype}, Sim(3)'s W (torchlie/sim3.py _THRESHOLDS): the double series below ζ = σ² + θ² = small (a and a':",
+            f"// below σ² = small), with the terms θ²ⁿσᵐ of weight 2n + m ≤ {weights[ctype]}",
+            "template <>",
+            f"struct Sim3Threshold<{ctype}> {{",
+            f"  static constexpr double small = {t['small']!r};",
+            f"  static constexpr int weight = {weights[ctype]};",
+            "};",
+        ]
     out += [
         "",
         "// The groups with C++ kernels, from torchlie/_group.py (each Group's name, dof, n and the number of",
@@ -150,18 +195,41 @@ def constants_header() -> str:
     out.append("// The schemas of every group's ops (torchlie/_cpp.py SCHEMAS)")
     out += [f'#define TORCHLIE_SCHEMA_{op} "{schema}"' for op, schema in SCHEMAS.items()]
     out.append("")
-    for key in "ABCDEF":
-        out += ["// Horner form of the Taylor series of " + key + "(s), in the precision of T",
-                "template <typename T>", f"C10_HOST_DEVICE inline T series_{key}(T s) {{",
+    # the coefficients of _common.Coefficients, and the derivatives d/ds that Sim(3)'s Jacobians read
+    for key, derivative in [(key, False) for key in "ABCDEF"] + [("A", True), ("B", True)]:
+        fn, what = ("d" + key, f"d{key}/ds") if derivative else (key, f"{key}(s)")
+        out += ["// Horner form of the Taylor series of " + what + ", in the precision of T",
+                "template <typename T>", f"C10_HOST_DEVICE inline T series_{fn}(T s) {{",
                 "  if constexpr (sizeof(typename Real<T>::type) == sizeof(double)) {"]
-        for ctype, indent in (("double", "    "), ("float", "    ")):
+        for ctype in ("double", "float"):
             if ctype == "float":
                 out.append("  } else {")
-            c = _c._TAYLOR[key][: terms[ctype]]
-            out.append(f"{indent}T r = T({c[-1]!r});")
-            out += [f"{indent}r = r * s + T({ck!r});" for ck in reversed(c[:-1])]
-            out.append(f"{indent}return r;")
+            c = _c._taylor(key, terms[ctype], derivative)
+            out.append(f"    T r = T({c[-1]!r});")
+            out += [f"    r = r * s + T({ck!r});" for ck in reversed(c[:-1])]
+            out.append("    return r;")
         out += ["  }", "}", ""]
+    out += [
+        "// c0 + x·(c1 + x·(c2 + …)), in the precision of T",
+        "template <typename T>",
+        "C10_HOST_DEVICE inline T horner(T, double c0) {",
+        "  return T(c0);",
+        "}",
+        "template <typename T, typename... Cs>",
+        "C10_HOST_DEVICE inline T horner(T x, double c0, Cs... cs) {",
+        "  return T(c0) + x * horner(x, cs...);",
+        "}",
+        "",
+    ]
+    for f, key in enumerate(sim3._W_KEYS):
+        bodies = {ctype: _sim3_series(key, sim3._w_series(w, f + 1)[f], "    ") for ctype, w in weights.items()}
+        two = any(uses_s for _, uses_s in bodies.values())
+        args = "T sigma, T s" if two else "T sigma"
+        out += [f"// Sim(3): the series of {key} (torchlie/sim3.py _W_KEYS) in σ{' and s = θ²' if two else ''}, "
+                "in the precision of T",
+                "template <typename T>", f"C10_HOST_DEVICE inline T sim3_series_{key}({args}) {{",
+                "  if constexpr (sizeof(typename Real<T>::type) == sizeof(double)) {"]
+        out += bodies["double"][0] + ["  } else {"] + bodies["float"][0] + ["  }", "}", ""]
     out += ["}  // namespace torchlie", ""]
     return "\n".join(out)
 
