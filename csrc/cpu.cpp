@@ -1,6 +1,6 @@
 // CPU kernels: one pass over memory per op, the batch split across threads with at::parallel_for.
 // float32 runs 8 batch elements at a time through lie.h's maths instantiated on the SIMD pack F8
-// (simd.h); float64 runs one element at a time (lie.h on double, libm's sin, cos and atan2).
+// (simd.h); float64 runs one element at a time (lie.h on double, libm's sin, cos, atan2, exp, expm1, log).
 #include <ATen/Dispatch.h>
 #include <ATen/Parallel.h>
 #include <torch/library.h>

@@ -1,7 +1,8 @@
 // torchlie C++ backend: the per-element maths of exp, log and their first-order backward passes for
-// SO(2), SO(3), SE(2), SE(3), written once as inline functions of a scalar type T usable from a CPU loop
-// and from a CUDA kernel (C10_HOST_DEVICE). T is float or double, or on the CPU a SIMD pack of floats
-// (simd.h) that carries 8 batch elements at once, so the code is branch-free: both sides of every
+// SO(2), SO(3), SE(2), SE(3) (Sim(3): sim3.h, included before the op table), written once as inline
+// functions of a scalar type T usable from a CPU loop and from a CUDA kernel (C10_HOST_DEVICE). T is
+// float or double, or on the CPU a SIMD pack of floats (simd.h) that carries 8 batch elements at once,
+// so the code is branch-free: both sides of every
 // branch are computed and the lanes chosen with select(), as the Python backend does with torch.where.
 //
 // The Python backend (torchlie/so2.py … se3.py and torchlie/_common.py) is the readable reference: every
@@ -10,7 +11,7 @@
 // backends agree to rounding (tests/test_cpp.py: 1e-12 in float64).
 //
 // Layouts (row-major, one batch element): so2 tangent [θ]; so3 [ωx, ωy, ωz]; se2 [ρx, ρy, θ];
-// se3 [ρ, φ]. Matrices 2×2, 3×3, 3×3 and 4×4 homogeneous, row-major.
+// se3 [ρ, φ]; sim3 [ρ, φ, σ]. Matrices 2×2, 3×3, 3×3 and 4×4 homogeneous, row-major.
 #pragma once
 
 #include <c10/macros/Macros.h>

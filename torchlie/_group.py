@@ -55,7 +55,8 @@ def _named(fn: Callable, *names: str) -> Callable:
     ``se3.compose(T1, T2)``), so that keyword calls and ``inspect.signature`` see them. The parameters must
     not be captured by an inner function (they would be cell variables, named elsewhere)."""
     code = fn.__code__
-    assert not set(code.co_varnames[: len(names)]) & set(code.co_cellvars), fn
+    # Dynamo reads locals and closure variables by name: a parameter must not share one with either
+    assert not (set(code.co_varnames[: len(names)]) | set(names)) & set(code.co_cellvars + code.co_freevars), fn
     fn.__code__ = code.replace(co_varnames=tuple(names) + code.co_varnames[len(names):])
     return fn
 
@@ -161,18 +162,18 @@ class Group:
         hat, vee, compose, inverse, act = self.hat, self.vee, self.compose, self.inverse, self.act
         jr, jr_inv, adjoint, act_jacobian = self.jac_right, self.jac_right_inv, self.adjoint, self.act_jacobian
         f = {k: f"{name}.{k}" for k in FUNCTIONS}  # the names errors give
-        T, X1, X2 = self.tangent, self.element + "1", self.element + "2"
-        E = self.element
+        # the argument names (strings) errors give; not the parameters' names, which _named sets to the same text
+        arg_x, arg_X, arg_X1, arg_X2 = self.tangent, self.element, self.element + "1", self.element + "2"
 
         def exp(x):
-            check_shape(f["exp"], x, tangent_shape, T)
+            check_shape(f["exp"], x, tangent_shape, arg_x)
             return cast(exp_(upcast(x)), x.dtype)
 
         def log(X):
-            return cast(log_(prep(f["log"], X, E)), X.dtype)
+            return cast(log_(prep(f["log"], X, arg_X)), X.dtype)
 
         def hat_(x):
-            check_shape(f["hat"], x, tangent_shape, T)
+            check_shape(f["hat"], x, tangent_shape, arg_x)
             return hat(poison(x, 1))
 
         def vee_(M):
@@ -180,42 +181,42 @@ class Group:
             return vee(poison(read(M), 2))
 
         def compose_(X, Y):
-            A, B = prep(f["compose"], X, X1), prep(f["compose"], Y, X2)
+            A, B = prep(f["compose"], X, arg_X1), prep(f["compose"], Y, arg_X2)
             check_pair(f["compose"], X, Y, 2, 2)
             return cast(mark_output(compose(A, B), 2), X.dtype)
 
         def inverse_(X):
-            return cast(mark_output(inverse(prep(f["inverse"], X, E)), 2), X.dtype)
+            return cast(mark_output(inverse(prep(f["inverse"], X, arg_X)), 2), X.dtype)
 
         def act_(X, p):
-            A = prep(f["act"], X, E)
+            A = prep(f["act"], X, arg_X)
             check_shape(f["act"], p, point_shape, "p")
             check_pair(f["act"], X, p, 2, 1)
             return cast(mark_output(act(A, upcast(p)), 1), p.dtype)
 
         def adjoint_(X):
-            return cast(adjoint(poison(read(prep(f["adjoint"], X, E)), 2)), X.dtype)
+            return cast(adjoint(poison(read(prep(f["adjoint"], X, arg_X)), 2)), X.dtype)
 
         def jacobian(fn, negate, J):
             def jac(x):
-                check_shape(fn, x, tangent_shape, T)
+                check_shape(fn, x, tangent_shape, arg_x)
                 u = poison(upcast(x), 1)
                 return cast(J(-u if negate else u), x.dtype)
-            return _named(jac, T)
+            return _named(jac, arg_x)
 
         def plus(X, delta):
-            A = prep(f["plus"], X, E)
+            A = prep(f["plus"], X, arg_X)
             check_shape(f["plus"], delta, tangent_shape, "delta")
             check_pair(f["plus"], X, delta, 2, 1)
             return cast(plus_(A, upcast(delta)), X.dtype)
 
         def minus(Y, X):
-            B, A = prep(f["minus"], Y, X2), prep(f["minus"], X, X1)
+            B, A = prep(f["minus"], Y, arg_X2), prep(f["minus"], X, arg_X1)
             check_pair(f["minus"], Y, X, 2, 2)
             return cast(minus_(B, A), Y.dtype)
 
         def interpolate(X, Y, t):
-            A, B = prep(f["interpolate"], X, X1), prep(f["interpolate"], Y, X2)
+            A, B = prep(f["interpolate"], X, arg_X1), prep(f["interpolate"], Y, arg_X2)
             check_pair(f["interpolate"], X, Y, 2, 2)
             return cast(_c.geodesic(f["interpolate"], plus_, minus_, A, B, t), X.dtype)
 
@@ -231,13 +232,13 @@ class Group:
             return cast(g.project(upcast(M)), M.dtype)
 
         def check(X, atol: Optional[float] = None) -> Tensor:
-            check_shape(f["check"], X, matrix_shape, E)
+            check_shape(f["check"], X, matrix_shape, arg_X)
             return g.check(upcast(X), _c.default_check_atol(X.dtype, atol))
 
         eye = torch.eye(dof)
 
         def compose_jacobians(X, Y):
-            A, B = prep(f["compose_jacobians"], X, X1), prep(f["compose_jacobians"], Y, X2)
+            A, B = prep(f["compose_jacobians"], X, arg_X1), prep(f["compose_jacobians"], Y, arg_X2)
             check_pair(f["compose_jacobians"], X, Y, 2, 2)
             A, B = poison(read(A), 2), poison(read(B), 2)  # the non-finite rule reaches the gradient through these
             m = marker((A, 2), (B, 2))
@@ -246,11 +247,11 @@ class Group:
             return cast(J_XY_X, X.dtype), cast(J_XY_Y, X.dtype)
 
         def inverse_jacobian(X):
-            A = prep(f["inverse_jacobian"], X, E)
+            A = prep(f["inverse_jacobian"], X, arg_X)
             return cast(-adjoint(poison(read(A), 2)), X.dtype)  # eq. 36
 
         def act_jacobians(X, p):
-            A = prep(f["act_jacobians"], X, E)
+            A = prep(f["act_jacobians"], X, arg_X)
             check_shape(f["act_jacobians"], p, point_shape, "p")
             check_pair(f["act_jacobians"], X, p, 2, 1)
             A, q = poison(read(A), 2), poison(upcast(p), 1)
@@ -262,21 +263,22 @@ class Group:
             return cast(J_Xp_X, p.dtype), cast(J_Xp_p, p.dtype)
 
         def minus_jacobians(Y, X):
-            B, A = prep(f["minus_jacobians"], Y, X2), prep(f["minus_jacobians"], X, X1)
+            B, A = prep(f["minus_jacobians"], Y, arg_X2), prep(f["minus_jacobians"], X, arg_X1)
             check_pair(f["minus_jacobians"], Y, X, 2, 2)
             d = minus_(B, A)
             return cast(jr_inv(d), Y.dtype), cast(-jr_inv(-d), Y.dtype)  # eq. 38: Jr⁻¹(d), −Jl⁻¹(d)
 
         fns = dict(
-            exp=_named(exp, T), log=_named(log, E), hat=_named(hat_, T), vee=vee_,
-            compose=_named(compose_, X1, X2), inverse=_named(inverse_, E), act=_named(act_, E),
-            adjoint=_named(adjoint_, E), jac_right=jacobian(f["jac_right"], False, jr),
+            exp=_named(exp, arg_x), log=_named(log, arg_X), hat=_named(hat_, arg_x), vee=vee_,
+            compose=_named(compose_, arg_X1, arg_X2), inverse=_named(inverse_, arg_X), act=_named(act_, arg_X),
+            adjoint=_named(adjoint_, arg_X), jac_right=jacobian(f["jac_right"], False, jr),
             jac_left=jacobian(f["jac_left"], True, jr), jac_right_inv=jacobian(f["jac_right_inv"], False, jr_inv),
-            jac_left_inv=jacobian(f["jac_left_inv"], True, jr_inv), plus=_named(plus, E),
-            minus=_named(minus, X2, X1), interpolate=_named(interpolate, X1, X2), identity=identity, rand=rand,
-            project=project, check=_named(check, E), compose_jacobians=_named(compose_jacobians, X1, X2),
-            inverse_jacobian=_named(inverse_jacobian, E), act_jacobians=_named(act_jacobians, E),
-            minus_jacobians=_named(minus_jacobians, X2, X1),
+            jac_left_inv=jacobian(f["jac_left_inv"], True, jr_inv), plus=_named(plus, arg_X),
+            minus=_named(minus, arg_X2, arg_X1), interpolate=_named(interpolate, arg_X1, arg_X2),
+            identity=identity, rand=rand, project=project, check=_named(check, arg_X),
+            compose_jacobians=_named(compose_jacobians, arg_X1, arg_X2),
+            inverse_jacobian=_named(inverse_jacobian, arg_X), act_jacobians=_named(act_jacobians, arg_X),
+            minus_jacobians=_named(minus_jacobians, arg_X2, arg_X1),
         )
         module = f"torchlie.{name}"
         for key, fn in fns.items():

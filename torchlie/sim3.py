@@ -12,7 +12,7 @@ three rows (``_common.rigid_top``), and accept them alone, ``(..., 3, 4)``; the 
 ``check`` only. compose and act are the homogeneous ones (``_common.rigid_compose``, ``rigid_act``), which do not
 assume an orthogonal block; inverse, check, project and rand are Sim(3)'s own. ``exp`` and ``log`` are
 ``torch.autograd.Function``s with closed-form derivatives (``_common.exp_log_functions`` over Jr and Jr⁻¹ in
-closed form); the Python backend computes them (no C++ kernels for Sim(3) yet).
+closed form), and with the C++ backend the ops ``torch.ops.torchlie.sim3_exp`` / ``sim3_log`` (csrc/sim3.h).
 
 The scale of a block M is s = ‖M‖_F/√3 wherever one is read off (log, inverse, adjoint, log_tangent, check): it
 is exact on the group (‖s·R‖_F = √3·s for every rotation R), positive and smooth for every M ≠ 0, and its
