@@ -2,8 +2,8 @@
 // SO(2), SO(3), SE(2), SE(3) (Sim(3): sim3.h, included before the op table), written once as inline
 // functions of a scalar type T usable from a CPU loop and from a CUDA kernel (C10_HOST_DEVICE). T is
 // float or double, or on the CPU a SIMD pack of floats (simd.h) that carries 8 batch elements at once,
-// so the code is branch-free: both sides of every
-// branch are computed and the lanes chosen with select(), as the Python backend does with torch.where.
+// so the code is branch-free: both sides of every branch are computed and the lanes chosen with
+// select(), as the Python backend does with torch.where.
 //
 // The Python backend (torchlie/so2.py … se3.py and torchlie/_common.py) is the readable reference: every
 // function here names the Python function it mirrors, and uses the same formulas, the same thresholds and
