@@ -457,13 +457,13 @@ class SO3(SOBase):
     point_dim = 3
 
     @classmethod
-    def from_quaternion(cls, q: Tensor) -> SO3:
-        """``(*batch, 4)`` wxyz (normalised first) -> object (``so3.from_quaternion``)."""
-        return cls._wrap(so3.from_quaternion(q))
+    def from_quaternion(cls, q: Tensor, order: str = "wxyz") -> SO3:
+        """``(*batch, 4)`` in ``order`` (``"wxyz"`` or ``"xyzw"``; normalised first) -> object (``so3.from_quaternion``)."""
+        return cls._wrap(so3.from_quaternion(q, order=order))
 
-    def to_quaternion(self) -> Tensor:
-        """``(*batch) -> (*batch, 4)`` wxyz with w ≥ 0 (``so3.to_quaternion``)."""
-        return so3.to_quaternion(self.matrix)
+    def to_quaternion(self, order: str = "wxyz") -> Tensor:
+        """``(*batch) -> (*batch, 4)`` with w ≥ 0, in ``order`` (``"wxyz"`` or ``"xyzw"``; ``so3.to_quaternion``)."""
+        return so3.to_quaternion(self.matrix, order=order)
 
 
 class SE2(SEBase):
@@ -486,17 +486,18 @@ class SE3(SEBase):
     point_dim = 3
 
     @classmethod
-    def from_quaternion(cls, q: Tensor, t: Optional[Tensor] = None) -> SE3:
-        """``q`` ``(..., 4)`` wxyz, ``t`` ``(..., 3)`` (default zero) -> object with rotation
-        ``so3.from_quaternion(q)`` and translation ``t``; batch dims broadcast."""
-        R = so3.from_quaternion(q)
+    def from_quaternion(cls, q: Tensor, t: Optional[Tensor] = None, order: str = "wxyz") -> SE3:
+        """``q`` ``(..., 4)`` in ``order`` (``"wxyz"`` or ``"xyzw"``), ``t`` ``(..., 3)`` (default zero) -> object
+        with rotation ``so3.from_quaternion(q, order=order)`` and translation ``t``; batch dims broadcast."""
+        R = so3.from_quaternion(q, order=order)
         if t is None:
             t = torch.zeros(R.shape[:-1], dtype=R.dtype, device=R.device)
         return cls.from_rt(R, t)
 
-    def to_quaternion(self) -> Tensor:
-        """``(*batch) -> (*batch, 4)``: the rotation's quaternion, wxyz with w ≥ 0 (``so3.to_quaternion``)."""
-        return so3.to_quaternion(self.matrix[..., :3, :3])
+    def to_quaternion(self, order: str = "wxyz") -> Tensor:
+        """``(*batch) -> (*batch, 4)``: the rotation's quaternion, w ≥ 0, in ``order`` (``"wxyz"`` or ``"xyzw"``;
+        ``so3.to_quaternion``)."""
+        return so3.to_quaternion(self.matrix[..., :3, :3], order=order)
 
 
 class Sim3(LieGroup):

@@ -5,7 +5,7 @@ Layers map an unconstrained network output to a group element, batched over any 
 | module | input | output | map |
 |---|---|---|---|
 | ``SO2Exp``, ``SO3Exp``, ``SE2Exp``, ``SE3Exp`` | ``(..., dof)`` tangent | group matrix | the group's ``exp`` |
-| ``SO3FromQuaternion`` | ``(..., 4)`` wxyz, any norm | ``(..., 3, 3)`` | ``so3.from_quaternion`` |
+| ``SO3FromQuaternion(order="wxyz")`` | ``(..., 4)`` wxyz (or ``order="xyzw"``), any norm | ``(..., 3, 3)`` | ``so3.from_quaternion`` |
 | ``SO3FromSixD`` | ``(..., 6)`` = two 3-vectors [a1, a2] | ``(..., 3, 3)`` | Gram–Schmidt, columns b1, b2, b1 × b2 (Zhou et al., CVPR 2019) |
 | ``SO3FromMatrix`` | ``(..., 3, 3)`` or ``(..., 9)`` (row-major) | ``(..., 3, 3)`` | nearest rotation (special orthogonal Procrustes, ``so3.project``), finite gradients where singular values coincide |
 
@@ -69,10 +69,21 @@ class SE3Exp(_ExpLayer):
 
 
 class SO3FromQuaternion(nn.Module):
-    """``(..., 4) -> (..., 3, 3)``: normalise a wxyz quaternion and convert it."""
+    """``(..., 4) -> (..., 3, 3)``: normalise a quaternion in ``order`` (``"wxyz"``, the default, or ``"xyzw"``)
+    and convert it (``so3.from_quaternion``)."""
+
+    def __init__(self, order: str = "wxyz"):
+        super().__init__()
+        from ._quaternion import check_order
+
+        check_order("nn.SO3FromQuaternion", order)
+        self.order = order
 
     def forward(self, q: Tensor) -> Tensor:
-        return so3.from_quaternion(q)
+        return so3.from_quaternion(q, order=self.order)
+
+    def extra_repr(self) -> str:
+        return f"order={self.order!r}"
 
 
 def _normalize(v: Tensor, eps: float) -> Tensor:

@@ -21,7 +21,7 @@ from . import _common as _c
 from . import _group, so2
 from ._common import Coefficients, Tensor, mv, skew2_dual
 
-__all__ = list(_group.FUNCTIONS)
+__all__ = list(_group.FUNCTIONS) + ["to_xytheta", "from_xytheta"]
 
 
 def _rt(T: Tensor):
@@ -195,3 +195,17 @@ _G = _group.rigid_group(
  interpolate, identity, rand, project, check, compose_jacobians, inverse_jacobian, act_jacobians,
  minus_jacobians) = _G.functions()
 DOF, MATRIX_SHAPE = _G.dof, (_G.n, _G.n)  # the tangent size and the matrix shape
+
+
+def to_xytheta(T: Tensor) -> Tensor:
+    """``(..., 3, 3) -> (..., 3)``: the planar pose [x, y, θ] — the translation, then the heading θ = ``so2.log``
+    of the rotation block, in [−π, π] (not the tangent [ρx, ρy, θ] of ``log``: x, y are t itself)."""
+    X = _c.poison_rigid(_G._prep("se2.to_xytheta", T, "T"))  # (..., 2, 3): the rule reads the top rows
+    return _c.cast(torch.cat([X[..., 2], so2.log(X[..., :2])], -1), T.dtype)
+
+
+def from_xytheta(x: Tensor) -> Tensor:
+    """``(..., 3) -> (..., 3, 3)``: the matrix [[exp(θ), [x, y]], [0, 1]] of a planar pose [x, y, θ] (any θ)."""
+    _c.check_shape("se2.from_xytheta", x, (3,), "x")
+    u = _c.poison(_c.upcast(x), 1)
+    return _c.cast(_c.homogeneous(so2.exp(u[..., 2:]), u[..., :2]), x.dtype)

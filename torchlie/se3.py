@@ -23,7 +23,7 @@ from . import _common as _c
 from . import _group, so3
 from ._common import Coefficients, Tensor, mv, skew3, skew3_dual
 
-__all__ = list(_group.FUNCTIONS)
+__all__ = list(_group.FUNCTIONS) + ["to_pose7", "from_pose7"]
 
 
 def _split(xi: Tensor):
@@ -154,3 +154,26 @@ _G = _group.rigid_group(
  interpolate, identity, rand, project, check, compose_jacobians, inverse_jacobian, act_jacobians,
  minus_jacobians) = _G.functions()
 DOF, MATRIX_SHAPE = _G.dof, (_G.n, _G.n)  # the tangent size and the matrix shape
+
+
+def to_pose7(T: Tensor, order: str = "wxyz") -> Tensor:
+    """``(..., 4, 4) -> (..., 7)``: the compact pose [t, q] (translation, then the unit quaternion of the rotation,
+    w ≥ 0, in ``order``: ``"wxyz"`` (default) or ``"xyzw"``, which gives PyPose's and ROS's [tx, ty, tz, qx, qy,
+    qz, qw]). The quaternion is ``so3.to_quaternion`` of the rotation block."""
+    from ._quaternion import check_order
+
+    check_order("se3.to_pose7", order)
+    X = _c.poison_rigid(_G._prep("se3.to_pose7", T, "T"))  # (..., 3, 4): the rule reads the top rows
+    q = so3.to_quaternion(X[..., :3], order=order)
+    return _c.cast(torch.cat([X[..., 3], q], -1), T.dtype)
+
+
+def from_pose7(x: Tensor, order: str = "wxyz") -> Tensor:
+    """``(..., 7) -> (..., 4, 4)``: the matrix [[R(q), t], [0, 1]] of a compact pose [t, q] (``so3.from_quaternion``:
+    the quaternion, in ``order`` ``"wxyz"`` (default) or ``"xyzw"``, is normalised first; 0 ↦ identity)."""
+    from ._quaternion import check_order
+
+    check_order("se3.from_pose7", order)
+    _c.check_shape("se3.from_pose7", x, (7,), "x")
+    u = _c.poison(_c.upcast(x), 1)
+    return _c.cast(_c.homogeneous(so3.from_quaternion(u[..., 3:], order=order), u[..., :3]), x.dtype)

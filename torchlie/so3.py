@@ -22,7 +22,9 @@ from . import _common as _c
 from . import _group
 from ._common import Coefficients, Tensor, mv, skew3, skew3_dual
 
-__all__ = list(_group.FUNCTIONS) + ["to_quaternion", "from_quaternion"]
+__all__ = list(_group.FUNCTIONS) + [
+    "to_quaternion", "from_quaternion", "quaternion_multiply", "quaternion_conjugate", "quaternion_slerp",
+]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -238,12 +240,16 @@ _G = _group.rotation_group(
 DOF, MATRIX_SHAPE = _G.dof, (_G.n, _G.n)  # the tangent size and the matrix shape
 
 
-def to_quaternion(R: Tensor) -> Tensor:
-    """``(..., 3, 3) -> (..., 4)`` wxyz with w ≥ 0 (Shepperd's method, branch-free; docs/theory.md eq. 40).
+def to_quaternion(R: Tensor, order: str = "wxyz") -> Tensor:
+    """``(..., 3, 3) -> (..., 4)`` with w ≥ 0 (Shepperd's method, branch-free; docs/theory.md eq. 40), in
+    ``order``: ``"wxyz"`` (default) or ``"xyzw"`` (scipy's ``Rotation.as_quat``, ROS, PyPose).
 
     Of the four expressions 4w², 4x², 4y², 4z² the largest (≥ 1) is used as the pivot, so the square
     root and the division stay away from zero and gradients are finite at every angle, 180° included.
     """
+    from ._quaternion import check_order, from_wxyz
+
+    check_order("so3.to_quaternion", order)
     X = _c.poison(_G._prep("so3.to_quaternion", R, "R"), 2)
     r = X.flatten(-2)
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = r.unbind(-1)
@@ -262,13 +268,18 @@ def to_quaternion(R: Tensor) -> Tensor:
     tk = _pick(t, k, -1)[..., None].clamp_min(0.25)  # the pivot is ≥ 1 on the group
     q = q * (0.5 / torch.sqrt(tk))
     q = torch.where(q[..., :1] < 0, -q, q)
-    return q.to(R.dtype)
+    return from_wxyz(q, order).to(R.dtype)
 
 
-def from_quaternion(q: Tensor) -> Tensor:
-    """``(..., 4) -> (..., 3, 3)``: rotation of the quaternion wxyz, normalised first (0 ↦ identity)."""
+def from_quaternion(q: Tensor, order: str = "wxyz") -> Tensor:
+    """``(..., 4) -> (..., 3, 3)``: rotation of the quaternion (docs/theory.md eq. 40a), normalised first
+    (0 ↦ identity), in ``order``: ``"wxyz"`` (default) or ``"xyzw"`` (scipy's ``Rotation.from_quat``, ROS, PyPose).
+    """
+    from ._quaternion import check_order, to_wxyz
+
+    check_order("so3.from_quaternion", order)
     _c.check_shape("so3.from_quaternion", q, (4,), "q")
-    x = _c.poison(_c.upcast(q), 1)
+    x = _c.poison(to_wxyz(_c.upcast(q), order), 1)
     # a zero quaternion (a network output, say) maps to the identity instead of 0/0
     x = x / torch.linalg.vector_norm(x, dim=-1, keepdim=True).clamp_min(torch.finfo(x.dtype).tiny)
     w, a, b, c = x.unbind(-1)
@@ -282,3 +293,6 @@ def from_quaternion(q: Tensor) -> Tensor:
     ).unflatten(-1, (3, 3))
     return R.to(q.dtype)
 
+
+# formats of rotations, in their own modules
+from ._quaternion import quaternion_conjugate, quaternion_multiply, quaternion_slerp  # noqa: E402
