@@ -3,9 +3,10 @@
     python examples/rotation_regression.py [--quick] [--steps N] [--out DIR]
 
 A fixed synthetic cloud X of 32 points is seen twice: as X and as R·X (both with noise). A small MLP reads
-both views and predicts R through one of four output layers — the exp map (``SO3Exp``), a quaternion
-(``SO3FromQuaternion``), the 6D representation (``SO3FromSixD``) and the SVD projection
-(``SO3FromMatrix``) — trained with the geodesic loss. Prints mean and median test angle errors per
+both views and predicts R through one of five output layers — the exp map (``SO3Exp``), a quaternion
+(``SO3FromQuaternion``), the 6D representation (``SO3FromSixD``), the SVD projection (``SO3FromMatrix``) and
+the 10-parameter symmetric matrix (``SO3FromSymmetricMatrix``, Peretroukhin et al., RSS 2020) — trained with
+the geodesic loss. Prints mean and median test angle errors per
 representation and plots the learning curves.
 """
 
@@ -24,6 +25,7 @@ REPRESENTATIONS = {
     "quaternion": (4, tnn.SO3FromQuaternion),
     "6D (Gram-Schmidt)": (6, tnn.SO3FromSixD),
     "SVD (SO3FromMatrix)": (9, tnn.SO3FromMatrix),
+    "symmetric 4x4 (SO3FromSymmetricMatrix)": (10, tnn.SO3FromSymmetricMatrix),
 }
 N_POINTS = 32
 NOISE = 0.01
