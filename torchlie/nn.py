@@ -8,6 +8,7 @@ Layers map an unconstrained network output to a group element, batched over any 
 | ``SO3FromQuaternion(order="wxyz")`` | ``(..., 4)`` wxyz (or ``order="xyzw"``), any norm | ``(..., 3, 3)`` | ``so3.from_quaternion`` |
 | ``SO3FromSixD`` | ``(..., 6)`` = two 3-vectors [a1, a2] | ``(..., 3, 3)`` | Gram–Schmidt, columns b1, b2, b1 × b2 (Zhou et al., CVPR 2019) |
 | ``SO3FromMatrix`` | ``(..., 3, 3)`` or ``(..., 9)`` (row-major) | ``(..., 3, 3)`` | nearest rotation (special orthogonal Procrustes, ``so3.project``), finite gradients where singular values coincide |
+| ``SO3FromSymmetricMatrix`` | ``(..., 10)``, the upper triangle of a symmetric 4 × 4 A, row by row | ``(..., 3, 3)`` | the quaternion of A's smallest eigenvalue (Peretroukhin et al., RSS 2020), closed-form derivative, finite where eigenvalues repeat |
 
 Losses take predictions and targets with broadcasting batch dims and a ``reduction`` of ``"mean"``
 (default), ``"sum"`` or ``"none"``:
@@ -33,7 +34,7 @@ from ._common import Tensor
 
 __all__ = [
     "SO2Exp", "SO3Exp", "SE2Exp", "SE3Exp", "SO3FromQuaternion", "SO3FromSixD", "SO3FromMatrix",
-    "geodesic_loss", "chordal_loss", "se3_loss", "sixd_to_matrix", "rotation_angle",
+    "SO3FromSymmetricMatrix", "geodesic_loss", "chordal_loss", "se3_loss", "sixd_to_matrix", "rotation_angle",
 ]
 
 
@@ -122,6 +123,79 @@ class SO3FromMatrix(nn.Module):
         if M.dim() >= 1 and M.shape[-1] == 9:
             M = M.unflatten(-1, (3, 3))
         return so3.project(M)
+
+
+# SO3FromSymmetricMatrix: the unit eigenvector of a symmetric 4 × 4 matrix's smallest eigenvalue, as a Function
+# whose derivative is the closed form of first-order perturbation theory, dq = −(A − λ₁I)⁺·dA·q.
+def _eigh_finite(A: Tensor):
+    # eigh raises on non-finite input: such batch elements get the identity here and NaN in the output
+    finite = torch.isfinite(A).all(-1).all(-1)
+    eye = torch.eye(A.shape[-1], dtype=A.dtype, device=A.device)
+    lam, V = torch.linalg.eigh(torch.where(finite[..., None, None], A, eye))
+    return lam, V, finite
+
+
+def _min_eigvec_forward(A: Tensor) -> Tensor:
+    _, V, finite = _eigh_finite(A)
+    q = V[..., :, 0]
+    return torch.where(finite[..., None], q, torch.full_like(q, float("nan")))
+
+
+def _min_eigvec_pinv(A: Tensor) -> Tensor:
+    """(A − λ₁I)⁺ = Σ_{k>1} v_k·v_kᵀ/(λ_k − λ₁), each gap clamped below at √ε·max(1, max|λ|) (ε the dtype's
+    machine epsilon): below that gap the computed eigenvector itself is only √ε-accurate, and the clamp bounds
+    the derivative (1/gap) where λ₁ = λ₂, at which the true one is infinite. Repeated λ₂ = λ₃ (= λ₄) need no
+    clamp: the sum is the same for every eigenbasis of the repeated eigenvalue, where eigh's backward divides
+    by λ₂ − λ₃ = 0."""
+    lam, V, _ = _eigh_finite(A)
+    scale = lam.abs().amax(-1, keepdim=True).clamp_min(1.0)
+    gap = (lam[..., 1:] - lam[..., :1]).clamp_min(torch.finfo(A.dtype).eps ** 0.5 * scale)
+    W = V[..., :, 1:]
+    return (W / gap[..., None, :]) @ W.mT
+
+
+def _min_eigvec_setup(ctx, inputs, output):
+    ctx.save_for_backward(inputs[0], output)
+    ctx.save_for_forward(inputs[0], output)
+
+
+def _min_eigvec_backward(ctx, gq):
+    # ⟨q̄, dq⟩ = −⟨(A − λ₁I)⁺·q̄·qᵀ, dA⟩ for the symmetric dA: the gradient is the symmetric part
+    A, q = ctx.saved_tensors
+    G = -(_c.mv(_min_eigvec_pinv(A), gq)[..., :, None] * q[..., None, :])
+    return 0.5 * (G + G.mT)
+
+
+def _min_eigvec_jvp(ctx, dA):
+    A, q = ctx.saved_tensors
+    return -_c.mv(_min_eigvec_pinv(A), _c.mv(0.5 * (dA + dA.mT), q))
+
+
+_min_eigvec = _c.make_function("SO3MinEigenvector", _min_eigvec_forward, _min_eigvec_setup, _min_eigvec_backward,
+                               _min_eigvec_jvp)
+# SO3FromSymmetricMatrix's entry order: the upper triangle of A, row by row
+_SYMMETRIC_ENTRIES = ((0, 1, 2, 3), (1, 4, 5, 6), (2, 5, 7, 8), (3, 6, 8, 9))
+
+
+class SO3FromSymmetricMatrix(nn.Module):
+    """``(..., 10) -> (..., 3, 3)``: the rotation of the unit quaternion that minimises qᵀ·A·q (Peretroukhin et
+    al., "A smooth representation of belief over SO(3) for deep rotation learning with uncertainty", RSS 2020).
+
+    The 10 entries fill the symmetric 4 × 4 A by its upper triangle row by row: [A00, A01, A02, A03, A11, A12,
+    A13, A22, A23, A33]. q (wxyz) is the eigenvector of A's smallest eigenvalue λ₁; q and −q give one rotation,
+    so the output does not depend on eigh's sign. The derivative is the closed form dq = −(A − λ₁I)⁺·dA·q (a
+    Function; backward and forward mode), with (A − λ₁I)⁺ = Σ_{k>1} v_k·v_kᵀ/(λ_k − λ₁): finite where λ₂, λ₃,
+    λ₄ repeat (at which torch.linalg.eigh's backward is NaN), and each gap λ_k − λ₁ clamped below at
+    √ε·max(1, max|λ|) (ε the machine epsilon of the dtype computed in: float32 for float16/bfloat16), so it
+    stays finite, and bounded, also where λ₁ = λ₂ and the eigenvector is not unique. A batch element with a
+    non-finite entry gives NaN.
+    """
+
+    def forward(self, x: Tensor) -> Tensor:
+        _c.check_shape("nn.SO3FromSymmetricMatrix", x, (10,), "x")
+        a = _c.upcast(x).unbind(-1)
+        A = torch.stack([torch.stack([a[k] for k in row], -1) for row in _SYMMETRIC_ENTRIES], -2)
+        return _c.cast(so3.from_quaternion(_min_eigvec(A)), x.dtype)
 
 
 def _reduce(x: Tensor, reduction: str, fn: str) -> Tensor:
