@@ -1,5 +1,6 @@
 """The one parametrising helper of the test suite: every group, batch shape and sample kind."""
 
+import functools
 import math
 
 import pytest
@@ -7,8 +8,8 @@ import torch
 
 import torchlie as tl
 
-GROUPS = [tl.so2, tl.so3, tl.se2, tl.se3]
-GROUP_IDS = ["so2", "so3", "se2", "se3"]
+GROUPS = [tl.so2, tl.so3, tl.se2, tl.se3, tl.sim3]
+GROUP_IDS = ["so2", "so3", "se2", "se3", "sim3"]
 BATCHES = [(), (1,), (5,), (2, 3, 1)]
 KINDS = ["random", "near_identity", "near_pi"]
 
@@ -28,19 +29,54 @@ def name(g):
     return g.__name__.split(".")[-1]
 
 
+# ------------------------------------------------------------------------------------------------
+# What a group is, by its properties (never by its name): the tests branch on these
+# ------------------------------------------------------------------------------------------------
+@functools.lru_cache(maxsize=None)
+def is_homogeneous(g):
+    """Whether the elements are homogeneous matrices [[A, t], [0, 1]] (SE(2), SE(3), Sim(3)): the algebra's
+    last row is zero, so the group's last row is constant, read by ``check`` only, never by the maps."""
+    return not bool(g.hat(torch.ones(g.DOF, dtype=torch.float64))[..., -1, :].any())
+
+
+def point_dim(g):
+    """The size of the points the group acts on: n for n × n rotations, n − 1 for homogeneous matrices."""
+    return g.MATRIX_SHAPE[0] - (1 if is_homogeneous(g) else 0)
+
+
 def rot_dim(g):
-    return {"so2": 1, "so3": 3, "se2": 1, "se3": 3}[name(g)]
+    """The size of the rotation part of a tangent: that of so(point_dim), k(k − 1)/2."""
+    k = point_dim(g)
+    return k * (k - 1) // 2
+
+
+def _parts(g):
+    """The tangent layout [ρ (translation), φ (rotation), σ (log-scale)]: the sizes (ρ, φ, σ), 0 where absent."""
+    t = point_dim(g) if is_homogeneous(g) else 0
+    s = g.DOF - t - rot_dim(g)
+    assert s in (0, 1), (name(g), g.DOF)
+    return t, rot_dim(g), s
+
+
+def has_scale(g):
+    """Whether the tangent ends with a log-scale σ (Sim(3): the block is e^σ·R)."""
+    return _parts(g)[2] == 1
+
+
+def rotation_part(g, xi):
+    """The rotation part φ of a tangent (all of it for SO(n); after the translation, before any scale)."""
+    t, r, _ = _parts(g)
+    return xi[..., t:t + r]
 
 
 def split(g, xi):
-    """(translation part or None, rotation part) of a tangent."""
-    if name(g) in ("so2", "so3"):
-        return None, xi
-    return xi[..., : g.DOF - rot_dim(g)], xi[..., g.DOF - rot_dim(g):]
+    """(translation part or None, rotation part, log-scale part or None) of a tangent; ``join`` inverts it."""
+    t, r, s = _parts(g)
+    return (xi[..., :t] if t else None), xi[..., t:t + r], (xi[..., t + r:] if s else None)
 
 
-def join(g, rho, phi):
-    return phi if rho is None else torch.cat([rho, phi], -1)
+def join(g, rho, phi, sigma=None):
+    return torch.cat([p for p in (rho, phi, sigma) if p is not None], -1)
 
 
 def unit(shape, k, gen, dtype):
@@ -48,17 +84,31 @@ def unit(shape, k, gen, dtype):
     return v / v.norm(dim=-1, keepdim=True)
 
 
-def tangent_with_angle(g, shape, angle, gen, dtype=torch.float64):
-    """Random tangent whose rotation part has norm ``angle`` (a float or a tensor of shape ``shape``)."""
+SMALL_SCALE = 1e-6  # the bound on |σ| of "near_identity" samples (as on the angle)
+
+
+def tangent_with_angle(g, shape, angle, gen, dtype=torch.float64, scale="random"):
+    """Random tangent whose rotation part has norm ``angle`` (a float or a tensor of shape ``shape``); the
+    translation part, where there is one, standard normal; the log-scale σ, where there is one, uniform in
+    [−1, 1] (``scale="random"``), in [−SMALL_SCALE, SMALL_SCALE] (``"small"``), or the value given (a float or
+    a tensor of shape ``shape``). Drawn in that order (axis, ρ, σ): the groups without σ draw what they did."""
     angle = torch.as_tensor(angle, dtype=dtype).expand(shape)
-    phi = unit(shape, rot_dim(g), gen, dtype) * angle[..., None]
-    rho = None
-    if name(g) in ("se2", "se3"):
-        rho = torch.randn(*shape, g.DOF - rot_dim(g), generator=gen, dtype=dtype)
-    return join(g, rho, phi)
+    t, r, s = _parts(g)
+    phi = unit(shape, r, gen, dtype) * angle[..., None]
+    rho = torch.randn(*shape, t, generator=gen, dtype=dtype) if t else None
+    sigma = None
+    if s:
+        if isinstance(scale, str):
+            bound = {"random": 1.0, "small": SMALL_SCALE}[scale]
+            sigma = (2.0 * torch.rand(*shape, 1, generator=gen, dtype=dtype) - 1.0) * bound
+        else:
+            sigma = torch.as_tensor(scale, dtype=dtype).expand(shape)[..., None]
+    return join(g, rho, phi, sigma)
 
 
 def sample_tangent(g, shape, kind, seed=0, dtype=torch.float64):
+    """A tangent of batch ``shape``: "random" (θ uniform in [0, 3), σ in [−1, 1]), "near_identity" (θ and |σ|
+    below 1e-6) or "near_pi" (π − θ below 1e-6, σ in [−1, 1]); translations standard normal."""
     gen = torch.Generator().manual_seed(seed)
     if kind == "random":
         angle = torch.rand(shape, generator=gen, dtype=dtype) * 3.0
@@ -66,7 +116,19 @@ def sample_tangent(g, shape, kind, seed=0, dtype=torch.float64):
         angle = torch.rand(shape, generator=gen, dtype=dtype) * 1e-6
     else:
         angle = math.pi - torch.rand(shape, generator=gen, dtype=dtype) * 1e-6
-    return tangent_with_angle(g, shape, angle, gen, dtype)
+    return tangent_with_angle(g, shape, angle, gen, dtype, scale="small" if kind == "near_identity" else "random")
+
+
+def block_scale(g, X):
+    """The scale s of each element's block s·R, ``(...)``: ‖block‖_F/√(point_dim), computed here (1 to rounding
+    for the groups without a scale)."""
+    k = point_dim(g)
+    return torch.linalg.matrix_norm(X[..., :k, :k]) / math.sqrt(k)
+
+
+def has_cpp_kernels(g):
+    """Whether csrc/ has exp and log kernels for the group (the C++ backend runs them; else it runs Python)."""
+    return tl._group.GROUPS[name(g)].cpp
 
 
 def group_params(batches=BATCHES, kinds=KINDS):

@@ -15,7 +15,7 @@ import torchlie as tl
 from torchlie import kinematics as kin
 from torchlie import linalg
 from torchlie import nn as tnn
-from helpers import GROUP_IDS, GROUPS, TREE_URDF, name, sample_tangent
+from helpers import GROUP_IDS, GROUPS, TREE_URDF, name, point_dim, sample_tangent
 
 # Batch sizes for the "one graph" checks. Dynamo specialises sizes 0 and 1, and under dynamic=True it gives
 # equal input sizes one symbol ("duck sizing"), so a batch equal to a trailing size (2, 3, 4, 6, 9 here)
@@ -58,8 +58,18 @@ def _group_fn(g):
     return everything
 
 
+def _maps_fn(g):
+    """The functions of a group whose code differs by backend: exp and log (the C++ ops under "cpp") and the ones
+    that call them; every other function is the same Python code under both backends."""
+
+    def maps(xi, X, Y, p, t):
+        return [g.exp(xi), g.log(X), g.plus(X, xi), g.minus(Y, X), g.interpolate(X, Y, t)]
+
+    return maps
+
+
 def _group_make(g, salt):
-    k = g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0)
+    k = point_dim(g)
 
     def make(n):
         gen = _gen(n, salt)
@@ -76,9 +86,9 @@ def _group_make(g, salt):
     return make
 
 
-def group_cases() -> List[Case]:
-    return [Case(gid, _group_fn(g), _group_make(g, i), (0, 1, 2, 3, 4))
-            for i, (g, gid) in enumerate(zip(GROUPS, GROUP_IDS))]
+def group_cases(maps_only: bool = False) -> List[Case]:
+    fn, wrt = (_maps_fn, (0, 1, 2, 4)) if maps_only else (_group_fn, (0, 1, 2, 3, 4))  # the maps read no point
+    return [Case(gid, fn(g), _group_make(g, i), wrt) for i, (g, gid) in enumerate(zip(GROUPS, GROUP_IDS))]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -157,10 +167,17 @@ def _kinematics_case(learnable: bool) -> Case:
 CASE_IDS = GROUP_IDS + ["linalg", "nn", "kinematics", "kinematics-learnable"]
 
 
-def case(case_id: str) -> Case:
-    """The case named ``case_id`` (built on demand: the kinematics ones need pytorch-kinematics)."""
+# The time budget: the groups whose case, under the C++ backend, is cut to the functions that differ by backend
+# (``case(..., backend="cpp")``): Sim(3), the fifth group, whose whole case costs ~10-20 s a trace; the others
+# run every function under both backends, as before.
+CPP_MAPS_ONLY = ("sim3",)
+
+
+def case(case_id: str, backend: str = "python") -> Case:
+    """The case named ``case_id`` (built on demand: the kinematics ones need pytorch-kinematics), for ``backend``
+    (a group of CPP_MAPS_ONLY gets only exp, log and their callers under "cpp")."""
     if case_id in GROUP_IDS:
-        return group_cases()[GROUP_IDS.index(case_id)]
+        return group_cases(backend == "cpp" and case_id in CPP_MAPS_ONLY)[GROUP_IDS.index(case_id)]
     if case_id == "linalg":
         return Case("linalg", _linalg_fn, _linalg_make, (0, 1))
     if case_id == "nn":

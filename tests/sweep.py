@@ -1,9 +1,11 @@
 """The accuracy sweep behind the project's accuracy targets (README, "Numerics"), shared by
 tests/test_numerics.py and benchmarks/accuracy.py.
 
-θ ∈ THETAS × random axes (and axis-aligned ones), for every group. ``errors_float64`` compares each
+θ ∈ THETAS × random axes (and axis-aligned ones), for every group; Sim(3)'s log-scale σ cycles through SIGMAS
+(tests/test_sim3.py sweeps every θ with every σ of a longer list). ``errors_float64`` compares each
 function with an independent reference; ``errors_float32`` compares float32 with float64 evaluated on
-the same (float32-representable) inputs. Errors are max |a − b| / max(1, |b|).
+the same (float32-representable) inputs. Errors are max |a − b| / max(1, |b|) (Sim(3) in float32: per
+element, ``rel_element``).
 """
 
 import math
@@ -12,9 +14,13 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from helpers import GROUPS, THETAS, jac_right_reference, name, rot_dim, split
+from helpers import (GROUPS, THETAS, has_scale, is_homogeneous, jac_right_reference, name, point_dim, rot_dim,
+                     rotation_part)
 
 N_AXES = 6
+# σ of the Sim(3) rows, one per row in turn: exact 0, both sides of tiny (the double series of W, with small θ),
+# moderate, and e^σ ≈ 7.4 (an amplified scale)
+SIGMAS = [0.0, 1e-8, -1e-4, 0.3, -1.0, 2.0]
 
 
 def _axes(g, gen):
@@ -31,23 +37,33 @@ def _axes(g, gen):
 
 
 def sweep_tangents(g, seed=0):
-    """(N, DOF) float64 tangents: every θ of the sweep along every axis (translations standard normal)."""
+    """(N, DOF) float64 tangents: every θ of the sweep along every axis (translations standard normal, the
+    log-scale, where there is one, cycling through SIGMAS)."""
     gen = torch.Generator().manual_seed(seed)
     axes = _axes(g, gen)
     phi = torch.cat([axes * t for t in THETAS])
-    if name(g) in ("so2", "so3"):
-        return phi
-    rho = torch.randn(phi.shape[0], g.DOF - rot_dim(g), generator=gen, dtype=torch.float64)
-    return torch.cat([rho, phi], -1)
+    parts = [phi]
+    if is_homogeneous(g):
+        parts.insert(0, torch.randn(phi.shape[0], point_dim(g), generator=gen, dtype=torch.float64))
+    if has_scale(g):
+        sigma = torch.tensor(SIGMAS, dtype=torch.float64).repeat(phi.shape[0] // len(SIGMAS) + 1)
+        parts.append(sigma[: phi.shape[0], None])
+    return torch.cat(parts, -1)
 
 
 def rel(a, b):
     return ((a - b).abs() / b.abs().clamp_min(1.0)).max().item()
 
 
+def rel_element(a, b):
+    """Per batch element: max |a − b| over its entries / max(1, max |b|) (tests/test_sim3.py's measure)."""
+    d = (a - b).abs().flatten(1).amax(-1)
+    return (d / b.abs().flatten(1).amax(-1).clamp_min(1.0)).max().item()
+
+
 def _sign_free(g, ours, ref):
     """At |θ| = π the log is defined up to the sign of the rotation part: compare with the nearer one."""
-    _, phi = split(g, ours)
+    phi = rotation_part(g, ours)
     at_pi = (phi.norm(dim=-1, keepdim=True) - math.pi).abs() < 1e-6
     return torch.where(at_pi & ((ours - ref).abs().amax(-1, keepdim=True) > 1e-3), -ours, ours)
 
@@ -69,18 +85,23 @@ def errors_float64(g):
     err = {}
     X = g.exp(xi)
     err["exp"] = rel(X, torch.linalg.matrix_exp(g.hat(xi)))
-    # log against scipy (SO(3) rotation part) or the input itself (principal domain), sign-free at π
+    # log against scipy (SO(3) rotation part, of the block divided by its scale det^(1/3) for Sim(3)) or the
+    # input itself (principal domain), sign-free at π
     w = g.log(X)
-    if name(g) in ("so3", "se3"):
-        _, phi = split(g, w)
-        ref_phi = torch.from_numpy(Rotation.from_matrix(X[..., :3, :3].numpy()).as_rotvec())
+    if rot_dim(g) == 3:
+        phi = rotation_part(g, w)
+        block = X[..., :3, :3].numpy()
+        if has_scale(g):
+            block = block / np.cbrt(np.linalg.det(block))[..., None, None]
+        ref_phi = torch.from_numpy(Rotation.from_matrix(block).as_rotvec())
         ref_phi = torch.where(((phi + ref_phi).abs().amax(-1, keepdim=True) < 1e-6) &
                               ((phi.norm(dim=-1, keepdim=True) - math.pi).abs() < 1e-6), -ref_phi, ref_phi)
         err["log (rotation vs scipy)"] = rel(phi, ref_phi)
     # at θ = π exactly the log is ±: there it must have |φ| = π and give X back (the next line)
-    exact_pi = (split(g, xi)[1].norm(dim=-1) - math.pi).abs() < 1e-12
+    exact_pi = (rotation_part(g, xi).norm(dim=-1) - math.pi).abs() < 1e-12
     err["log"] = rel(w[~exact_pi], xi[~exact_pi])
-    err["log: norm of rotation part at π"] = rel(split(g, w[exact_pi])[1].norm(dim=-1), torch.full_like(w[exact_pi, 0], math.pi))
+    err["log: norm of rotation part at π"] = rel(rotation_part(g, w[exact_pi]).norm(dim=-1),
+                                                 torch.full_like(w[exact_pi, 0], math.pi))
     err["exp(log(X))"] = rel(g.exp(w), X)
     Jr_ref = jac_right_reference(g, xi)
     Jl_ref = jac_right_reference(g, -xi)
@@ -92,7 +113,7 @@ def errors_float64(g):
     # δ ↦ log(X·exp(δ)) at δ = 0, whose Jacobian is Jr(ξ)⁻¹ (reference: inverse of the expm block)
     cot = _cot(X.shape)
     err["exp grad"] = rel(_vjp(g.exp, xi, cot), _vjp(lambda z: torch.linalg.matrix_exp(g.hat(z)), xi, cot))
-    inside = split(g, xi)[1].norm(dim=-1) < math.pi - 1e-3  # the log jumps at π: compare inside
+    inside = rotation_part(g, xi).norm(dim=-1) < math.pi - 1e-3  # the log jumps at π: compare inside
     Xi, xii = X[inside], xi[inside]
     d0 = torch.zeros_like(xii, requires_grad=True)
     out = g.log(g.compose(Xi, g.exp(d0)))
@@ -117,28 +138,31 @@ def errors_float64(g):
 
 def errors_float32(g):
     """Worst error of float32 against float64 on the same inputs, values and gradients."""
+    # Sim(3): the block is e^σ·R, and float32's rounding of every entry of an element (the small ones too) scales with
+    # e^σ (≈ 7.4 at σ = 2): measured against each element's largest entry, as tests/test_sim3.py does
+    measure = rel_element if has_scale(g) else rel
     xi32 = sweep_tangents(g).float()
     xi64 = xi32.double()
     err = {}
     X32, X64 = g.exp(xi32), g.exp(xi64)
-    err["exp"] = rel(X32.double(), X64)
+    err["exp"] = measure(X32.double(), X64)
     # log on the same float32 matrix
     Xin = X32
     w32, w64 = g.log(Xin), g.log(Xin.double())
-    err["log"] = rel(_sign_free(g, w32.double(), w64), w64)
+    err["log"] = measure(_sign_free(g, w32.double(), w64), w64)
     for f in ("jac_right", "jac_left", "jac_right_inv", "jac_left_inv"):
-        err[f] = rel(getattr(g, f)(xi32).double(), getattr(g, f)(xi64))
+        err[f] = measure(getattr(g, f)(xi32).double(), getattr(g, f)(xi64))
     cot = _cot(X64.shape)
-    err["exp grad"] = rel(_vjp(g.exp, xi32, cot.float()).double(), _vjp(g.exp, xi64, cot))
+    err["exp grad"] = measure(_vjp(g.exp, xi32, cot.float()).double(), _vjp(g.exp, xi64, cot))
     cotw = _cot(w64.shape)
-    inside = split(g, w64)[1].norm(dim=-1) < math.pi - 1e-3
-    err["log grad"] = rel(
+    inside = rotation_part(g, w64).norm(dim=-1) < math.pi - 1e-3
+    err["log grad"] = measure(
         _vjp(g.log, Xin[inside], cotw[inside].float()).double(), _vjp(g.log, Xin[inside].double(), cotw[inside])
     )
     for f in ("jac_right", "jac_right_inv"):
         c = _cot((xi64.shape[0], g.DOF, g.DOF))
         fn = getattr(g, f)
-        err[f + " grad"] = rel(_vjp(fn, xi32, c.float()).double(), _vjp(fn, xi64, c))
+        err[f + " grad"] = measure(_vjp(fn, xi32, c.float()).double(), _vjp(fn, xi64, c))
     return err
 
 

@@ -12,7 +12,7 @@ from torch._dynamo.backends.registry import lookup_backend
 
 import torchlie as tl
 import public_api as api
-from helpers import each_group, name, sample_tangent
+from helpers import each_group, name, point_dim, sample_tangent
 
 pytestmark = pytest.mark.both_backends
 
@@ -25,18 +25,23 @@ def _fresh_dynamo():
 
 
 def _loss(g):
+    k = point_dim(g)
+
     def loss(xi, X0):
         X = g.compose(X0, g.exp(xi))
         w = g.log(X)
         J = g.jac_right_inv(w) @ g.jac_left(xi)[..., :, :1]
-        k = X.shape[-1] - (1 if name(g).startswith("se") else 0)
         return (w * w).sum() + J.sum() + g.adjoint(X).sum() + g.act(g.inverse(X), X[..., :k, 0]).sum()
 
     return loss
 
 
 @each_group()
-def test_fullgraph_forward_and_backward_match_eager(g):
+def test_fullgraph_forward_and_backward_match_eager(g, torchlie_backend):
+    if torchlie_backend == "cpp" and name(g) in api.CPP_MAPS_ONLY:
+        # the time budget (~12 s): under "cpp" only exp and log differ, and their ops go through aot_eager in
+        # test_fullgraph_dynamic_shapes_one_graph_forward_and_backward[cpp-sim3]; the rest is the python case's code
+        pytest.skip("Sim(3) under the C++ backend: its maps are traced by the dynamic-shapes aot_eager test")
     xi = sample_tangent(g, (4,), "random", seed=0).requires_grad_()
     X0 = g.exp(sample_tangent(g, (4,), "near_pi", seed=1))
     loss = _loss(g)
@@ -67,7 +72,7 @@ def _one_graph(fn, backend):
     return torch.compile(fn, fullgraph=True, dynamic=True, backend=counter), counter
 
 
-@pytest.mark.parametrize("g", [tl.so3, tl.se3], ids=["so3", "se3"])
+@pytest.mark.parametrize("g", [tl.so3, tl.se3, tl.sim3], ids=["so3", "se3", "sim3"])
 def test_fullgraph_dynamic_shapes_one_graph_forward_and_backward(g):
     # AOTAutograd (aot_eager) traces the backward too: exp's and log's closed-form backward at a symbolic batch
     def loss(xi, X0):
@@ -124,7 +129,7 @@ def test_every_public_function_one_graph_for_ten_batch_sizes(case_id, torchlie_b
     backward graphs are traced by the aot_eager test above."""
     if case_id == "linalg" and torchlie_backend == "cpp":
         pytest.skip("torchlie.linalg does not depend on the backend")
-    c = api.case(case_id)
+    c = api.case(case_id, torchlie_backend)  # under "cpp", Sim(3) is cut to its maps (api.CPP_MAPS_ONLY: the budget)
     compiled, counter = _one_graph(c.fn, "eager")
     with torch._dynamo.config.patch(error_on_recompile=True):
         for n in api.BATCH_SIZES:

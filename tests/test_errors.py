@@ -4,7 +4,7 @@ import pytest
 import torch
 
 import torchlie as tl
-from helpers import each_group, name
+from helpers import each_group, name, point_dim
 
 pytestmark = pytest.mark.both_backends
 
@@ -48,7 +48,7 @@ def test_non_broadcastable_batches(g):
     Y = g.rand(4, dtype=torch.float64)
     with pytest.raises(ValueError, match=rf"torchlie\.{name(g)}\.compose: batch shapes \(3,\), \(4,\) do not broadcast"):
         g.compose(X, Y)
-    k = g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0)
+    k = point_dim(g)
     with pytest.raises(ValueError, match=rf"{name(g)}\.act: batch shapes"):
         g.act(X, torch.zeros(4, k, dtype=torch.float64))
 
@@ -87,7 +87,7 @@ def _pairs(g):
     """(name, function, first argument, second argument) of every two-input function."""
     X = g.rand(3, dtype=torch.float64)
     xi = torch.zeros(3, g.DOF, dtype=torch.float64)
-    p = torch.zeros(3, g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0), dtype=torch.float64)
+    p = torch.zeros(3, point_dim(g), dtype=torch.float64)
     return [("compose", g.compose, X, X), ("act", g.act, X, p), ("plus", g.plus, X, xi),
             ("minus", g.minus, X, X), ("interpolate", lambda a, b: g.interpolate(a, b, 0.5), X, X)]
 

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 import public_api as api
-from helpers import GROUP_IDS
+from helpers import GROUP_IDS, GROUPS, has_cpp_kernels
 
 BACKENDS = ["cpp", "python"]
 
@@ -25,13 +25,15 @@ class _Module(torch.nn.Module):
 def test_export_with_dynamic_batch(case_id, torchlie_backend):
     if case_id == "linalg" and torchlie_backend == "cpp":
         pytest.skip("torchlie.linalg does not depend on the backend")
-    c = api.case(case_id)
+    c = api.case(case_id, torchlie_backend)  # under "cpp", Sim(3) is cut to its maps (api.CPP_MAPS_ONLY: the budget)
     args = c.make(5)
     batch = torch.export.Dim("batch")
     ep = torch.export.export(_Module(c.fn), args, dynamic_shapes=(tuple({0: batch} for _ in args),))
     targets = {str(node.target) for node in ep.graph.nodes if node.op == "call_function"}
-    if case_id in GROUP_IDS:  # exp and log are the C++ ops under the C++ backend, Python formulas otherwise
-        assert any(t.startswith("torchlie.") for t in targets) == (torchlie_backend == "cpp"), sorted(targets)
+    if case_id in GROUP_IDS:  # exp and log are the C++ ops under the C++ backend (for a group with kernels: not
+        # Sim(3) yet), the Python formulas otherwise
+        cpp = torchlie_backend == "cpp" and has_cpp_kernels(GROUPS[GROUP_IDS.index(case_id)])
+        assert any(t.startswith("torchlie.") for t in targets) == cpp, sorted(targets)
     program = ep.module()
     for n in (7, 12):
         inputs = c.make(n)

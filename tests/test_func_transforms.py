@@ -5,13 +5,9 @@ import torch
 from torch import func
 
 import torchlie as tl
-from helpers import GROUPS, GROUP_IDS, name, sample_tangent
+from helpers import GROUPS, GROUP_IDS, point_dim, sample_tangent
 
 pytestmark = pytest.mark.both_backends
-
-
-def point_dim(g):
-    return g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0)
 
 
 def cases():

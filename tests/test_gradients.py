@@ -7,7 +7,7 @@ import torch
 from torch.autograd import gradcheck, gradgradcheck
 
 import torchlie as tl
-from helpers import each_group, name, sample_tangent, split, tangent_with_angle
+from helpers import each_group, has_scale, is_homogeneous, name, point_dim, sample_tangent, tangent_with_angle
 
 pytestmark = pytest.mark.both_backends
 
@@ -20,8 +20,8 @@ def edge_tangents(g):
     return torch.cat([tangent_with_angle(g, (1,), a, gen) for a in EDGE_ANGLES]).requires_grad_()
 
 
-def check(fn, x):
-    assert gradcheck(fn, (x,), check_forward_ad=True, check_backward_ad=True, atol=1e-7, rtol=1e-6)
+def check(fn, x, fast=False):
+    assert gradcheck(fn, (x,), check_forward_ad=True, check_backward_ad=True, atol=1e-7, rtol=1e-6, fast_mode=fast)
     assert gradgradcheck(fn, (x,), atol=1e-6, rtol=1e-5, fast_mode=True)
 
 
@@ -29,8 +29,11 @@ def check(fn, x):
 @each_group()
 def test_functions_of_tangents(g, fn):
     f = getattr(g, fn)
-    check(f, sample_tangent(g, (3,), "random", seed=1).requires_grad_())
-    check(f, edge_tangents(g))
+    # the time budget: the full Jacobian of a 7 × 7 Jacobian (Sim(3)) takes ~7 s a function in slow mode, so there
+    # fast mode (random projections v·J·u, forward and backward; tests/test_sim3.py checks its maths the same way)
+    fast = fn in JACS and g.DOF > 6
+    check(f, sample_tangent(g, (3,), "random", seed=1).requires_grad_(), fast)
+    check(f, edge_tangents(g), fast)
 
 
 @each_group()
@@ -61,7 +64,7 @@ def test_log_gradient_is_tangent_and_matches_jr_inverse(g):
         lhs = (G * (X.detach() @ g.hat(e))).sum((-1, -2))
         rhs = (u * (g.jac_right_inv(xi) @ e)).sum(-1)
         assert torch.allclose(lhs, rhs, atol=1e-12)
-    if name(g).startswith("se"):  # nothing flows into the constant bottom row
+    if is_homogeneous(g):  # nothing flows into the constant bottom row
         assert torch.equal(G[..., -1, :], torch.zeros_like(G[..., -1, :]))
 
 
@@ -72,7 +75,7 @@ def test_plain_compositions(g):
     for f in (g.inverse, g.adjoint):
         assert gradcheck(f, (X,), check_forward_ad=True)
     assert gradcheck(g.compose, (X, Y), check_forward_ad=True)
-    k = g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0)
+    k = point_dim(g)
     p = torch.randn(2, k, dtype=torch.float64, requires_grad=True)
     assert gradcheck(g.act, (X, p), check_forward_ad=True)
     d = sample_tangent(g, (2,), "random", seed=9).requires_grad_()
@@ -86,8 +89,9 @@ def test_project_gradient(g):
     X = g.exp(sample_tangent(g, (3,), "random", seed=10))
     M = (X + 0.05 * torch.randn_like(X)).requires_grad_()
     check(g.project, M)
-    # at a rotation itself (repeated singular values, where SVD's backward divides by zero)
-    if name(g) == "so3":
+    # at a rotation itself (repeated singular values, where SVD's backward divides by zero); and at a Sim(3) element,
+    # whose scale tr(RᵀB)/3 is read off that projection (SE(3)'s block is SO(3)'s case)
+    if name(g) == "so3" or has_scale(g):
         Xr = X.clone().requires_grad_()
         check(g.project, Xr)
 

@@ -6,7 +6,7 @@ import pytest
 import torch
 from torch.func import jacrev, vmap
 
-from helpers import GROUP_IDS, GROUPS, name
+from helpers import GROUP_IDS, GROUPS, name, point_dim
 
 pytestmark = pytest.mark.both_backends
 
@@ -21,7 +21,7 @@ def _sample(g, seed, batch=(BATCH,)):
 
 def _points(g, seed, batch=(BATCH,)):
     gen = torch.Generator().manual_seed(seed)
-    n = g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0)
+    n = point_dim(g)
     return torch.randn(*batch, n, generator=gen, dtype=torch.float64)
 
 

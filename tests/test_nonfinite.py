@@ -3,13 +3,14 @@ backends (conftest): a batch element with a NaN or ±Inf in the part of an input
 every output entry (False from ``check``) and NaN in every entry of the gradient with respect to that part; the
 other batch elements are untouched, bit for bit."""
 
+import functools
 import math
 
 import pytest
 import torch
 
 import torchlie as tl
-from helpers import GROUPS, name
+from helpers import GROUP_IDS, GROUPS, is_homogeneous, name, point_dim
 
 pytestmark = pytest.mark.both_backends
 
@@ -18,22 +19,22 @@ BATCH = 3
 BAD = 1  # the batch element that gets the non-finite entry
 
 
-def _is_rigid(g):
-    return name(g).startswith("se")
-
-
 def _read_mask(g, kind):
     """Bool mask of the entries a function reads, for one batch element of an argument of this kind."""
     if kind == "tangent":
         return torch.ones(g.DOF, dtype=torch.bool)
     if kind == "point":
-        return torch.ones(g.MATRIX_SHAPE[0] - (1 if _is_rigid(g) else 0), dtype=torch.bool)
+        return torch.ones(point_dim(g), dtype=torch.bool)
     if kind == "quaternion":
         return torch.ones(4, dtype=torch.bool)
+    if kind in ("euler", "xytheta"):
+        return torch.ones(3, dtype=torch.bool)
+    if kind == "pose7":
+        return torch.ones(7, dtype=torch.bool)
     if kind == "t":
         return torch.ones((), dtype=torch.bool)
     mask = torch.ones(g.MATRIX_SHAPE, dtype=torch.bool)
-    if _is_rigid(g) and kind in ("group", "matrix", "algebra"):
+    if is_homogeneous(g) and kind in ("group", "matrix", "algebra"):
         mask[-1] = False  # the last row of a homogeneous matrix is never read (check reads it)
     return mask
 
@@ -54,6 +55,8 @@ def _sample(g, kind, seed):
         return torch.randn(BATCH, _read_mask(g, "point").numel(), generator=gen, dtype=torch.float64)
     if kind == "quaternion":
         return torch.randn(BATCH, 4, generator=gen, dtype=torch.float64)
+    if kind in ("euler", "xytheta", "pose7"):
+        return torch.randn(BATCH, _read_mask(g, kind).numel(), generator=gen, dtype=torch.float64)
     if kind == "t":
         return torch.rand(BATCH, generator=gen, dtype=torch.float64)
     raise AssertionError(kind)
@@ -69,13 +72,24 @@ SIGNATURES = {
     "to_quaternion": ("group",), "from_quaternion": ("quaternion",),
     "compose_jacobians": ("group", "group"), "inverse_jacobian": ("group",), "act_jacobians": ("group", "point"),
     "minus_jacobians": ("group", "group"),
+    "quaternion_multiply": ("quaternion", "quaternion"), "quaternion_conjugate": ("quaternion",),
+    "quaternion_slerp": ("quaternion", "quaternion", "t"), "from_euler": ("euler",), "to_euler": ("group",),
+    "to_pose7": ("group",), "from_pose7": ("pose7",), "to_xytheta": ("group",), "from_xytheta": ("xytheta",),
 }
+# the functions with a non-tensor argument the rule does not depend on, called with one value of it
+CALLS = {
+    "from_euler": lambda g: functools.partial(g.from_euler, seq="xyz"),
+    "to_euler": lambda g: functools.partial(g.to_euler, seq="ZYX"),
+}
+# reductions over a batch dim mix the batch elements, so the rule is theirs: a NaN anywhere in the reduced dim
+# makes that mean NaN (tested with the means)
+REDUCTIONS = {"mean"}
 CASES = [(g, f) for g in GROUPS for f in SIGNATURES if f in g.__all__]
 
 
 def test_every_public_function_with_tensor_input_is_covered():
     for g in GROUPS:
-        missing = set(g.__all__) - set(SIGNATURES) - {"identity", "rand"}
+        missing = set(g.__all__) - set(SIGNATURES) - {"identity", "rand"} - REDUCTIONS
         assert not missing, f"{name(g)}: {missing} not in SIGNATURES"
 
 
@@ -95,7 +109,7 @@ def _evaluate(fn, args, differentiable):
 
 @pytest.mark.parametrize("g,fn_name", CASES, ids=[f"{name(g)}.{f}" for g, f in CASES])
 def test_non_finite_entry_poisons_its_batch_element_only(g, fn_name):
-    fn = getattr(g, fn_name)
+    fn = CALLS[fn_name](g) if fn_name in CALLS else getattr(g, fn_name)
     kinds = SIGNATURES[fn_name]
     clean = [_sample(g, kind, seed=10 + i) for i, kind in enumerate(kinds)]
     differentiable = fn_name != "check"
@@ -124,9 +138,12 @@ def test_non_finite_entry_poisons_its_batch_element_only(g, fn_name):
                     assert torch.equal(gr[good], ref[good]), f"{where}: gradient {j} of the other elements"
 
 
-@pytest.mark.parametrize("g", [tl.se2, tl.se3], ids=["se2", "se3"])
+HOMOGENEOUS = [(g, gid) for g, gid in zip(GROUPS, GROUP_IDS) if is_homogeneous(g)]
+
+
+@pytest.mark.parametrize("g", [g for g, _ in HOMOGENEOUS], ids=[gid for _, gid in HOMOGENEOUS])
 def test_unread_last_row_does_not_poison(g):
-    # SE(n) only: the SO(n) functions read every entry
+    # homogeneous matrices only: the SO(n) functions read every entry
     X = _sample(g, "group", seed=3)
     ref = g.log(X)
     X[BAD, -1, 0] = math.nan

@@ -1,4 +1,4 @@
-"""The object API (torchlie.SO2, SO3, SE2, SE3): every method is its functional counterpart exactly, errors
+"""The object API (torchlie.SO2, SO3, SE2, SE3, Sim3): every method is its functional counterpart exactly, errors
 name the call and both classes, batch behaviour follows tensors, and the classes are pytree nodes that
 torch.compile (static and one dynamic graph), vmap, jacrev/grad, torch.export, deepcopy and pickle accept."""
 
@@ -17,8 +17,8 @@ from helpers import sample_tangent
 
 pytestmark = pytest.mark.both_backends
 
-CLASSES = [tl.SO2, tl.SO3, tl.SE2, tl.SE3]
-IDS = ["SO2", "SO3", "SE2", "SE3"]
+CLASSES = [tl.SO2, tl.SO3, tl.SE2, tl.SE3, tl.Sim3]
+IDS = ["SO2", "SO3", "SE2", "SE3", "Sim3"]
 each_class = pytest.mark.parametrize("cls", CLASSES, ids=IDS)
 SE_CLASSES = pytest.mark.parametrize("cls", [tl.SE2, tl.SE3], ids=["SE2", "SE3"])
 
@@ -138,6 +138,26 @@ def test_rotation_translation_and_from_rt(cls):
     assert one.shape == (3, 1) and bool(one.check().all())
 
 
+def test_sim3_scale_rotation_and_translation():
+    # Sim3 is not an SE class: its rotation() is block/s (a new tensor, not a view), and there is no from_rt
+    X, M = sample(tl.Sim3, (4,))
+    s = X.scale()
+    assert s.shape == (4,)
+    torch.testing.assert_close(s, tl.sim3.log(M)[..., 6].exp(), atol=1e-14, rtol=0)
+    R = X.rotation()
+    assert type(R) is tl.SO3 and bool(R.check().all())
+    torch.testing.assert_close(s[..., None, None] * R.matrix, M[..., :3, :3], atol=1e-14, rtol=0)
+    torch.testing.assert_close(R.matrix, tl.so3.exp(tl.sim3.log(M)[..., 3:6]), atol=1e-13, rtol=0)
+    assert torch.equal(X.translation(), M[..., :3, 3]) and X.translation().data_ptr() == M[..., :3, 3].data_ptr()
+    assert not isinstance(X, tl._objects.SEBase) and not hasattr(tl.Sim3, "from_rt")
+    # SE(3) is the subgroup s = 1: an SE3 matrix is a Sim3 element (not the other way round, at s ≠ 1)
+    T = tl.se3.rand(3, dtype=torch.float64)
+    torch.testing.assert_close(tl.Sim3.from_matrix(T).scale(), torch.ones(3, dtype=torch.float64), atol=1e-15, rtol=0)
+    want = r"torchlie\.SE3\.from_matrix: matrix is not a SE3 element \(flat batch indices \[0, 1, 2, 3\]\)"
+    with pytest.raises(ValueError, match=want):
+        tl.SE3.from_matrix(M)
+
+
 @pytest.mark.parametrize("cls", [tl.SO2, tl.SO3], ids=["SO2", "SO3"])
 def test_rotation_of_a_rotation_is_itself_and_it_has_no_translation(cls):
     X, _ = sample(cls)
@@ -148,12 +168,12 @@ def test_rotation_of_a_rotation_is_itself_and_it_has_no_translation(cls):
 def test_rotation_classes_and_dims():
     assert tl.SE2.rotation_class is tl.SO2 and tl.SE3.rotation_class is tl.SO3
     dims = [(c.tangent_dim, c.point_dim, c.matrix_dim) for c in CLASSES]
-    assert dims == [(1, 2, 2), (3, 3, 3), (3, 2, 3), (6, 3, 4)]
-    assert [c.functional for c in CLASSES] == [tl.so2, tl.so3, tl.se2, tl.se3]
+    assert dims == [(1, 2, 2), (3, 3, 3), (3, 2, 3), (6, 3, 4), (7, 3, 4)]
+    assert [c.functional for c in CLASSES] == [tl.so2, tl.so3, tl.se2, tl.se3, tl.sim3]
 
 
 def test_a_new_group_class_is_its_module_and_dims():
-    class Rotation3(tl._objects.SOBase):  # as a Sim3 class will be: the module, the tangent and point dims
+    class Rotation3(tl._objects.SOBase):  # as a new group's class is (Sim3 too): the module, the tangent and point dims
         __slots__ = ()
         functional = tl.so3
         tangent_dim = 3
@@ -458,6 +478,9 @@ def _everything(cls):
         if issubclass(cls, tl._objects.SEBase):
             R = Z.rotation()
             out += [R, cls.from_rt(R, Z.translation())]
+        if hasattr(cls, "scale"):  # Sim3: rotation() divides the block by the scale
+            out.append(Z.rotation())
+            tensors += [Z.scale(), Z.translation()]
         if hasattr(cls, "to_quaternion"):
             q = Z.to_quaternion()
             out.append(cls.from_quaternion(q))

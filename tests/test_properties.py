@@ -4,7 +4,8 @@ import pytest
 import torch
 
 import torchlie as tl
-from helpers import ad_matrix, each_group, jac_right_reference, group_params, name, sample_tangent, split
+from helpers import (ad_matrix, block_scale, each_group, group_params, has_scale, is_homogeneous, jac_right_reference,
+                     point_dim, sample_tangent)
 
 pytestmark = pytest.mark.both_backends
 
@@ -102,9 +103,9 @@ def test_plus_minus_interpolate(g, shape, kind):
 @group_params(kinds=["random"])
 def test_act_matches_matrix_product(g, shape, kind):
     X = g.exp(sample_tangent(g, shape, kind, seed=12))
-    k = g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0)
+    k = point_dim(g)
     p = torch.randn(*shape, k, dtype=torch.float64)
-    if name(g).startswith("se"):
+    if is_homogeneous(g):
         ph = torch.cat([p, torch.ones_like(p[..., :1])], -1)
         ok(g.act(X, p), (X @ ph[..., None])[..., :k, 0])
     else:
@@ -115,7 +116,11 @@ def test_act_matches_matrix_product(g, shape, kind):
 def test_hat_vee(g):
     xi = torch.randn(7, g.DOF, dtype=torch.float64)
     M = g.hat(xi)
-    ok(g.vee(M), xi, 0)
+    if has_scale(g):  # σ = trace/3 of the block σ·I + φ^: (σ + σ + σ)/3 rounds to within an ulp of σ
+        ok(g.vee(M)[..., :-1], xi[..., :-1], 0)
+        assert ((g.vee(M) - xi)[..., -1].abs() <= torch.finfo(xi.dtype).eps * xi[..., -1].abs()).all()
+    else:
+        ok(g.vee(M), xi, 0)
     ok(torch.linalg.matrix_exp(M), g.exp(xi))
 
 
@@ -124,7 +129,7 @@ def test_broadcasting(g):
     X = g.rand(4, 1, dtype=torch.float64)
     Y = g.rand(3, dtype=torch.float64)
     assert g.compose(X, Y).shape == (4, 3, *g.MATRIX_SHAPE)
-    k = g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0)
+    k = point_dim(g)
     assert g.act(X, torch.randn(3, k, dtype=torch.float64)).shape == (4, 3, k)
     assert g.act(g.identity(dtype=torch.float64), torch.randn(6, 2, k, dtype=torch.float64)).shape == (6, 2, k)
 
@@ -173,15 +178,15 @@ def test_project(g):
     # nearest: no other element among small perturbations of P is closer
     for _ in range(5):
         Q = g.plus(P, 1e-3 * torch.randn(50, g.DOF, dtype=torch.float64))
-        d_p = (P - noisy)[..., : g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0), :].pow(2).sum((-1, -2))
-        d_q = (Q - noisy)[..., : g.MATRIX_SHAPE[0] - (1 if name(g).startswith("se") else 0), :].pow(2).sum((-1, -2))
+        d_p = (P - noisy)[..., : point_dim(g), :].pow(2).sum((-1, -2))
+        d_q = (Q - noisy)[..., : point_dim(g), :].pow(2).sum((-1, -2))
         assert (d_p <= d_q + 1e-15).all()
 
 
 @each_group()
 def test_project_fixes_reflections(g):
     X = g.rand(10, dtype=torch.float64)
-    k = 2 if name(g) in ("so2", "se2") else 3
+    k = point_dim(g)
     F = X.clone()
     scale = torch.tensor([-0.5, 2.0, 3.0][:k], dtype=torch.float64)
     F[..., :k, :k] = F[..., :k, :k] * scale  # det < 0: the SVD's U·Vᵀ is a reflection
@@ -198,11 +203,13 @@ def test_check(g):
     X = g.rand(4, dtype=torch.float64)
     assert g.check(X).all()
     Y = X.clone()
-    Y[0, 0, 0] += 1e-3
-    Y[1, 0, 1] += 1e-3
+    # check's tolerance is on R = block/s (scale-free): an entry off by 1e-3 of the scale (s = 1 but for Sim(3))
+    s = block_scale(g, X) if has_scale(g) else torch.ones(4, dtype=torch.float64)
+    Y[0, 0, 0] += 1e-3 * s[0]
+    Y[1, 0, 1] += 1e-3 * s[1]
     assert g.check(Y).tolist() == [False, False, True, True]
     assert g.check(Y, atol=1e-2).all()
-    if name(g).startswith("se"):
+    if is_homogeneous(g):
         Z = X.clone()
         Z[2, -1, 0] = 0.5
         assert not g.check(Z)[2]
