@@ -23,7 +23,7 @@ from . import _common as _c
 from . import _group, so3
 from ._common import Coefficients, Tensor, mv, skew3, skew3_dual
 
-__all__ = list(_group.FUNCTIONS) + ["to_pose7", "from_pose7"]
+__all__ = list(_group.FUNCTIONS) + ["to_pose7", "from_pose7", "mean"]
 
 
 def _split(xi: Tensor):
@@ -177,3 +177,6 @@ def from_pose7(x: Tensor, order: str = "wxyz") -> Tensor:
     _c.check_shape("se3.from_pose7", x, (7,), "x")
     u = _c.poison(_c.upcast(x), 1)
     return _c.cast(_c.homogeneous(so3.from_quaternion(u[..., 3:], order=order), u[..., :3]), x.dtype)
+
+
+from ._mean import se3_mean as mean  # noqa: E402

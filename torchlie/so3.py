@@ -24,6 +24,7 @@ from ._common import Coefficients, Tensor, mv, skew3, skew3_dual
 
 __all__ = list(_group.FUNCTIONS) + [
     "to_quaternion", "from_quaternion", "quaternion_multiply", "quaternion_conjugate", "quaternion_slerp",
+    "from_euler", "to_euler", "mean",
 ]
 
 
@@ -294,5 +295,7 @@ def from_quaternion(q: Tensor, order: str = "wxyz") -> Tensor:
     return R.to(q.dtype)
 
 
-# formats of rotations, in their own modules
+# formats and statistics of rotations, in their own modules
+from ._euler import from_euler, to_euler  # noqa: E402
+from ._mean import so3_mean as mean  # noqa: E402
 from ._quaternion import quaternion_conjugate, quaternion_multiply, quaternion_slerp  # noqa: E402
