@@ -1,4 +1,4 @@
-// Generated from torchlie/_common.py (THRESHOLDS, _TAYLOR), torchlie/sim3.py (_THRESHOLDS, _W_SERIES) and
+// Generated from torchlie/_common.py (THRESHOLDS, _TAYLOR), torchlie/sim3.py (_W_SERIES) and
 // the group table (torchlie/_group.py) by
 //   python -c "import torchlie._cpp as c; c.write_constants()"
 // Do not edit: tests/test_cpp.py checks that this file is current.
@@ -34,7 +34,7 @@ struct Threshold<double> {
 template <typename T>
 struct Sim3Threshold;
 
-// torch.float32, Sim(3)'s W (torchlie/sim3.py _THRESHOLDS): the double series below ζ = σ² + θ² = small (a and a':
+// torch.float32, Sim(3)'s W (torchlie/_common.py THRESHOLDS sim3_*): the double series below ζ = σ² + θ² = small (a and a':
 // below σ² = small), with the terms θ²ⁿσᵐ of weight 2n + m ≤ 12
 template <>
 struct Sim3Threshold<float> {
@@ -42,7 +42,7 @@ struct Sim3Threshold<float> {
   static constexpr int weight = 12;
 };
 
-// torch.float64, Sim(3)'s W (torchlie/sim3.py _THRESHOLDS): the double series below ζ = σ² + θ² = small (a and a':
+// torch.float64, Sim(3)'s W (torchlie/_common.py THRESHOLDS sim3_*): the double series below ζ = σ² + θ² = small (a and a':
 // below σ² = small), with the terms θ²ⁿσᵐ of weight 2n + m ≤ 20
 template <>
 struct Sim3Threshold<double> {

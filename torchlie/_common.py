@@ -34,10 +34,18 @@ Tensor = torch.Tensor
 #            cos θ < pi_cos (θ > 2π/3), where the skew-part formula (docs/theory.md eq. 10) loses accuracy.
 # check_atol: default tolerance of ``check``, by the dtype of the input (float16/bfloat16 are computed in
 #            float32, but their own rounding, ~1e-3 and ~1e-2, sets what counts as a group element).
+# sim3_small, sim3_weight: Sim(3)'s W coefficients use their double series in σ and θ² below
+#            ζ = σ² + θ² = sim3_small (for a and a': σ²), keeping the terms θ²ⁿσᵐ with 2n + m ≤ sim3_weight;
+#            the terms left out sum to at most 6e-20 (float64) and 8e-11 (float32) there (torchlie/sim3.py).
+# euler_lock_ulps: so3.to_euler takes the gimbal-lock branch within this many ulp of 1 (in radians) of
+#            the lock: above the rounding noise of an exact lock, small enough that from_euler(to_euler(R))
+#            = R to rounding at every angle (torchlie/_euler.py).
 # --------------------------------------------------------------------------------------------------
 THRESHOLDS: Dict[torch.dtype, Dict[str, float]] = {
-    torch.float32: dict(small=1.0, terms=7, pi_cos=-0.5, check_atol=1e-4),
-    torch.float64: dict(small=1.0, terms=11, pi_cos=-0.5, check_atol=1e-9),
+    torch.float32: dict(small=1.0, terms=7, pi_cos=-0.5, check_atol=1e-4, sim3_small=1.0, sim3_weight=12,
+                        euler_lock_ulps=128),
+    torch.float64: dict(small=1.0, terms=11, pi_cos=-0.5, check_atol=1e-9, sim3_small=1.0, sim3_weight=20,
+                        euler_lock_ulps=128),
     torch.float16: dict(check_atol=1e-2),
     torch.bfloat16: dict(check_atol=5e-2),
 }

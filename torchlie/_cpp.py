@@ -137,7 +137,7 @@ def _sim3_series(key: str, table, indent: str):
 def constants_header() -> str:
     """The text of ``csrc/constants.h`` (tests/test_cpp.py checks the file is current)."""
     out = [
-        "// Generated from torchlie/_common.py (THRESHOLDS, _TAYLOR), torchlie/sim3.py (_THRESHOLDS, _W_SERIES) and",
+        "// Generated from torchlie/_common.py (THRESHOLDS, _TAYLOR), torchlie/sim3.py (_W_SERIES) and",
         "// the group table (torchlie/_group.py) by",
         "//   python -c \"import torchlie._cpp as c; c.write_constants()\"",
         "// Do not edit: tests/test_cpp.py checks that this file is current.",
@@ -172,11 +172,11 @@ def constants_header() -> str:
     out += ["", "template <typename T>", "struct Sim3Threshold;"]
     weights = {}
     for dtype, ctype in ((torch.float32, "float"), (torch.float64, "double")):
-        t = sim3._THRESHOLDS[dtype]
+        t = {key: _c.THRESHOLDS[dtype]["sim3_" + key] for key in ("small", "weight")}
         weights[ctype] = int(t["weight"])
         out += [
             "",
-            f"// {dtype}, Sim(3)'s W (torchlie/sim3.py _THRESHOLDS): the double series below ζ = σ² + θ² = small (a and a':",
+            f"// {dtype}, Sim(3)'s W (torchlie/_common.py THRESHOLDS sim3_*): the double series below ζ = σ² + θ² = small (a and a':",
             f"// below σ² = small), with the terms θ²ⁿσᵐ of weight 2n + m ≤ {weights[ctype]}",
             "template <>",
             f"struct Sim3Threshold<{ctype}> {{",

@@ -55,9 +55,9 @@ def _lock_tolerance(dtype: torch.dtype) -> float:
     128 ulp of 1: above the rounding noise of an exact lock (the Shepperd quaternion and the angle have errors of
     a few ulp), and small enough that setting the third angle to zero moves R by at most ~2·tolerance (6e-14 in
     float64), so from_euler(to_euler(R)) = R to rounding at every angle. scipy uses 1e-7, at the cost of up to
-    ~1e-7 in that round trip.
+    ~1e-7 in that round trip. (``euler_lock_ulps`` of the one threshold table, ``_common.THRESHOLDS``.)
     """
-    return 128.0 * torch.finfo(dtype).eps
+    return _c.threshold(dtype, "euler_lock_ulps") * torch.finfo(dtype).eps
 
 
 def _elementary(axis: int, cos: Tensor, sin: Tensor) -> Tensor:

@@ -69,13 +69,9 @@ def _mark(J: Tensor, marker: Tensor) -> Tensor:
 #     b_σ = (E·((1 + σ)·A − cos θ) − 2σ·b)/ζ,   c_σ = (E·((1 + σ)·B − A) + a' − 2σ·c)/ζ,
 # with A' = dA/dθ², B' = dB/dθ², and their series are the term-by-term derivatives of the ones above.
 # --------------------------------------------------------------------------------------------------
-# small: ζ = σ² + θ² (for a and a', σ²) below which the series is used; weight: the series keep the terms θ²ⁿσᵐ
-# with 2n + m ≤ weight. The terms left out sum to at most 6e-20 (float64) and 8e-11 (float32) where each series is
-# used, for every one of the eight functions. (Sim(3)'s rows of _common.THRESHOLDS, kept beside their series.)
-_THRESHOLDS: Dict[torch.dtype, Dict[str, float]] = {
-    torch.float32: dict(small=1.0, weight=12),
-    torch.float64: dict(small=1.0, weight=20),
-}
+# The switch and the truncation are _common.THRESHOLDS' sim3_small and sim3_weight: the series are used below
+# ζ = σ² + θ² = sim3_small (for a and a': σ²) and keep the terms θ²ⁿσᵐ with 2n + m ≤ sim3_weight; the terms left
+# out sum to at most 6e-20 (float64) and 8e-11 (float32) where each series is used, for all eight functions.
 _W_KEYS = ("a", "b", "c", "da", "b_s", "c_s", "b_sigma", "c_sigma")
 
 
@@ -102,13 +98,12 @@ _W_SERIES: Dict[int, Tuple[Tuple[Tuple[float, ...], ...], ...]] = {
         )
         for key in _W_KEYS
     )
-    for weight in sorted({int(t["weight"]) for t in _THRESHOLDS.values()})
+    for weight in sorted({int(t["sim3_weight"]) for t in _c.THRESHOLDS.values() if "sim3_weight" in t})
 }
 
 
-@_c.constant_result
 def _threshold(dtype: torch.dtype, key: str) -> float:
-    return _THRESHOLDS[dtype][key]
+    return _c.threshold(dtype, "sim3_" + key)
 
 
 @_c.constant_result
