@@ -30,8 +30,8 @@ def test_export_with_dynamic_batch(case_id, torchlie_backend):
     batch = torch.export.Dim("batch")
     ep = torch.export.export(_Module(c.fn), args, dynamic_shapes=(tuple({0: batch} for _ in args),))
     targets = {str(node.target) for node in ep.graph.nodes if node.op == "call_function"}
-    if case_id in GROUP_IDS:  # exp and log are the C++ ops under the C++ backend (for a group with kernels: not
-        # Sim(3) yet), the Python formulas otherwise
+    if case_id in GROUP_IDS:  # exp and log are the C++ ops under the C++ backend (for a group with kernels), the
+        # Python formulas otherwise
         cpp = torchlie_backend == "cpp" and has_cpp_kernels(GROUPS[GROUP_IDS.index(case_id)])
         assert any(t.startswith("torchlie.") for t in targets) == cpp, sorted(targets)
     program = ep.module()
