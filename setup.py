@@ -18,7 +18,9 @@ setup(
     extras_require={
         "kinematics": ["pytorch-kinematics>=0.10"],
         "examples": ["pytorch-kinematics>=0.10", "pybullet", "matplotlib", "tqdm"],
-        "test": ["pytest>=7", "scipy>=1.8", "numpy", "pytorch-kinematics>=0.10", "pybullet", "matplotlib", "tqdm"],
+        # pytest-xdist: the suite runs on two worker processes (README: -n 2)
+        "test": ["pytest>=7", "pytest-xdist>=3", "scipy>=1.8", "numpy", "pytorch-kinematics>=0.10", "pybullet",
+                 "matplotlib", "tqdm"],
     },
     license="MIT",
 )

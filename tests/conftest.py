@@ -2,11 +2,23 @@
 pytest.mark.both_backends``, a class or a function) is parametrised over ``torchlie_backend`` = "cpp"
 (skipped where the extension is not available) and "python", as the first part of its id
 (``test_x[cpp-so3]``, ``test_x[python-so3]``; tests/mutation_check.py selects them with ``-k``). Every other
-test runs once, under the default backend."""
+test runs once, under the default backend.
+
+Under pytest-xdist (README: ``-n 2``) each worker process and every subprocess it starts uses one thread: two
+processes of two threads each on two cores thrash (the rotation-regression example took 10× longer)."""
+
+import os
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ["OMP_NUM_THREADS"] = "1"  # before torch starts its thread pool; inherited by subprocesses
 
 import pytest
+import torch
 
 import torchlie as tl
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    torch.set_num_threads(1)
 
 BACKENDS = ["cpp", "python"]
 
