@@ -93,6 +93,21 @@ def _options(fn: str, method: str, iterations) -> None:
         raise ValueError(f"torchlie.{fn}: iterations must be an int ≥ 0, got {iterations!r}")
 
 
+def _mean(g, X_in: Tensor, arg: str, weights, dim, method: str, iterations) -> Tensor:
+    """Both means: the chordal one is the group's projection of the weighted sum (for SE(3) the rigid
+    projection: the rotation block's nearest rotation, the averaged translation, and the rule for non-finite
+    input over the top rows: a non-finite translation makes the rotation NaN too), then the Karcher steps."""
+    fn = f"{g.name}.mean"
+    _options(fn, method, iterations)
+    X = g._prep(fn, X_in, arg)
+    d = _batch_dim(fn, X, dim)
+    w = _weights(fn, weights, X, d)
+    M = g.project(_average(X, w, d))
+    if method == "geodesic":
+        M = _karcher(g, M, X, w, d, iterations)
+    return _c.cast(M, X_in.dtype)
+
+
 def so3_mean(R: Tensor, weights: Optional[Tensor] = None, dim: int = 0, method: str = "chordal",
              iterations: int = 10) -> Tensor:
     """``(..., 3, 3) -> (...)`` with batch dim ``dim`` removed: the weighted mean of the rotations along ``dim``.
@@ -122,16 +137,7 @@ def so3_mean(R: Tensor, weights: Optional[Tensor] = None, dim: int = 0, method: 
     gives NaN. Errors: ValueError for an unknown method, a bad ``dim`` or ``iterations``, or weights that do not
     broadcast; TypeError for a non-tensor or non-float R.
     """
-    fn = "so3.mean"
-    g = GROUPS["so3"]
-    _options(fn, method, iterations)
-    X = g._prep(fn, R, "R")
-    d = _batch_dim(fn, X, dim)
-    w = _weights(fn, weights, X, d)
-    M = g.project(_average(X, w, d))
-    if method == "geodesic":
-        M = _karcher(g, M, X, w, d, iterations)
-    return _c.cast(M, R.dtype)
+    return _mean(GROUPS["so3"], R, "R", weights, dim, method, iterations)
 
 
 def se3_mean(T: Tensor, weights: Optional[Tensor] = None, dim: int = 0, method: str = "chordal",
@@ -156,18 +162,7 @@ def se3_mean(T: Tensor, weights: Optional[Tensor] = None, dim: int = 0, method: 
     Only the top rows of T are read (the bottom row [0, 0, 0, 1] is not). Non-finite input and errors as in
     :func:`torchlie.so3.mean`.
     """
-    fn = "se3.mean"
-    g = GROUPS["se3"]
-    _options(fn, method, iterations)
-    X = g._prep(fn, T, "T")
-    d = _batch_dim(fn, X, dim)
-    w = _weights(fn, weights, X, d)
-    # (..., 3, 4): Σ w_i·[R_i, t_i]; poisoned, so that a non-finite translation also makes the rotation NaN
-    top = _c.poison(_average(_c.rigid_top(X), w, d), 2)
-    M = _c.homogeneous(GROUPS["so3"].project(top[..., :3, :3]), top[..., :3, 3])
-    if method == "geodesic":
-        M = _karcher(g, M, X, w, d, iterations)
-    return _c.cast(M, T.dtype)
+    return _mean(GROUPS["se3"], T, "T", weights, dim, method, iterations)
 
 
 # named as the group modules re-export them (so3.mean, se3.mean), as the groups' own functions are
