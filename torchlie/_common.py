@@ -549,19 +549,30 @@ def geodesic(fn: str, plus, minus, X1: Tensor, X2: Tensor, t) -> Tensor:
     a batch ``(N,)`` gives one point per element; ``(T, 1, …, 1)`` gives T points on each geodesic (a path),
     so a ``(N, 1)`` t against a batch ``(N,)`` gives N × N points. Shapes that do not broadcast: ValueError.
     """
+    check_interpolation_t(fn, t, X1, "the group elements")
+    d = minus(X2, X1)
+    return plus(X1, interpolation_t(fn, t, d, d.shape[:-1])[..., None] * d)
+
+
+def check_interpolation_t(fn: str, t, like: Tensor, what: str) -> None:
+    """``t`` of an interpolation (``interpolate``, ``quaternion_slerp``): a float or a real tensor on ``like``'s
+    device (``what``: the inputs, as the error names them); TypeError or ValueError, naming ``fn``."""
     if isinstance(t, torch.Tensor):
-        if t.device != X1.device:
-            raise ValueError(f"torchlie.{fn}: t is on {t.device}, the group elements on {X1.device}")
+        if t.device != like.device:
+            raise ValueError(f"torchlie.{fn}: t is on {t.device}, {what} on {like.device}")
         if not (t.is_floating_point() or t.dtype in (torch.int8, torch.int16, torch.int32, torch.int64, torch.uint8)):
             raise TypeError(f"torchlie.{fn}: t must be real, got {t.dtype}")
     elif not isinstance(t, (int, float)) or isinstance(t, bool):
         raise TypeError(f"torchlie.{fn}: t must be a float or a tensor, got {type(t).__name__}")
-    d = minus(X2, X1)
-    t = torch.as_tensor(t, dtype=d.dtype, device=d.device)
-    batch = d.shape[:-1]
+
+
+def interpolation_t(fn: str, t, like: Tensor, batch: torch.Size) -> Tensor:
+    """A checked ``t`` (:func:`check_interpolation_t`) as a tensor of ``like``'s dtype and device; ValueError unless
+    it broadcasts with ``batch``."""
+    t = torch.as_tensor(t, dtype=like.dtype, device=like.device)
     if t.shape != batch:
         broadcast_batch(fn, batch, t.shape)
-    return plus(X1, t[..., None] * d)
+    return t
 
 
 def check_pair(fn: str, x: Tensor, y: Tensor, x_event_dims: int, y_event_dims: int) -> None:

@@ -85,21 +85,6 @@ def quaternion_conjugate(q: Tensor, order: str = "wxyz") -> Tensor:
     return _c.cast(from_wxyz(_c.mark_output(_conjugate(x), 1), order), q.dtype)
 
 
-def _t_tensor(fn: str, t, like: Tensor, batch: torch.Size) -> Tensor:
-    """``t`` (a float or a real tensor broadcasting with ``batch``, as ``interpolate``'s) as a tensor like ``like``."""
-    if isinstance(t, torch.Tensor):
-        if t.device != like.device:
-            raise ValueError(f"torchlie.{fn}: t is on {t.device}, the quaternions on {like.device}")
-        if not (t.is_floating_point() or t.dtype in (torch.int8, torch.int16, torch.int32, torch.int64, torch.uint8)):
-            raise TypeError(f"torchlie.{fn}: t must be real, got {t.dtype}")
-    elif not isinstance(t, (int, float)) or isinstance(t, bool):
-        raise TypeError(f"torchlie.{fn}: t must be a float or a tensor, got {type(t).__name__}")
-    t = torch.as_tensor(t, dtype=like.dtype, device=like.device)
-    if t.shape != batch:
-        _c.broadcast_batch(fn, batch, t.shape)
-    return t
-
-
 def _unit(x: Tensor) -> Tensor:
     # as from_quaternion: a zero quaternion stays 0 instead of 0/0
     return x / torch.linalg.vector_norm(x, dim=-1, keepdim=True).clamp_min(torch.finfo(x.dtype).tiny)
@@ -122,7 +107,9 @@ def quaternion_slerp(q1: Tensor, q2: Tensor, t, order: str = "wxyz") -> Tensor:
     """
     fn = "so3.quaternion_slerp"
     a, b = _pair(fn, q1, q2, order)
-    tt = _t_tensor(fn, t, a, _c.broadcast_batch(fn, a.shape[:-1], b.shape[:-1]))
+    batch = _c.broadcast_batch(fn, a.shape[:-1], b.shape[:-1])
+    _c.check_interpolation_t(fn, t, a, "the quaternions")
+    tt = _c.interpolation_t(fn, t, a, batch)
     # the rule for non-finite input: one marker for the three inputs, multiplied into each of them
     m = 1.0 + _c.nonfinite(a, 1) + _c.nonfinite(b, 1) + (tt * 0.0)[..., None]
     a, b, tt = _unit(a * m), _unit(b * m), tt * m[..., 0]
