@@ -38,12 +38,6 @@ def _loss(g):
 
 @each_group()
 def test_fullgraph_forward_and_backward_match_eager(g):
-    if name(g) == "sim3":
-        # the time budget (~25 s + ~12 s under "cpp"): Sim(3)'s exp and log, forward and closed-form backward, go
-        # through aot_eager in test_fullgraph_dynamic_shapes_one_graph_forward_and_backward[sim3] (at a symbolic
-        # batch, both backends), and every function through Dynamo in test_every_public_function_*[python-sim3];
-        # what this test adds, AOT's backward of the plain-op functions, is the same code for every group
-        pytest.skip("Sim(3): its maps go through aot_eager in the dynamic-shapes test (the time budget)")
     xi = sample_tangent(g, (4,), "random", seed=0).requires_grad_()
     X0 = g.exp(sample_tangent(g, (4,), "near_pi", seed=1))
     loss = _loss(g)
