@@ -6,6 +6,8 @@
 
 #include <c10/macros/Macros.h>
 
+#include <cstdint>
+
 namespace torchlie {
 
 // the real type of a scalar or of a SIMD pack (simd.h specialises it for its packs)
@@ -66,6 +68,99 @@ struct Sim3Threshold<double> {
 #define TORCHLIE_SCHEMA_log_backward "(Tensor grad, Tensor X, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_exp_backward_vjp "(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_log_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X, Tensor xi) -> (Tensor, Tensor, Tensor)"
+
+// The trailing shape of an op's input or output (rank ≤ 3; rank 0: one entry per batch element)
+struct Trailing {
+  int rank;
+  int64_t d[3];
+};
+
+// The element ops (torchlie/_elementwise.py) by their number of inputs: X(name, Name, ...) for each;
+// csrc/rotation.h has the kernels <Name>Op and <Name>BackwardOp
+#define TORCHLIE_ELEMENT_OPS1(X, ...) \
+  X(so3_project, So3Project, __VA_ARGS__) \
+  X(so3_from_quaternion, So3FromQuaternion, __VA_ARGS__) \
+  X(so3_from_sixd, So3FromSixd, __VA_ARGS__) \
+  X(so3_from_symmetric, So3FromSymmetric, __VA_ARGS__) \
+  X(so3_angle, So3Angle, __VA_ARGS__)
+
+#define TORCHLIE_ELEMENT_OPS2(X, ...) \
+  X(so3_relative_angle, So3RelativeAngle, __VA_ARGS__) \
+  X(so3_chordal, So3Chordal, __VA_ARGS__)
+
+// Their trailing shapes: the inputs' and the output's, of the op and of its backward (the gradient first)
+struct So3ProjectShapes {
+  static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing backward_out = {2, {3, 3, 0}};
+};
+struct So3FromQuaternionShapes {
+  static constexpr Trailing in[1] = {{1, {4, 0, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {4, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {4, 0, 0}};
+};
+struct So3FromSixdShapes {
+  static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {6, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {6, 0, 0}};
+};
+struct So3FromSymmetricShapes {
+  static constexpr Trailing in[1] = {{1, {10, 0, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {10, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {10, 0, 0}};
+};
+struct So3AngleShapes {
+  static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
+  static constexpr Trailing out = {0, {0, 0, 0}};
+  static constexpr Trailing backward_in[2] = {{0, {0, 0, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing backward_out = {2, {3, 3, 0}};
+};
+struct So3RelativeAngleShapes {
+  static constexpr Trailing in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing out = {0, {0, 0, 0}};
+  static constexpr Trailing backward_in[3] = {{0, {0, 0, 0}}, {2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing backward_out = {3, {2, 3, 3}};
+};
+struct So3ChordalShapes {
+  static constexpr Trailing in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing out = {0, {0, 0, 0}};
+  static constexpr Trailing backward_in[3] = {{0, {0, 0, 0}}, {2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing backward_out = {3, {2, 3, 3}};
+};
+
+// The losses among them (two inputs, one value per element), which also have <name>_reduce
+#define TORCHLIE_LOSS_OPS(X, ...) \
+  X(so3_relative_angle, So3RelativeAngle, __VA_ARGS__) \
+  X(so3_chordal, So3Chordal, __VA_ARGS__)
+
+// Their schemas: the op's, its backward's and that one's vjp (and a loss's reduction)
+#define TORCHLIE_SCHEMA_so3_project "(Tensor M) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_project_backward "(Tensor grad, Tensor M) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_project_backward_vjp "(Tensor grad_out, Tensor grad, Tensor M) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_from_quaternion "(Tensor q) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_from_quaternion_backward "(Tensor grad, Tensor q) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_from_quaternion_backward_vjp "(Tensor grad_out, Tensor grad, Tensor q) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_from_sixd "(Tensor x) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_from_sixd_backward "(Tensor grad, Tensor x) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_from_sixd_backward_vjp "(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_from_symmetric "(Tensor x) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_from_symmetric_backward "(Tensor grad, Tensor x) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_from_symmetric_backward_vjp "(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_angle "(Tensor R) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_angle_backward "(Tensor grad, Tensor R) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_angle_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_relative_angle "(Tensor R1, Tensor R2) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_relative_angle_backward "(Tensor grad, Tensor R1, Tensor R2) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_relative_angle_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R1, Tensor R2) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_relative_angle_reduce "(Tensor R1, Tensor R2, bool mean) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_chordal "(Tensor R1, Tensor R2) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_chordal_backward "(Tensor grad, Tensor R1, Tensor R2) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_chordal_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R1, Tensor R2) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_chordal_reduce "(Tensor R1, Tensor R2, bool mean) -> Tensor"
 
 // Horner form of the Taylor series of A(s), in the precision of T
 template <typename T>

@@ -7,6 +7,7 @@
 
 #include "launch.h"
 #include "lie.h"
+#include "rotation.h"
 
 namespace torchlie {
 namespace {

@@ -8,18 +8,24 @@ namespace torchlie {
 at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_list<at::Tensor> inputs,
                   Kernel kernel) {
   // trailing shape of each input and of the output: a tangent (dof) or a matrix (n, n)
-  const int64_t tangent[1] = {dof}, matrix[2] = {n, n};
-  const at::IntArrayRef T(tangent), M(matrix);
-  at::IntArrayRef trailing[3];
-  at::IntArrayRef out_trailing;
-  size_t count = 0;
+  const Trailing T{1, {dof, 0, 0}}, M{2, {n, n, 0}};
   switch (kind) {
-    case Kind::Exp: trailing[0] = T; out_trailing = M; count = 1; break;
-    case Kind::Log: trailing[0] = M; out_trailing = T; count = 1; break;
-    case Kind::ExpBackward: trailing[0] = M; trailing[1] = T; out_trailing = T; count = 2; break;
-    case Kind::LogBackward: trailing[0] = T; trailing[1] = M; trailing[2] = T; out_trailing = M; count = 3; break;
+    case Kind::Exp: { const Trailing in[1] = {T}; return launch_shapes(name, inputs, in, M, kernel); }
+    case Kind::Log: { const Trailing in[1] = {M}; return launch_shapes(name, inputs, in, T, kernel); }
+    case Kind::ExpBackward: { const Trailing in[2] = {M, T}; return launch_shapes(name, inputs, in, T, kernel); }
+    case Kind::LogBackward: break;
   }
-  TORCH_CHECK(inputs.size() == count, "torchlie::", name, ": expected ", count, " inputs");
+  const Trailing in[3] = {T, M, T};
+  return launch_shapes(name, inputs, in, M, kernel);
+}
+
+at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inputs, const Trailing* in,
+                         Trailing out_shape_, Kernel kernel) {
+  const size_t count = inputs.size();
+  TORCH_CHECK(count >= 1 && count <= 3, "torchlie::", name, ": expected 1 to 3 inputs");
+  at::IntArrayRef trailing[3];
+  for (size_t j = 0; j < count; ++j) trailing[j] = at::IntArrayRef(in[j].d, in[j].rank);
+  const at::IntArrayRef out_trailing(out_shape_.d, out_shape_.rank);
   const at::Tensor* ins = inputs.begin();
   const at::Tensor& first = ins[0];
   const auto dtype = first.scalar_type();

@@ -28,6 +28,11 @@ enum class Kind { Exp, Log, ExpBackward, LogBackward };
 at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_list<at::Tensor> inputs,
                   Kernel kernel);
 
+// The same for any op: input j has trailing shape in[j] and the batch shape of input 0; the output has
+// trailing shape out (the element ops of rotation.h, with their shapes from csrc/constants.h)
+at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inputs, const Trailing* in,
+                         Trailing out, Kernel kernel);
+
 // m.impl of the four ops of a group, for one device; KERNEL is the device's kernel template
 #define TORCHLIE_IMPL_GROUP(grp, Grp, DOF, N, READ, m, KERNEL)                                               \
   m.impl(#grp "_exp", [](const at::Tensor& x) {                                                              \
@@ -52,7 +57,37 @@ C10_HOST_DEVICE inline const T* element(const Arg& a, int64_t i, T* buf) {
   return buf;
 }
 
-// the ops of every group (csrc/constants.h: TORCHLIE_GROUPS), for one device
-#define TORCHLIE_IMPL_ALL(m, KERNEL) TORCHLIE_GROUPS(TORCHLIE_IMPL_GROUP, m, KERNEL)
+// m.impl of an element op and its backward (csrc/rotation.h), with one or two inputs, for one device
+#define TORCHLIE_IMPL_ELEMENT1(op, Name, m, KERNEL)                                                         \
+  m.impl(#op, [](const at::Tensor& a) {                                                                  \
+    return launch_shapes(#op, {a}, Name##Shapes::in, Name##Shapes::out, &KERNEL<Name##Op>);                    \
+  });                                                                                                    \
+  m.impl(#op "_backward", [](const at::Tensor& g, const at::Tensor& a) {                                 \
+    return launch_shapes(#op "_backward", {g, a}, Name##Shapes::backward_in, Name##Shapes::backward_out,     \
+                         &KERNEL<Name##BackwardOp>);                                                       \
+  });
+#define TORCHLIE_IMPL_ELEMENT2(op, Name, m, KERNEL)                                                         \
+  m.impl(#op, [](const at::Tensor& a, const at::Tensor& b) {                                             \
+    return launch_shapes(#op, {a, b}, Name##Shapes::in, Name##Shapes::out, &KERNEL<Name##Op>);                 \
+  });                                                                                                    \
+  m.impl(#op "_backward", [](const at::Tensor& g, const at::Tensor& a, const at::Tensor& b) {            \
+    return launch_shapes(#op "_backward", {g, a, b}, Name##Shapes::backward_in, Name##Shapes::backward_out,  \
+                         &KERNEL<Name##BackwardOp>);                                                       \
+  });
+
+// m.impl of a loss's reduction: the element op, then its mean or sum
+#define TORCHLIE_IMPL_LOSS(op, Name, m, KERNEL)                                                           \
+  m.impl(#op "_reduce", [](const at::Tensor& a, const at::Tensor& b, bool mean) {                        \
+    const at::Tensor per = launch_shapes(#op "_reduce", {a, b}, Name##Shapes::in, Name##Shapes::out,     \
+                                         &KERNEL<Name##Op>);                                             \
+    return mean ? per.mean() : per.sum();                                                                \
+  });
+
+// the ops of every group (csrc/constants.h: TORCHLIE_GROUPS) and every element op, for one device
+#define TORCHLIE_IMPL_ALL(m, KERNEL)                     \
+  TORCHLIE_GROUPS(TORCHLIE_IMPL_GROUP, m, KERNEL)        \
+  TORCHLIE_ELEMENT_OPS1(TORCHLIE_IMPL_ELEMENT1, m, KERNEL) \
+  TORCHLIE_ELEMENT_OPS2(TORCHLIE_IMPL_ELEMENT2, m, KERNEL) \
+  TORCHLIE_LOSS_OPS(TORCHLIE_IMPL_LOSS, m, KERNEL)
 
 }  // namespace torchlie

@@ -177,6 +177,22 @@ C10_HOST_DEVICE inline T norm2(const T* v) { return v[0] * v[0] + v[1] * v[1] + 
 template <typename T>
 C10_HOST_DEVICE inline void so3_exp(const T* w, T* R) { so3_exp_rs(w, Coefs<T>(norm2(w)), R, 3); }
 
+// The column of S = (R + Rᵀ)/2 − cos θ·I with the largest diagonal (torch.argmax: the first of equals), rows r0,
+// r1, r2 of R: (1 − cos θ)·n_k·n, the axis near π (so3._log_impl, docs/theory.md eq. 11)
+template <typename T>
+C10_HOST_DEVICE inline void so3_pi_column(const T* r0, const T* r1, const T* r2, T c, T* col) {
+  const T d[3] = {r0[0] - c, r1[1] - c, r2[2] - c};
+  const auto k1 = d[1] > d[0];
+  const auto k2 = d[2] > select(k1, d[1], d[0]);
+  const T* rows[3] = {r0, r1, r2};
+  for (int i = 0; i < 3; ++i) {
+    const T s0 = i == 0 ? d[0] : T(0.5) * (rows[i][0] + r0[i]);
+    const T s1 = i == 1 ? d[1] : T(0.5) * (rows[i][1] + r1[i]);
+    const T s2 = i == 2 ? d[2] : T(0.5) * (rows[i][2] + r2[i]);
+    col[i] = select(k2, s2, select(k1, s1, s0));
+  }
+}
+
 // Principal logarithm (so3._log_impl): θ = atan2(|v|/2, (tr R − 1)/2), v = skew3_dual(R); ω = v/(2A) away
 // from π; near π (cos θ < pi_cos) the axis from the largest column of (R + Rᵀ)/2 − cos θ·I, signed by v.
 template <typename T>
@@ -191,19 +207,9 @@ C10_HOST_DEVICE inline void so3_log_rs(const T* R, int rs, T* w) {
   const auto near_pi = c < T(Threshold<typename Real<T>::type>::pi_cos);
   // generic branch (NaN input lands here, as in Python); A is evaluated at 0 where it is not used
   const T A = Coefs<T>(select(near_pi, T(0), theta * theta)).A();
-  // near-π branch: the column of S = (R + Rᵀ)/2 − cos θ·I with the largest diagonal (torch.argmax: the
-  // first of equals), normalised, signed by v
-  const T d[3] = {r0[0] - c, r1[1] - c, r2[2] - c};
-  const auto k1 = d[1] > d[0];
-  const auto k2 = d[2] > select(k1, d[1], d[0]);
-  const T* rows[3] = {r0, r1, r2};
+  // near-π branch: the column of the symmetric part, normalised, signed by v
   T col[3];
-  for (int i = 0; i < 3; ++i) {
-    const T s0 = i == 0 ? d[0] : T(0.5) * (rows[i][0] + r0[i]);
-    const T s1 = i == 1 ? d[1] : T(0.5) * (rows[i][1] + r1[i]);
-    const T s2 = i == 2 ? d[2] : T(0.5) * (rows[i][2] + r2[i]);
-    col[i] = select(k2, s2, select(k1, s1, s0));
-  }
+  so3_pi_column(r0, r1, r2, c, col);
   const T norm = select(near_pi, sqrt_(col[0] * col[0] + col[1] * col[1] + col[2] * col[2]), T(1));
   T dot = T(0);
   for (int i = 0; i < 3; ++i) dot = dot + (col[i] / norm) * v[i];

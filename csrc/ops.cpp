@@ -8,7 +8,8 @@
 // every first-order backward, even with nothing to record); their own derivatives (double backward and
 // higher) are the ops <g>_exp_backward_vjp and <g>_log_backward_vjp, implemented in Python from the
 // Python backend's formulas (CompositeImplicitAutograd, so differentiable to any order; torchlie/_cpp.py).
-// Fake (meta) kernels are registered from Python with register_fake.
+// Fake (meta) kernels are registered from Python with register_fake. The element ops (csrc/rotation.h)
+// follow the same pattern: <op>, <op>_backward and <op>_backward_vjp.
 #include <torch/autograd.h>
 #include <torch/library.h>
 
@@ -114,6 +115,96 @@ at::Tensor autograd_kernel(const char* name, const Args&... args) {
   };
 TORCHLIE_GROUPS(TORCHLIE_NAMES, _)
 
+// The element ops (csrc/rotation.h; torchlie/_elementwise.py), with one or two inputs: the same pattern.
+// The backward op of a two-input op returns both gradients stacked before the trailing dims; split here.
+template <typename Names, typename... Args>
+struct ElementFunction : public torch::autograd::Function<ElementFunction<Names, Args...>> {
+  static at::Tensor forward(AutogradContext* ctx, const Args&... args) {
+    static auto op = find(Names::forward).template typed<at::Tensor(const Args&...)>();
+    at::AutoDispatchBelowADInplaceOrView guard;
+    ctx->save_for_backward({args...});
+    return op.call(args...);
+  }
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    static auto op = find(Names::backward).template typed<at::Tensor(const at::Tensor&, const Args&...)>();
+    const auto saved = ctx->get_saved_variables();
+    if constexpr (sizeof...(Args) == 1) {
+      return {op.call(grads[0], saved[0])};
+    } else {
+      const at::Tensor g = op.call(grads[0], saved[0], saved[1]);
+      const int64_t dim = g.dim() - Names::rank - 1;
+      return {g.select(dim, 0), g.select(dim, 1)};
+    }
+  }
+};
+
+template <typename Names, typename... Args>
+struct ElementBackwardFunction : public torch::autograd::Function<ElementBackwardFunction<Names, Args...>> {
+  static at::Tensor forward(AutogradContext* ctx, const at::Tensor& grad, const Args&... args) {
+    static auto op = find(Names::backward).template typed<at::Tensor(const at::Tensor&, const Args&...)>();
+    at::AutoDispatchBelowADInplaceOrView guard;
+    ctx->save_for_backward({grad, args...});
+    return op.call(grad, args...);
+  }
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    const auto saved = ctx->get_saved_variables();
+    if constexpr (sizeof...(Args) == 1) {
+      static auto op = find(Names::backward_vjp)
+                           .template typed<std::tuple<at::Tensor, at::Tensor>(const at::Tensor&, const at::Tensor&,
+                                                                               const at::Tensor&)>();
+      auto out = op.call(grads[0], saved[0], saved[1]);
+      return {std::get<0>(out), std::get<1>(out)};
+    } else {
+      static auto op = find(Names::backward_vjp)
+                           .template typed<std::tuple<at::Tensor, at::Tensor, at::Tensor>(
+                               const at::Tensor&, const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
+      auto out = op.call(grads[0], saved[0], saved[1], saved[2]);
+      return {std::get<0>(out), std::get<1>(out), std::get<2>(out)};
+    }
+  }
+};
+
+// A loss's <op>_reduce(X, Y, mean): the mean or sum over the batch, one graph node; its backward is the
+// element backward op on the expanded (and, for the mean, scaled) gradient, so higher orders go through that op.
+template <typename Names>
+struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> {
+  static at::Tensor forward(AutogradContext* ctx, const at::Tensor& X, const at::Tensor& Y, bool mean) {
+    static auto op = find(Names::reduce).template typed<at::Tensor(const at::Tensor&, const at::Tensor&, bool)>();
+    at::AutoDispatchBelowADInplaceOrView guard;
+    ctx->save_for_backward({X, Y});
+    ctx->saved_data["mean"] = mean;
+    return op.call(X, Y, mean);
+  }
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    static auto op = find(Names::backward)
+                         .template typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
+    const auto saved = ctx->get_saved_variables();
+    // symbolic sizes: under torch.compile(dynamic=True) plain sizes() would specialise the batch
+    const auto sizes = saved[0].sym_sizes();
+    const auto batch = sizes.slice(0, sizes.size() - Names::rank);
+    at::Tensor g = grads[0];
+    if (ctx->saved_data["mean"].toBool()) {  // an empty batch divides by 0 a gradient expanded to nothing
+      c10::SymInt count = 1;
+      for (const auto& b : batch) count = count * b;
+      g = g.div(c10::Scalar(count));
+    }
+    const at::Tensor both = op.call(g.expand_symint(batch), saved[0], saved[1]);
+    const int64_t dim = both.dim() - Names::rank - 1;
+    return {both.select(dim, 0), both.select(dim, 1), at::Tensor()};
+  }
+};
+
+#define TORCHLIE_ELEMENT_NAMES(op, Name, ...)                                            \
+  struct Name##Names {                                                                   \
+    static constexpr const char* forward = "torchlie::" #op;                           \
+    static constexpr const char* backward = "torchlie::" #op "_backward";              \
+    static constexpr const char* backward_vjp = "torchlie::" #op "_backward_vjp";      \
+    static constexpr const char* reduce = "torchlie::" #op "_reduce";                  \
+    static constexpr int rank = Name##Shapes::in[0].rank;                                \
+  };
+TORCHLIE_ELEMENT_OPS1(TORCHLIE_ELEMENT_NAMES, _)
+TORCHLIE_ELEMENT_OPS2(TORCHLIE_ELEMENT_NAMES, _)
+
 }  // namespace
 
 // the schemas are generated from torchlie/_cpp.py SCHEMAS (csrc/constants.h)
@@ -125,7 +216,19 @@ TORCHLIE_GROUPS(TORCHLIE_NAMES, _)
   m.def(#grp "_exp_backward_vjp" TORCHLIE_SCHEMA_exp_backward_vjp);       \
   m.def(#grp "_log_backward_vjp" TORCHLIE_SCHEMA_log_backward_vjp);
 
-TORCH_LIBRARY(torchlie, m) { TORCHLIE_GROUPS(TORCHLIE_DEF_GROUP, m) }
+#define TORCHLIE_DEF_ELEMENT(op, Name, m)                      \
+  m.def(#op TORCHLIE_SCHEMA_##op);                            \
+  m.def(#op "_backward" TORCHLIE_SCHEMA_##op##_backward);     \
+  m.def(#op "_backward_vjp" TORCHLIE_SCHEMA_##op##_backward_vjp);
+
+#define TORCHLIE_DEF_LOSS(op, Name, m) m.def(#op "_reduce" TORCHLIE_SCHEMA_##op##_reduce);
+
+TORCH_LIBRARY(torchlie, m) {
+  TORCHLIE_GROUPS(TORCHLIE_DEF_GROUP, m)
+  TORCHLIE_ELEMENT_OPS1(TORCHLIE_DEF_ELEMENT, m)
+  TORCHLIE_ELEMENT_OPS2(TORCHLIE_DEF_ELEMENT, m)
+  TORCHLIE_LOSS_OPS(TORCHLIE_DEF_LOSS, m)
+}
 
 #define TORCHLIE_AUTOGRAD_GROUP(grp, Grp, DOF, N, READ, m)                                                 \
   m.impl(#grp "_exp", [](const at::Tensor& x) {                                                           \
@@ -141,6 +244,35 @@ TORCH_LIBRARY(torchlie, m) { TORCHLIE_GROUPS(TORCHLIE_DEF_GROUP, m) }
     return autograd_kernel<LogBackwardFunction<Grp##Names>>(Grp##Names::log_backward, g, X, xi);          \
   });
 
-TORCH_LIBRARY_IMPL(torchlie, Autograd, m) { TORCHLIE_GROUPS(TORCHLIE_AUTOGRAD_GROUP, m) }
+using T_ = at::Tensor;
+#define TORCHLIE_AUTOGRAD_ELEMENT1(op, Name, m)                                                             \
+  m.impl(#op, [](const T_& a) { return autograd_kernel<ElementFunction<Name##Names, T_>>(Name##Names::forward, a); }); \
+  m.impl(#op "_backward", [](const T_& g, const T_& a) {                                                  \
+    return autograd_kernel<ElementBackwardFunction<Name##Names, T_>>(Name##Names::backward, g, a);            \
+  });
+#define TORCHLIE_AUTOGRAD_ELEMENT2(op, Name, m)                                                             \
+  m.impl(#op, [](const T_& a, const T_& b) {                                                              \
+    return autograd_kernel<ElementFunction<Name##Names, T_, T_>>(Name##Names::forward, a, b);                 \
+  });                                                                                                     \
+  m.impl(#op "_backward", [](const T_& g, const T_& a, const T_& b) {                                     \
+    return autograd_kernel<ElementBackwardFunction<Name##Names, T_, T_>>(Name##Names::backward, g, a, b);     \
+  });
+
+#define TORCHLIE_AUTOGRAD_LOSS(op, Name, m)                                                  \
+  m.impl(#op "_reduce", [](const T_& a, const T_& b, bool mean) {                            \
+    if (!(at::GradMode::is_enabled() && (a.requires_grad() || b.requires_grad()))) {         \
+      static auto op_ = find(Name##Names::reduce).typed<at::Tensor(const T_&, const T_&, bool)>(); \
+      at::AutoDispatchBelowADInplaceOrView guard;                                            \
+      return op_.call(a, b, mean);                                                           \
+    }                                                                                        \
+    return ReduceFunction<Name##Names>::apply(a, b, mean);                                   \
+  });
+
+TORCH_LIBRARY_IMPL(torchlie, Autograd, m) {
+  TORCHLIE_GROUPS(TORCHLIE_AUTOGRAD_GROUP, m)
+  TORCHLIE_ELEMENT_OPS1(TORCHLIE_AUTOGRAD_ELEMENT1, m)
+  TORCHLIE_ELEMENT_OPS2(TORCHLIE_AUTOGRAD_ELEMENT2, m)
+  TORCHLIE_LOSS_OPS(TORCHLIE_AUTOGRAD_LOSS, m)
+}
 
 }  // namespace torchlie

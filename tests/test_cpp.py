@@ -22,7 +22,7 @@ import torch.utils.cpp_extension
 from torch.library import opcheck
 
 import torchlie as tl
-from torchlie import _backend, _common, _cpp
+from torchlie import _backend, _common, _cpp, _elementwise
 
 from helpers import KINDS, THETAS, has_scale, name, rotation_part, sample_tangent, tangent_with_angle
 
@@ -666,21 +666,31 @@ def test_python_schemas_are_the_ones_csrc_defines():
     assert [op for op, _ in defined] == list(_cpp.SCHEMAS)
     assert all(op == macro for op, macro in defined)
     header = (REPO / "csrc" / "constants.h").read_text(encoding="utf-8")
-    assert dict(re.findall(r'#define TORCHLIE_SCHEMA_(\w+) "(.*)"', header)) == _cpp.SCHEMAS
+    schemas = dict(re.findall(r'#define TORCHLIE_SCHEMA_(\w+) "(.*)"', header))
+    elements = {e.name + kind: e.schema(kind) for e in _elementwise.ELEMENT_OPS.values() for kind in e.kinds}
+    assert schemas == {**_cpp.SCHEMAS, **elements}
+    # the element ops: each defined with its own macro, and every one of them registered in this process
+    defined = re.findall(r'm\.def\(#op (?:"(\w+)" )?TORCHLIE_SCHEMA_##op(?:##(\w+))?\)', text)
+    assert sorted(a for a, _ in defined) == sorted(b for _, b in defined)
+    assert {a for a, _ in defined} | {""} == {kind for e in _elementwise.ELEMENT_OPS.values() for kind in e.kinds}
+    for e in _elementwise.ELEMENT_OPS.values():
+        for kind in e.kinds:
+            assert str(getattr(torch.ops.torchlie, e.name + kind).default._schema) == f"torchlie::{e.name}{kind}" + e.schema(kind)
 
 
 _FALLBACK_OPS = textwrap.dedent("""
     import json, torch, torchlie as tl
     from torch.library import opcheck
     assert tl.get_backend() == "python" and not tl.cpp_available()
-    names = [f"{g}_{k}" for g in json.loads(%r) for k in json.loads(%r)]
+    names = [f"{g}_{k}" for g in json.loads(%r) for k in json.loads(%r)] + json.loads(%r)
     print(json.dumps({n: str(getattr(torch.ops.torchlie, n).default._schema) for n in names}))
     w = torch.randn(4, 3, dtype=torch.float64)
     X = tl.so3.exp(w)
     g = torch.randn(4, 3, 3, dtype=torch.float64)
     for op, args in (("so3_exp", (w,)), ("so3_log", (X,)), ("so3_exp_backward", (g, w)),
-                     ("so3_log_backward", (w, X, tl.so3.log(X)))):
-        args = tuple(a.clone().requires_grad_() for a in args)
+                     ("so3_log_backward", (w, X, tl.so3.log(X))), ("so3_relative_angle", (X, X.flip(0))),
+                     ("so3_relative_angle_reduce", (X, X.flip(0), True)), ("so3_project", (g,))):
+        args = tuple(a.clone().requires_grad_() if isinstance(a, torch.Tensor) else a for a in args)
         result = opcheck(getattr(torch.ops.torchlie, op).default, args)
         assert all(v == "SUCCESS" for v in result.values()), (op, result)
 """)
@@ -690,9 +700,11 @@ _FALLBACK_OPS = textwrap.dedent("""
 def test_fallback_defines_the_ops_with_the_same_schemas():
     # the ops defined from Python where the library is not loaded, against the C++ library's (this process)
     groups = [g.name for g in _cpp.cpp_groups()]
-    out, err = _run({"TORCHLIE_NO_EXT": "1"}, _FALLBACK_OPS % (json.dumps(groups), json.dumps(list(_cpp.SCHEMAS))))
+    elements = [e.name + kind for e in _elementwise.ELEMENT_OPS.values() for kind in e.kinds]
+    out, err = _run({"TORCHLIE_NO_EXT": "1"},
+                    _FALLBACK_OPS % (json.dumps(groups), json.dumps(list(_cpp.SCHEMAS)), json.dumps(elements)))
     schemas = json.loads(out.splitlines()[-1])
-    assert len(schemas) == len(groups) * len(_cpp.SCHEMAS)
+    assert len(schemas) == len(groups) * len(_cpp.SCHEMAS) + len(elements)
     for name, schema in schemas.items():
         assert schema == str(getattr(torch.ops.torchlie, name).default._schema)
 

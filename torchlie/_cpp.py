@@ -71,7 +71,7 @@ import torch
 
 from . import _backend
 from . import _common as _c
-from . import _group, sim3
+from . import _elementwise, _group, sim3
 
 try:
     import fcntl
@@ -145,6 +145,8 @@ def constants_header() -> str:
         "",
         "#include <c10/macros/Macros.h>",
         "",
+        "#include <cstdint>",
+        "",
         "namespace torchlie {",
         "",
         "// the real type of a scalar or of a SIMD pack (simd.h specialises it for its packs)",
@@ -195,6 +197,7 @@ def constants_header() -> str:
     out.append("// The schemas of every group's ops (torchlie/_cpp.py SCHEMAS)")
     out += [f'#define TORCHLIE_SCHEMA_{op} "{schema}"' for op, schema in SCHEMAS.items()]
     out.append("")
+    out += _element_ops_header()
     # the coefficients of _common.Coefficients, and the derivatives d/ds that Sim(3)'s Jacobians read
     for key, derivative in [(key, False) for key in "ABCDEF"] + [("A", True), ("B", True)]:
         fn, what = ("d" + key, f"d{key}/ds") if derivative else (key, f"{key}(s)")
@@ -232,6 +235,53 @@ def constants_header() -> str:
         out += bodies["double"][0] + ["  } else {"] + bodies["float"][0] + ["  }", "}", ""]
     out += ["}  // namespace torchlie", ""]
     return "\n".join(out)
+
+
+def _camel(name: str) -> str:
+    return "".join(part.capitalize() for part in name.split("_"))
+
+
+def _trailing(shape) -> str:
+    d = list(shape) + [0] * (3 - len(shape))
+    return f"{{{len(shape)}, {{{d[0]}, {d[1]}, {d[2]}}}}}"
+
+
+def _element_ops_header():
+    """The element ops (torchlie/_elementwise.py) for csrc/: their rows, trailing shapes and schemas."""
+    out = [
+        "// The trailing shape of an op's input or output (rank ≤ 3; rank 0: one entry per batch element)",
+        "struct Trailing {",
+        "  int rank;",
+        "  int64_t d[3];",
+        "};",
+        "",
+        "// The element ops (torchlie/_elementwise.py) by their number of inputs: X(name, Name, ...) for each;",
+        "// csrc/rotation.h has the kernels <Name>Op and <Name>BackwardOp",
+    ]
+    ops = list(_elementwise.ELEMENT_OPS.values())
+    for nin in (1, 2):
+        rows = [f"  X({op.name}, {_camel(op.name)}, __VA_ARGS__)" for op in ops if len(op.args) == nin]
+        out.append(f"#define TORCHLIE_ELEMENT_OPS{nin}(X, ...)" + (" \\" if rows else ""))
+        out += [row + " \\" for row in rows[:-1]] + rows[-1:] + [""]
+    out.append("// Their trailing shapes: the inputs' and the output's, of the op and of its backward (the gradient first)")
+    for op in ops:
+        bwd_in = (op.out_shape,) + op.shapes
+        out += [
+            f"struct {_camel(op.name)}Shapes {{",
+            f"  static constexpr Trailing in[{len(op.shapes)}] = {{{', '.join(_trailing(t) for t in op.shapes)}}};",
+            f"  static constexpr Trailing out = {_trailing(op.out_shape)};",
+            f"  static constexpr Trailing backward_in[{len(bwd_in)}] = {{{', '.join(_trailing(t) for t in bwd_in)}}};",
+            f"  static constexpr Trailing backward_out = {_trailing(op.grad_shape)};",
+            "};",
+        ]
+    rows = [f"  X({op.name}, {_camel(op.name)}, __VA_ARGS__)" for op in ops if op.loss]
+    out += ["", "// The losses among them (two inputs, one value per element), which also have <name>_reduce",
+            "#define TORCHLIE_LOSS_OPS(X, ...)" + (" \\" if rows else "")]
+    out += [row + " \\" for row in rows[:-1]] + rows[-1:]
+    out += ["", "// Their schemas: the op's, its backward's and that one's vjp (and a loss's reduction)"]
+    for op in ops:
+        out += [f'#define TORCHLIE_SCHEMA_{op.name}{kind} "{op.schema(kind)}"' for kind in op.kinds]
+    return out + [""]
 
 
 def source_dir() -> Optional[Path]:
@@ -694,6 +744,23 @@ def _register() -> Dict[str, Callable]:
             torch.library.impl(f"torchlie::{op}_vjp", "CompositeImplicitAutograd")(_vjp_of(ref))
         for op in ("exp", "log", "exp_backward", "log_backward"):
             ops[f"{name}_{op}"] = getattr(torch.ops.torchlie, f"{name}_{op}").default
+    for e in _elementwise.ELEMENT_OPS.values():
+        nbatch = len(e.shapes[0])
+
+        def fake(*inputs, e=e, nbatch=nbatch):
+            return inputs[0].new_empty(inputs[0].shape[:inputs[0].dim() - nbatch] + e.out_shape)
+
+        def bwd_fake(grad, *inputs, e=e):
+            return grad.new_empty(grad.shape[:grad.dim() - len(e.out_shape)] + e.grad_shape)
+
+        torch.library.register_fake(f"torchlie::{e.name}", fake)
+        torch.library.register_fake(f"torchlie::{e.name}_backward", bwd_fake)
+        if e.loss:
+            torch.library.register_fake(f"torchlie::{e.name}_reduce", lambda X, Y, mean: X.new_empty(()))
+            ops[e.name + "_reduce"] = getattr(torch.ops.torchlie, e.name + "_reduce").default
+        torch.library.impl(f"torchlie::{e.name}_backward_vjp", "CompositeImplicitAutograd")(
+            _vjp_of(e.backward_reference))
+        ops[e.name] = getattr(torch.ops.torchlie, e.name).default
     return ops
 
 
@@ -723,6 +790,15 @@ def _in_dtype(fn: Callable) -> Callable:
     return kernel
 
 
+def _in_dtype_reduce(fn: Callable) -> Callable:
+    """:func:`_in_dtype` for a reduce op, whose last argument is the flag ``mean``."""
+
+    def kernel(X, Y, mean):
+        return fn(_c.upcast(X), _c.upcast(Y), mean).to(X.dtype)
+
+    return kernel
+
+
 _PY_LIBRARY = []  # the torch.library.Library of the Python-defined ops (its registrations live as long as it)
 
 
@@ -739,10 +815,53 @@ def _define_python_ops() -> None:
         for op, fn in (("exp", g.maps.exp_forward), ("log", g.maps.log_forward), ("exp_backward", exp_bwd_ref),
                        ("log_backward", log_bwd_ref)):
             lib.impl(f"{g.name}_{op}", _in_dtype(fn), "CompositeExplicitAutograd")
+    for e in _elementwise.ELEMENT_OPS.values():
+        for kind in e.kinds:
+            lib.define(f"{e.name}{kind}{e.schema(kind)}")
+        lib.impl(e.name, _in_dtype(e.forward), "CompositeExplicitAutograd")
+        lib.impl(f"{e.name}_backward", _in_dtype(e.backward_reference), "CompositeExplicitAutograd")
+        if e.loss:
+            lib.impl(f"{e.name}_reduce", _in_dtype_reduce(e.reduce_reference), "CompositeExplicitAutograd")
     _register()
     for g in cpp_groups():
         _register_autograd(g.name)
+    for e in _elementwise.ELEMENT_OPS.values():
+        _register_element_autograd(e)
     _STATE["python_ops"] = True
+
+
+def _register_element_autograd(e) -> None:
+    ops = torch.ops.torchlie
+    bwd, vjp = getattr(ops, f"{e.name}_backward").default, getattr(ops, f"{e.name}_backward_vjp").default
+    dim = -len(e.shapes[0]) - 1
+
+    def save_inputs(ctx, inputs, output):
+        ctx.save_for_backward(*inputs)
+
+    def backward(ctx, grad):
+        g = bwd(grad, *ctx.saved_tensors)
+        return g if len(e.args) == 1 else tuple(g.unbind(dim))
+
+    def bwd_backward(ctx, grad_out):
+        return vjp(grad_out, *ctx.saved_tensors)
+
+    torch.library.register_autograd(f"torchlie::{e.name}", backward, setup_context=save_inputs)
+    torch.library.register_autograd(f"torchlie::{e.name}_backward", bwd_backward, setup_context=save_inputs)
+    if not e.loss:
+        return
+
+    def save_reduce(ctx, inputs, output):
+        X, Y, mean = inputs
+        ctx.save_for_backward(X, Y)
+        ctx.mean = mean
+
+    def reduce_backward(ctx, grad):
+        X, Y = ctx.saved_tensors
+        n = X.shape[:X.dim() - len(e.shapes[0])]
+        g = (grad / n.numel() if ctx.mean else grad).expand(n)  # an empty batch: a gradient expanded to nothing
+        return backward(ctx, g) + (None,)
+
+    torch.library.register_autograd(f"torchlie::{e.name}_reduce", reduce_backward, setup_context=save_reduce)
 
 
 def _register_autograd(name: str) -> None:

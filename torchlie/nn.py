@@ -13,24 +13,30 @@ Layers map an unconstrained network output to a group element, batched over any 
 Losses take predictions and targets with broadcasting batch dims and a ``reduction`` of ``"mean"``
 (default), ``"sum"`` or ``"none"``:
 
-* :func:`geodesic_loss` — the rotation angle of R_predᵀ·R_true in radians, from the accurate SO(3) log; its
-  gradient is finite everywhere: exact at every angle below π, one-sided at π (where the angle has a kink;
-  the side follows the log's choice of axis sign), and zero at zero error (the subgradient there), where
-  arccos-based losses give NaN or infinite gradients.
+* :func:`geodesic_loss` — the rotation angle of R_predᵀ·R_true in radians, atan2 of the product's trace and
+  skew part without forming it (docs/theory.md eqs. 50–51); its gradient is finite everywhere: exact at every
+  angle below π, one-sided at π (where the angle has a kink; the side follows the log's choice of axis sign),
+  and zero at zero error (the subgradient there), where arccos-based losses give NaN or infinite gradients.
 * :func:`chordal_loss` — ‖R_pred − R_true‖²_F.
+
+The rotation angle, both rotation losses, the 6D map, ``SO3FromSymmetricMatrix`` (and ``so3.project`` and
+``so3.from_quaternion`` beneath ``SO3FromMatrix`` and ``SO3FromQuaternion``) have C++ kernels with closed-form
+backward passes (csrc/rotation.h); the losses' mean or sum is taken inside their op (one graph node). A batch
+element with a NaN or ±Inf entry gives NaN (value and gradients), other elements are unaffected.
 * :func:`se3_loss` — ‖w ⊙ se3.log(T_pred⁻¹·T_true)‖², with per-component weights ``(6,)`` for [ρ, φ].
 """
 
 from __future__ import annotations
 
-from typing import Optional
+from typing import Optional, Tuple
 
 import torch
 from torch import nn
 
 from . import _common as _c
 from . import se2, se3, so2, so3
-from ._common import Tensor
+from ._common import Tensor, skew3, skew3_dual
+from ._elementwise import ElementOp
 
 __all__ = [
     "SO2Exp", "SO3Exp", "SE2Exp", "SE3Exp", "SO3FromQuaternion", "SO3FromSixD", "SO3FromMatrix",
@@ -91,18 +97,33 @@ def _normalize(v: Tensor, eps: float) -> Tensor:
     return v / torch.linalg.vector_norm(v, dim=-1, keepdim=True).clamp_min(eps)
 
 
-def sixd_to_matrix(x: Tensor, eps: Optional[float] = None) -> Tensor:
-    """``(..., 6) -> (..., 3, 3)``: Gram–Schmidt of [a1, a2]; the columns are b1, b2, b1 × b2.
-
-    ``eps`` (default: the dtype's tiny) guards the normalisations against exactly parallel or zero inputs.
-    """
-    _c.check_shape("nn.sixd_to_matrix", x, (6,), "x")
-    eps = torch.finfo(x.dtype).tiny if eps is None else eps
+def _sixd(x: Tensor, eps: float) -> Tensor:
     a1, a2 = x[..., :3], x[..., 3:]
     b1 = _normalize(a1, eps)
     b2 = _normalize(a2 - (b1 * a2).sum(-1, keepdim=True) * b1, eps)
     b3 = torch.linalg.cross(b1, b2)
     return torch.stack([b1, b2, b3], -1)
+
+
+def _sixd_forward(x: Tensor) -> Tensor:
+    """Gram–Schmidt with ε the dtype's tiny: the reference of the C++ op ``so3_from_sixd`` (csrc/rotation.h)."""
+    x = _c.poison(x, 1)
+    return _sixd(x, torch.finfo(x.dtype).tiny)
+
+
+_sixd_op = ElementOp("so3_from_sixd", ("x",), ((6,),), (3, 3), _sixd_forward)
+
+
+def sixd_to_matrix(x: Tensor, eps: Optional[float] = None) -> Tensor:
+    """``(..., 6) -> (..., 3, 3)``: Gram–Schmidt of [a1, a2]; the columns are b1, b2, b1 × b2.
+
+    ``eps`` (default: the dtype's tiny) guards the normalisations against exactly parallel or zero inputs.
+    A batch element with a non-finite entry gives NaN.
+    """
+    _c.check_shape("nn.sixd_to_matrix", x, (6,), "x")
+    if eps is None:
+        return _c.cast(_sixd_op(_c.upcast(x)), x.dtype)
+    return _sixd(_c.poison(x, 1), eps)
 
 
 class SO3FromSixD(nn.Module):
@@ -193,9 +214,18 @@ class SO3FromSymmetricMatrix(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         _c.check_shape("nn.SO3FromSymmetricMatrix", x, (10,), "x")
-        a = _c.upcast(x).unbind(-1)
-        A = torch.stack([torch.stack([a[k] for k in row], -1) for row in _SYMMETRIC_ENTRIES], -2)
-        return _c.cast(so3.from_quaternion(_min_eigvec(A)), x.dtype)
+        return _c.cast(_symmetric_op(_c.upcast(x)), x.dtype)
+
+
+def _symmetric_forward(x: Tensor) -> Tensor:
+    """The reference of the C++ op ``so3_from_symmetric`` (csrc/rotation.h: Jacobi's eigenvectors instead of
+    ``torch.linalg.eigh``'s, the same closed-form derivative)."""
+    a = x.unbind(-1)
+    A = torch.stack([torch.stack([a[k] for k in row], -1) for row in _SYMMETRIC_ENTRIES], -2)
+    return so3._from_quaternion_forward(_min_eigvec(A))
+
+
+_symmetric_op = ElementOp("so3_from_symmetric", ("x",), ((10,),), (3, 3), _symmetric_forward)
 
 
 def _reduce(x: Tensor, reduction: str, fn: str) -> Tensor:
@@ -208,30 +238,93 @@ def _reduce(x: Tensor, reduction: str, fn: str) -> Tensor:
     raise ValueError(f"torchlie.nn.{fn}: reduction must be 'mean', 'sum' or 'none', got {reduction!r}")
 
 
+# The rotation angle as a Function: θ = atan2(|v|/2, (tr R − 1)/2), v = skew3_dual(R) (docs/theory.md eqs. 9, 50),
+# with the log's derivative (eq. 51): dθ = ½·n·skew3_dual(Rᵀ·dR), n = log(R)/θ the unit axis (from the symmetric
+# part near π, eq. 11), n = 0 at θ = 0 (the subgradient; the angle is a cone there)
+def _angle_value(R: Tensor) -> Tensor:
+    v = skew3_dual(R)
+    cos = 0.5 * (R.diagonal(dim1=-2, dim2=-1).sum(-1) - 1.0)
+    return torch.atan2(0.5 * torch.linalg.vector_norm(v, dim=-1), cos)
+
+
+def _unit_axis(R: Tensor) -> Tensor:
+    w = so3._G._log(R)
+    s = (w * w).sum(-1, keepdim=True)
+    zero = s == 0
+    return torch.where(zero, torch.zeros_like(w), w / torch.sqrt(torch.where(zero, torch.ones_like(s), s)))
+
+
+def _angle_backward(ctx, g: Tensor) -> Tensor:
+    (R,) = ctx.saved_tensors
+    return R @ skew3((0.5 * g)[..., None] * _unit_axis(R))
+
+
+def _angle_jvp(ctx, dR: Tensor) -> Tensor:
+    (R,) = ctx.saved_tensors
+    return 0.5 * (_unit_axis(R) * skew3_dual(R.mT @ dR)).sum(-1)
+
+
+_angle_fn = _c.make_function("SO3Angle", _angle_value, _c.save_input, _angle_backward, _angle_jvp)
+
+
+def _angle_forward(R: Tensor) -> Tensor:
+    """The reference of the C++ op ``so3_angle`` (csrc/rotation.h)."""
+    return _angle_fn(_c.poison(R, 2))
+
+
+def _relative_angle_forward(R1: Tensor, R2: Tensor) -> Tensor:
+    """θ(R1ᵀ·R2): the reference of the C++ op ``so3_relative_angle`` (which forms only the trace and the skew
+    part of the product)."""
+    return _angle_fn(_c.poison(R1, 2).mT @ _c.poison(R2, 2))
+
+
+def _chordal_forward(R1: Tensor, R2: Tensor) -> Tensor:
+    """‖R1 − R2‖²_F: the reference of the C++ op ``so3_chordal``."""
+    return (_c.poison(R1, 2) - _c.poison(R2, 2)).pow(2).sum((-1, -2))
+
+
+_angle_op = ElementOp("so3_angle", ("R",), ((3, 3),), (), _angle_forward)
+_relative_angle_op = ElementOp("so3_relative_angle", ("R1", "R2"), ((3, 3), (3, 3)), (), _relative_angle_forward,
+                               loss=True)
+_chordal_op = ElementOp("so3_chordal", ("R1", "R2"), ((3, 3), (3, 3)), (), _chordal_forward, loss=True)
+
+
+def _loss(fn: str, op: ElementOp, X: Tensor, Y: Tensor, names: Tuple[str, str], reduction: str) -> Tensor:
+    """A loss of two rotations: checked, broadcast to one batch shape, computed in float32 or float64, reduced."""
+    _c.check_shape(fn, X, (3, 3), names[0])
+    _c.check_shape(fn, Y, (3, 3), names[1])
+    if X.shape != Y.shape or X.dtype != Y.dtype or X.device != Y.device:
+        _c.check_pair(fn, X, Y, 2, 2)
+        X, Y = torch.broadcast_tensors(X, Y)
+    dtype = X.dtype
+    X, Y = _c.upcast(X), _c.upcast(Y)
+    if reduction == "none":
+        return _c.cast(op(X, Y), dtype)
+    if reduction not in ("mean", "sum"):
+        raise ValueError(f"torchlie.{fn}: reduction must be 'mean', 'sum' or 'none', got {reduction!r}")
+    return _c.cast(op.reduced(X, Y, reduction == "mean"), dtype)
+
+
 def rotation_angle(R: Tensor) -> Tensor:
-    """``(..., 3, 3) -> (...)``: the rotation angle |log R| ∈ [0, π], with gradient 0 at the identity."""
+    """``(..., 3, 3) -> (...)``: the rotation angle |log R| ∈ [0, π], atan2(|v|/2, (tr R − 1)/2) with v =
+    skew3_dual(R) (docs/theory.md eq. 9), and the log's derivative: ½·n·skew3_dual(Rᵀ·dR) with n the unit axis
+    (from the symmetric part near π, eq. 11; at π exactly, the log's choice of sign), 0 at the identity (the
+    subgradient). A batch element with a non-finite entry gives NaN."""
     _c.check_shape("nn.rotation_angle", R, (3, 3), "R")
-    w = so3.log(R)
-    s = (w * w).sum(-1)
-    pos = s != 0  # s ≥ 0; NaN takes the sqrt branch and stays NaN
-    # safe where: sqrt's derivative is infinite at 0, so the discarded branch must not see s = 0
-    return torch.where(pos, torch.sqrt(torch.where(pos, s, torch.ones_like(s))), torch.zeros_like(s))
+    return _c.cast(_angle_op(_c.upcast(R)), R.dtype)
 
 
 def geodesic_loss(R_pred: Tensor, R_true: Tensor, reduction: str = "mean") -> Tensor:
-    """Angle of R_predᵀ·R_true in radians; ``(..., 3, 3), (..., 3, 3) ->`` scalar or ``(...)``."""
-    _c.check_shape("nn.geodesic_loss", R_pred, (3, 3), "R_pred")
-    _c.check_shape("nn.geodesic_loss", R_true, (3, 3), "R_true")
-    _c.check_pair("nn.geodesic_loss", R_pred, R_true, 2, 2)
-    return _reduce(rotation_angle(so3.compose(so3.inverse(R_pred), R_true)), reduction, "geodesic_loss")
+    """Angle of R_predᵀ·R_true in radians (:func:`rotation_angle` of the product, without forming it: its
+    trace is Σ R_pred∘R_true and its skew part Σ_k R_true[k] × R_pred[k] over the rows, docs/theory.md eqs.
+    50–51); exact at every angle, gradient 0 at zero error and one-sided at π;
+    ``(..., 3, 3), (..., 3, 3) ->`` scalar or ``(...)``."""
+    return _loss("nn.geodesic_loss", _relative_angle_op, R_pred, R_true, ("R_pred", "R_true"), reduction)
 
 
 def chordal_loss(R_pred: Tensor, R_true: Tensor, reduction: str = "mean") -> Tensor:
     """‖R_pred − R_true‖²_F; ``(..., 3, 3), (..., 3, 3) ->`` scalar or ``(...)``."""
-    _c.check_shape("nn.chordal_loss", R_pred, (3, 3), "R_pred")
-    _c.check_shape("nn.chordal_loss", R_true, (3, 3), "R_true")
-    _c.check_pair("nn.chordal_loss", R_pred, R_true, 2, 2)
-    return _reduce((R_pred - R_true).pow(2).sum((-1, -2)), reduction, "chordal_loss")
+    return _loss("nn.chordal_loss", _chordal_op, R_pred, R_true, ("R_pred", "R_true"), reduction)
 
 
 def se3_loss(T_pred: Tensor, T_true: Tensor, weights: Optional[Tensor] = None, reduction: str = "mean") -> Tensor:

@@ -391,7 +391,7 @@ def _project(M: Tensor) -> Tensor:
     """
     top = _c.poison_rigid(M)
     B = top[..., :3, :3]
-    R = so3._project_fn(B)
+    R = so3._project_op(B)
     scale = (R * B).sum((-1, -2)) / 3.0
     return _c.homogeneous(scale[..., None, None] * R, top[..., :3, 3])
 

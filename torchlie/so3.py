@@ -21,6 +21,7 @@ import torch
 from . import _common as _c
 from . import _group
 from ._common import Coefficients, Tensor, mv, skew3, skew3_dual
+from ._elementwise import ElementOp
 
 __all__ = list(_group.FUNCTIONS) + [
     "to_quaternion", "from_quaternion", "quaternion_multiply", "quaternion_conjugate", "quaternion_slerp",
@@ -189,6 +190,9 @@ def _project_jvp(ctx, dM):
 
 
 _project_fn = _c.make_function("SO3Project", _project_forward, _c.save_io, _project_backward, _project_jvp)
+# the C++ op (csrc/rotation.h) finds the polar factor as Horn's quaternion, the eigenvector of the largest
+# eigenvalue of a 4×4 symmetric matrix (docs/theory.md eq. 49), and has the same backward
+_project_op = ElementOp("so3_project", ("M",), ((3, 3),), (3, 3), _project_fn)
 
 
 def _rand(shape, dtype, device, generator) -> Tensor:
@@ -206,7 +210,7 @@ _G = _group.rotation_group(
     exp=_exp_impl, log=_log_impl, hat=skew3, dual=skew3_dual, vee=lambda M: 0.5 * skew3_dual(M),
     log_tangent=_log_tangent, log_cotangent=_log_cotangent, jac_right=_jac_right_fn,
     jac_right_inv=_jac_right_inv_fn, adjoint=lambda R: R, act_jacobian=_act_jacobian,
-    project=_project_fn, rand=_rand,
+    project=_project_op, rand=_rand,
     docs=dict(
         exp="""``(..., 3) -> (..., 3, 3)``: exponential map (Rodrigues, docs/theory.md eq. 8); any |ω|, exact at 0.
 
@@ -272,6 +276,26 @@ def to_quaternion(R: Tensor, order: str = "wxyz") -> Tensor:
     return from_wxyz(q, order).to(R.dtype)
 
 
+def _from_quaternion_forward(q: Tensor) -> Tensor:
+    """The rotation of a wxyz quaternion, normalised first (0 ↦ identity): the reference of the C++ op
+    ``so3_from_quaternion`` (csrc/rotation.h)."""
+    x = _c.poison(q, 1)
+    # a zero quaternion (a network output, say) maps to the identity instead of 0/0
+    x = x / torch.linalg.vector_norm(x, dim=-1, keepdim=True).clamp_min(torch.finfo(x.dtype).tiny)
+    w, a, b, c = x.unbind(-1)
+    return torch.stack(
+        [
+            1 - 2 * (b * b + c * c), 2 * (a * b - w * c), 2 * (a * c + w * b),
+            2 * (a * b + w * c), 1 - 2 * (a * a + c * c), 2 * (b * c - w * a),
+            2 * (a * c - w * b), 2 * (b * c + w * a), 1 - 2 * (a * a + b * b),
+        ],
+        -1,
+    ).unflatten(-1, (3, 3))
+
+
+_from_quaternion_op = ElementOp("so3_from_quaternion", ("q",), ((4,),), (3, 3), _from_quaternion_forward)
+
+
 def from_quaternion(q: Tensor, order: str = "wxyz") -> Tensor:
     """``(..., 4) -> (..., 3, 3)``: rotation of the quaternion (docs/theory.md eq. 40a), normalised first
     (0 ↦ identity), in ``order``: ``"wxyz"`` (default) or ``"xyzw"`` (scipy's ``Rotation.from_quat``, ROS, PyPose).
@@ -280,19 +304,7 @@ def from_quaternion(q: Tensor, order: str = "wxyz") -> Tensor:
 
     check_order("so3.from_quaternion", order)
     _c.check_shape("so3.from_quaternion", q, (4,), "q")
-    x = _c.poison(to_wxyz(_c.upcast(q), order), 1)
-    # a zero quaternion (a network output, say) maps to the identity instead of 0/0
-    x = x / torch.linalg.vector_norm(x, dim=-1, keepdim=True).clamp_min(torch.finfo(x.dtype).tiny)
-    w, a, b, c = x.unbind(-1)
-    R = torch.stack(
-        [
-            1 - 2 * (b * b + c * c), 2 * (a * b - w * c), 2 * (a * c + w * b),
-            2 * (a * b + w * c), 1 - 2 * (a * a + c * c), 2 * (b * c - w * a),
-            2 * (a * c - w * b), 2 * (b * c + w * a), 1 - 2 * (a * a + b * b),
-        ],
-        -1,
-    ).unflatten(-1, (3, 3))
-    return R.to(q.dtype)
+    return _c.cast(_from_quaternion_op(to_wxyz(_c.upcast(q), order)), q.dtype)
 
 
 # formats and statistics of rotations, in their own modules

@@ -1,0 +1,375 @@
+"""torchlie.nn's layers and losses, and a rotation-regression training step, against the peers' equivalents.
+
+    python benchmarks/nn_bench.py [--quick] [--no-compile] [--no-step] [--repeats N]
+
+For every layer (SO2Exp … SO3FromSymmetricMatrix) and loss (geodesic_loss, chordal_loss, se3_loss,
+rotation_angle), at batch 256 and 10⁵, float32: the time per call of the forward and of forward+backward (the
+output's sum, ``torch.autograd.grad`` to the input), eager and under ``torch.compile(fullgraph=True)`` (the peers
+compile too: each is timed on its fastest path, eager or compiled, and both are printed), side by side with
+the equivalents installed here:
+
+* RoMa: ``rotvec_to_rotmat``, ``unitquat_to_rotmat`` (of the normalised quaternion, xyzw), ``special_gramschmidt``,
+  ``special_procrustes`` (its default, Horn's closed form for 3×3), ``symmatrixvec_to_unitquat``,
+  ``rotmat_geodesic_distance`` (also of R and I for the rotation angle);
+* pytorch-kinematics' PyTorch3D-style transforms (``pk``): ``quaternion_to_matrix(axis_angle_to_quaternion)``, ``quaternion_to_matrix``,
+  ``rotation_6d_to_matrix``, ``so3_relative_angle``, ``so3_rotation_angle``;
+* kornia: ``axis_angle_to_rotation_matrix``, ``quaternion_to_rotation_matrix``, liegroup ``So2``/``Se2``/``Se3``
+  exp and ``Se3`` log for se3_loss;
+* ``torch``: the plain expression where no library has the function (the chordal distance).
+
+Each cell is min / median / max over ``--repeats`` samples, a sample the mean of enough calls to take ~2 ms;
+the libraries are interleaved sample by sample. Then the training step — a 32→64→k MLP, the head, the geodesic
+loss (each library its own), SGD, batch 256 — for each head, eager and compiled, and the first compile of the
+step, each in a fresh process with an empty inductor cache. Last, issue 15's targets with the measured ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+
+import torch
+
+import torchlie as tl
+from torchlie import nn as tnn
+
+warnings.filterwarnings("ignore")
+BATCHES = (256, 100_000)
+
+
+# --------------------------------------------------------------------------------------------------
+# the pieces: name -> (input maker, {library: fn}); fn maps the inputs to a tensor
+# --------------------------------------------------------------------------------------------------
+def _unit(q):
+    return q / q.norm(dim=-1, keepdim=True)
+
+
+def pieces():
+    import_errors = []
+    try:
+        import roma
+    except ImportError:
+        roma = None
+        import_errors.append("roma")
+    try:
+        import pytorch_kinematics.transforms as pkt
+    except ImportError:
+        pkt = None
+        import_errors.append("pytorch_kinematics")
+    try:
+        import kornia.geometry.conversions as KC
+        from kornia.geometry import liegroup as KL
+    except ImportError:
+        KC = KL = None
+        import_errors.append("kornia")
+
+    def randn(*shape):
+        return lambda b: (torch.randn(b, *shape),)
+
+    def rotations(n):
+        return lambda b: tuple(tl.so3.rand(b) for _ in range(n))
+
+    def poses(b):
+        return tl.se3.rand(b), tl.se3.rand(b)
+
+    eye = torch.eye(3)
+    out = {
+        "SO3Exp": (randn(3), {"torchlie": tnn.SO3Exp()}),
+        "SO2Exp": (randn(1), {"torchlie": tnn.SO2Exp()}),
+        "SE2Exp": (randn(3), {"torchlie": tnn.SE2Exp()}),
+        "SE3Exp": (randn(6), {"torchlie": tnn.SE3Exp()}),
+        "SO3FromQuaternion": (randn(4), {"torchlie": tnn.SO3FromQuaternion()}),
+        "SO3FromSixD": (randn(6), {"torchlie": tnn.SO3FromSixD()}),
+        "SO3FromMatrix": (randn(3, 3), {"torchlie": tnn.SO3FromMatrix()}),
+        "SO3FromSymmetricMatrix": (randn(10), {"torchlie": tnn.SO3FromSymmetricMatrix()}),
+        "geodesic_loss": (rotations(2), {"torchlie": tnn.geodesic_loss}),
+        "rotation_angle": (rotations(1), {"torchlie": tnn.rotation_angle}),
+        "chordal_loss": (rotations(2), {"torchlie": tnn.chordal_loss,
+                                        "torch": lambda a, b: (a - b).pow(2).sum((-1, -2)).mean()}),
+        "se3_loss": (poses, {"torchlie": tnn.se3_loss}),
+    }
+    if roma is not None:
+        out["SO3Exp"][1]["RoMa"] = roma.rotvec_to_rotmat
+        out["SO3FromQuaternion"][1]["RoMa"] = lambda q: roma.unitquat_to_rotmat(_unit(q))
+        out["SO3FromSixD"][1]["RoMa"] = lambda x: roma.special_gramschmidt(x.unflatten(-1, (2, 3)).mT)
+        out["SO3FromMatrix"][1]["RoMa"] = roma.special_procrustes
+        out["SO3FromSymmetricMatrix"][1]["RoMa"] = lambda x: roma.unitquat_to_rotmat(roma.symmatrixvec_to_unitquat(x))
+        out["geodesic_loss"][1]["RoMa"] = lambda a, b: roma.rotmat_geodesic_distance(a, b).mean()
+        out["rotation_angle"][1]["RoMa"] = lambda R: roma.rotmat_geodesic_distance(R, eye)
+    if pkt is not None:
+        out["SO3Exp"][1]["pk"] = lambda v: pkt.quaternion_to_matrix(pkt.axis_angle_to_quaternion(v))
+        out["SO3FromQuaternion"][1]["pk"] = pkt.quaternion_to_matrix
+        out["SO3FromSixD"][1]["pk"] = pkt.rotation_6d_to_matrix
+        out["geodesic_loss"][1]["pk"] = lambda a, b: pkt.so3_relative_angle(a, b).mean()
+        out["rotation_angle"][1]["pk"] = pkt.so3_rotation_angle
+    if KC is not None:
+        out["SO3Exp"][1]["kornia"] = KC.axis_angle_to_rotation_matrix
+        out["SO3FromQuaternion"][1]["kornia"] = KC.quaternion_to_rotation_matrix
+        out["SO2Exp"][1]["kornia"] = lambda t: KL.So2.exp(t[..., 0]).matrix()
+        out["SE2Exp"][1]["kornia"] = lambda v: KL.Se2.exp(v).matrix()
+        out["SE3Exp"][1]["kornia"] = lambda v: KL.Se3.exp(v).matrix()
+        out["se3_loss"][1]["kornia"] = lambda a, b: (
+            (KL.Se3.from_matrix(a).inverse() * KL.Se3.from_matrix(b)).log().pow(2).sum(-1).mean())
+    return out, import_errors
+
+
+# --------------------------------------------------------------------------------------------------
+# timing
+# --------------------------------------------------------------------------------------------------
+def _call(fn, inputs, backward):
+    if not backward:
+        with torch.no_grad():
+            return lambda: fn(*inputs)
+    leaves = [x.detach().requires_grad_() for x in inputs]
+
+    def run():
+        y = fn(*leaves)
+        torch.autograd.grad(y.sum(), leaves[0])
+
+    return run
+
+
+def _inner(run, target=2e-3):
+    t0 = time.perf_counter()
+    run()
+    dt = time.perf_counter() - t0
+    return max(1, min(1000, int(target / max(dt, 1e-7))))
+
+
+def time_interleaved(runs, repeats):
+    """{name: run} -> {name: [seconds per call]}: ``repeats`` samples each, the runs interleaved."""
+    for run in runs.values():  # warm-up (and compile)
+        for _ in range(3):
+            run()
+    inner = {name: _inner(run) for name, run in runs.items()}
+    out = {name: [] for name in runs}
+    for _ in range(repeats):
+        for name, run in runs.items():
+            t0 = time.perf_counter()
+            for _ in range(inner[name]):
+                run()
+            out[name].append((time.perf_counter() - t0) / inner[name])
+    return out
+
+
+def _compiled(fn, backward):
+    if backward:
+        return torch.compile(lambda *x: fn(*x).sum(), fullgraph=True, dynamic=False)
+    return torch.compile(fn, fullgraph=True, dynamic=False)
+
+
+def fmt(ts, batch):
+    scale, unit = (1e6, "µs") if batch < 10_000 else (1e3, "ms")
+    lo, med, hi = min(ts) * scale, statistics.median(ts) * scale, max(ts) * scale
+    return f"{lo:.3g} / **{med:.3g}** / {hi:.3g} {unit}"
+
+
+def bench_pieces(repeats, compile_, only=None):
+    table, errors = pieces()
+    results = {}  # (piece, batch, mode) -> {(lib, variant): [times]}
+    for name, (make, libs) in table.items():
+        if only and name not in only:
+            continue
+        for batch in BATCHES:
+            torch.manual_seed(0)
+            inputs = make(batch)
+            for backward in (False, True):
+                mode = "fwd+bwd" if backward else "fwd"
+                runs = {}
+                for lib, fn in libs.items():
+                    runs[(lib, "eager")] = _call(fn, inputs, backward)
+                    if compile_:
+                        try:
+                            cfn = _compiled(fn, backward)
+                            run = _call(cfn, inputs, backward) if not backward else _call_compiled_sum(cfn, inputs)
+                            run()
+                            runs[(lib, "compiled")] = run
+                        except Exception as e:  # noqa: BLE001 - a peer that does not compile
+                            print(f"  {lib} {name} does not compile: {type(e).__name__}: {str(e)[:120]}")
+                        torch._dynamo.reset()
+                results[(name, batch, mode)] = time_interleaved(runs, repeats)
+                _print_row(name, batch, mode, results[(name, batch, mode)])
+    return results, errors
+
+
+def _call_compiled_sum(cfn, inputs):
+    leaves = [x.detach().requires_grad_() for x in inputs]
+
+    def run():
+        torch.autograd.grad(cfn(*leaves), leaves[0])
+
+    return run
+
+
+def _print_row(name, batch, mode, row):
+    cells = "; ".join(f"{lib} {variant}: {fmt(ts, batch)}" for (lib, variant), ts in row.items())
+    print(f"  {name} {batch} {mode}: {cells}", flush=True)
+
+
+# --------------------------------------------------------------------------------------------------
+# the training step, per head
+# --------------------------------------------------------------------------------------------------
+HEADS = {"exp": 3, "quaternion": 4, "6D": 6, "SVD": 9, "10-D": 10}
+
+
+def head_fn(lib, head):
+    """The map from the MLP's output to a rotation, and the loss, of ``lib`` for ``head`` (None: not there)."""
+    if lib == "torchlie":
+        layer = {"exp": tnn.SO3Exp(), "quaternion": tnn.SO3FromQuaternion(), "6D": tnn.SO3FromSixD(),
+                 "SVD": lambda y: tnn.SO3FromMatrix()(y.unflatten(-1, (3, 3))),
+                 "10-D": tnn.SO3FromSymmetricMatrix()}[head]
+        return layer, tnn.geodesic_loss
+    import roma
+
+    layer = {"exp": roma.rotvec_to_rotmat, "quaternion": lambda q: roma.unitquat_to_rotmat(_unit(q)),
+             "6D": lambda x: roma.special_gramschmidt(x.unflatten(-1, (2, 3)).mT),
+             "SVD": lambda y: roma.special_procrustes(y.unflatten(-1, (3, 3))),
+             "10-D": lambda x: roma.unitquat_to_rotmat(roma.symmatrixvec_to_unitquat(x))}[head]
+    return layer, lambda a, b: roma.rotmat_geodesic_distance(a, b).mean()
+
+
+def make_step(lib, head, compiled, batch=256):
+    torch.manual_seed(0)
+    layer, loss_fn = head_fn(lib, head)
+    net = torch.nn.Sequential(torch.nn.Linear(32, 64), torch.nn.ReLU(), torch.nn.Linear(64, HEADS[head]))
+    opt = torch.optim.SGD(net.parameters(), lr=1e-3)
+    x, R_true = torch.randn(batch, 32), tl.so3.rand(batch)
+
+    def loss_of(x, R_true):
+        return loss_fn(layer(net(x)), R_true)
+
+    f = torch.compile(loss_of, fullgraph=True, dynamic=False) if compiled else loss_of
+
+    def step():
+        opt.zero_grad(set_to_none=True)
+        f(x, R_true).backward()
+        opt.step()
+
+    return step
+
+
+def first_compile(lib, head):
+    """Seconds of the first compiled step in a fresh process with an empty inductor cache, less one step."""
+    code = (
+        "import time, json, sys; sys.path.insert(0, %r); import nn_bench as b; s = b.make_step(%r, %r, True);"
+        "t0 = time.perf_counter(); s(); t1 = time.perf_counter(); s(); s(); t2 = time.perf_counter(); s();"
+        "t3 = time.perf_counter(); print(json.dumps(t1 - t0 - (t3 - t2)))"
+    ) % (os.path.dirname(os.path.abspath(__file__)), lib, head)
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, TORCHINDUCTOR_CACHE_DIR=cache, TORCHINDUCTOR_FX_GRAPH_CACHE="0",
+                   TORCHINDUCTOR_AUTOGRAD_CACHE="0", TRITON_CACHE_DIR=cache)
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
+    if out.returncode != 0:
+        return None
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def bench_steps(repeats, compile_):
+    results = {}
+    libs = ["torchlie"]
+    try:
+        import roma  # noqa: F401
+
+        libs.append("RoMa")
+    except ImportError:
+        pass
+    for head in HEADS:
+        runs = {}
+        for lib in libs:
+            runs[(lib, "eager")] = make_step(lib, head, False)
+            if compile_:
+                runs[(lib, "compiled")] = make_step(lib, head, True)
+        results[head] = time_interleaved(runs, repeats)
+        if compile_:
+            for lib in libs:
+                results[head][(lib, "first compile")] = [first_compile(lib, head) or float("nan")]
+        cells = "; ".join(f"{lib} {v}: {fmt(ts, 1) if v != 'first compile' else f'{ts[0]:.1f} s'}"
+                          for (lib, v), ts in results[head].items())
+        print(f"  step {head}: {cells}", flush=True)
+        torch._dynamo.reset()
+    return results
+
+
+# --------------------------------------------------------------------------------------------------
+# report
+# --------------------------------------------------------------------------------------------------
+def med(ts):
+    return statistics.median(ts)
+
+
+def report(results, steps):
+    print("\n## Layers and losses (float32; min / **median** / max per call)\n")
+    libs = []
+    for row in results.values():
+        for lib, _ in row:
+            if lib not in libs:
+                libs.append(lib)
+    print("| piece | batch | mode | " + " | ".join(f"{lib} eager | {lib} compiled" for lib in libs) + " |")
+    print("|---|---|---|" + "---|---|" * len(libs))
+    for (name, batch, mode), row in results.items():
+        cells = []
+        for lib in libs:
+            for variant in ("eager", "compiled"):
+                ts = row.get((lib, variant))
+                cells.append(fmt(ts, batch) if ts else "—")
+        print(f"| {name} | {batch} | {mode} | " + " | ".join(cells) + " |")
+    print("\n## Targets (issue 15), by medians\n")
+    misses = 0
+    for (name, batch, mode), row in results.items():
+        if mode != "fwd+bwd":
+            continue
+        peers = {k: v for k, v in row.items() if k[0] != "torchlie"}
+        if not peers:
+            continue
+        best_peer = min(peers, key=lambda k: med(peers[k]))
+        ratio = med(peers[best_peer]) / med(row[("torchlie", "eager")])
+        ok = ratio >= 2
+        misses += not ok
+        print(f"- {name} {batch} fwd+bwd eager: {ratio:.2f}× the fastest peer ({' '.join(best_peer)}) "
+              f"{'≥ 2: met' if ok else '< 2: MISSED'}")
+        compiled_peers = {k: v for k, v in peers.items() if k[1] == "compiled"}
+        if ("torchlie", "compiled") in row and compiled_peers:
+            best_c = min(compiled_peers, key=lambda k: med(compiled_peers[k]))
+            r = med(compiled_peers[best_c]) / med(row[("torchlie", "compiled")])
+            misses += r < 1
+            print(f"  compiled: {r:.2f}× the fastest compiled peer ({best_c[0]}) {'met' if r >= 1 else 'MISSED'}")
+    for head, row in (steps or {}).items():
+        for variant in ("eager", "compiled"):
+            if ("RoMa", variant) in row:
+                r = med(row[("RoMa", variant)]) / med(row[("torchlie", variant)])
+                misses += r < 1
+                print(f"- step {head} {variant}: RoMa / torchlie = {r:.2f} {'met' if r > 1 else 'MISSED'}")
+        if ("RoMa", "first compile") in row:
+            a, b = row[("torchlie", "first compile")][0], row[("RoMa", "first compile")][0]
+            misses += not a <= b
+            print(f"- step {head} first compile: torchlie {a:.1f} s, RoMa {b:.1f} s {'met' if a <= b else 'MISSED'}")
+    print(f"\n{misses} target(s) missed")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="3 samples, no compile, no training step")
+    ap.add_argument("--no-compile", action="store_true")
+    ap.add_argument("--no-step", action="store_true")
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--only", default="", help="comma-separated pieces (default: all)")
+    args = ap.parse_args()
+    repeats = 3 if args.quick else args.repeats
+    compile_ = not (args.quick or args.no_compile)
+    print(f"torch {torch.__version__}, threads {torch.get_num_threads()}, torchlie backend {tl.get_backend()}")
+    results, errors = bench_pieces(repeats, compile_, set(filter(None, args.only.split(","))))
+    if errors:
+        print("not installed: " + ", ".join(errors))
+    steps = None if (args.quick or args.no_step) else bench_steps(repeats, compile_)
+    report(results, steps)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,283 @@
+"""The element ops (torchlie/_elementwise.py, csrc/rotation.h): the rotation angle, the geodesic and chordal
+losses, the 6D and quaternion maps. C++ against the Python reference (values, first and second derivatives),
+opcheck, compile, torch.func, the non-finite rule and the angle's derivative at 0 and π."""
+
+import math
+
+import pytest
+import torch
+from torch.autograd import gradcheck, gradgradcheck
+from torch.library import opcheck
+
+import torchlie as tl
+from helpers import THETAS
+from torchlie import _elementwise
+from torchlie import nn as tnn
+
+needs_cpp = pytest.mark.skipif(not tl.cpp_available(), reason=f"C++ backend {tl.cpp_status()}")
+OPS = _elementwise.ELEMENT_OPS
+# the public function of each op (whose tests below reach the op through it)
+PUBLIC = {
+    "so3_angle": tnn.rotation_angle,
+    "so3_relative_angle": lambda a, b: tnn.geodesic_loss(a, b, reduction="none"),
+    "so3_chordal": lambda a, b: tnn.chordal_loss(a, b, reduction="none"),
+    "so3_from_sixd": tnn.sixd_to_matrix,
+    "so3_from_quaternion": tl.so3.from_quaternion,
+    "so3_from_symmetric": tnn.SO3FromSymmetricMatrix(),
+    "so3_project": tl.so3.project,
+}
+
+
+def _sweep_rotations(dtype=torch.float64, seed=0):
+    """Rotations at every angle of the harness's sweep (random axes), about the coordinate axes at π, and I."""
+    gen = torch.Generator().manual_seed(seed)
+    axes = torch.randn(len(THETAS), 3, generator=gen, dtype=torch.float64)
+    axes = axes / axes.norm(dim=-1, keepdim=True)
+    w = torch.cat([axes * torch.tensor(THETAS, dtype=torch.float64)[:, None], math.pi * torch.eye(3, dtype=torch.float64)])
+    return tl.so3.exp(w).to(dtype)
+
+
+def _inputs(name, dtype=torch.float64, seed=0):
+    gen = torch.Generator().manual_seed(seed)
+    R = _sweep_rotations(dtype, seed)
+    n = R.shape[0]
+    if name == "so3_angle":
+        return (R,)
+    if name in ("so3_relative_angle", "so3_chordal"):
+        R1 = tl.so3.rand(n, dtype=dtype, generator=gen)
+        return R1, tl.so3.compose(R1, R)
+    if name == "so3_from_sixd":
+        x = torch.randn(n, 6, generator=gen, dtype=dtype)
+        x[0] = torch.tensor([2.0, 0, 0, -3.0, 0, 0])  # a2 ∥ a1: u = 0 exactly, the second normalisation clamps
+        x[1] = 0.0
+        return (x,)
+    if name == "so3_from_symmetric":
+        x = torch.randn(n, 10, generator=gen, dtype=dtype)
+        x[0] = torch.tensor([1.0, 0, 0, 0, 2, 0, 0, 3, 0, 4])  # diagonal: Jacobi has nothing to do
+        x[1] = torch.tensor([1.0, 0, 0, 0, 2, 0, 0, 2, 0, 2])  # λ₂ = λ₃ = λ₄
+        return (x,)
+    if name == "so3_project":
+        M = torch.randn(n, 3, 3, generator=gen, dtype=dtype)
+        M[0] = R[5]  # a rotation: all singular values 1
+        M[1] = R[6] * torch.tensor([3.0, 2.0, -1.0], dtype=dtype)  # det < 0: the determinant fix
+        return (M,)
+    q = torch.randn(n, 4, generator=gen, dtype=dtype)
+    q[0] = 0.0  # ↦ the identity
+    q[1] *= 1e-30
+    return (q,)
+
+
+def _values_and_grads(fn, inputs, seed=1):
+    leaves = [x.detach().clone().requires_grad_() for x in inputs]
+    y = fn(*leaves)
+    w = torch.randn(y.shape, generator=torch.Generator().manual_seed(seed), dtype=y.dtype)
+    return [y, *torch.autograd.grad((y * w).sum(), leaves)]
+
+
+def _rel(a, b):
+    return ((a - b).abs().max() / b.abs().max().clamp_min(1.0)).item()
+
+
+@needs_cpp
+@pytest.mark.parametrize("name", list(OPS))
+def test_cpp_agrees_with_the_python_reference_float64(name):
+    inputs = _inputs(name)
+    with tl.use_backend("python"):
+        ref = _values_and_grads(PUBLIC[name], inputs)
+    with tl.use_backend("cpp"):
+        got = _values_and_grads(PUBLIC[name], inputs)
+    for a, b in zip(got, ref):
+        # rows 0, 1 of the 6D and quaternion inputs are degenerate: 0 and parallel, where the clamped
+        # normalisations' derivatives (~1/ε) overflow to ±Inf and NaN in both backends
+        assert torch.isfinite(a[2:]).all() and a.dtype == b.dtype
+        if name == "so3_relative_angle":
+            # R1ᵀR2 is formed in two ways (matmul; traces and cross products): the skew part v ≈ 2θn differs by
+            # rounding, ~1e-16, so the gradient's direction n = v/|v| by ~1e-16/θ (measured: 2e-6 at θ = 1e-12)
+            theta = torch.tensor(THETAS + [math.pi] * 3, dtype=torch.float64)
+            err = (a - b).abs().reshape(a.shape[0], -1).amax(-1)
+            assert (err <= 1e-12 + 4e-16 / theta).all(), name
+            continue
+        assert _rel(a[2:], b[2:]) <= 1e-12, name
+    assert torch.allclose(got[0][:2], ref[0][:2], rtol=0, atol=1e-14), name
+
+
+@needs_cpp
+@pytest.mark.parametrize("name", list(OPS))
+def test_cpp_agrees_with_the_python_reference_float32(name):
+    inputs = _inputs(name, torch.float32)
+    with tl.use_backend("python"):
+        ref = _values_and_grads(PUBLIC[name], inputs)
+    with tl.use_backend("cpp"):
+        got = _values_and_grads(PUBLIC[name], inputs)
+    theta = torch.tensor(THETAS[2:], dtype=torch.float64)
+    for a, b in zip(got, ref):
+        # rows 0, 1 of the 6D and quaternion inputs are degenerate; the last three rotations are π about an
+        # axis, where the gradient's side is the sign of a rounding error, in float32 different in each backend
+        if name == "so3_relative_angle":  # the direction at small θ: see the float64 test
+            err = (a[2:-3] - b[2:-3]).abs().reshape(len(theta), -1).amax(-1)
+            assert (err <= 2e-5 + 2e-7 / theta).all(), name
+            continue
+        assert _rel(a[2:-3], b[2:-3]) <= 2e-5, name
+
+
+def _op_args(e, batch, gen):
+    if e.shapes[0] == (3, 3):
+        inputs = tuple(tl.so3.rand(*batch, dtype=torch.float64, generator=gen) for _ in e.args)
+    else:
+        inputs = tuple(torch.randn(tuple(batch) + s, dtype=torch.float64, generator=gen) for s in e.shapes)
+    grad = torch.randn(tuple(batch) + e.out_shape, dtype=torch.float64, generator=gen)
+    grad_out = torch.randn(tuple(batch) + e.grad_shape, dtype=torch.float64, generator=gen)
+    return inputs, grad, grad_out
+
+
+@needs_cpp
+@pytest.mark.parametrize("name", list(OPS))
+@pytest.mark.parametrize("requires_grad", [False, True])
+@pytest.mark.parametrize("batch", [(4,), (), (2, 0)])
+def test_opcheck_every_element_op(name, requires_grad, batch):
+    e = OPS[name]
+    inputs, grad, grad_out = _op_args(e, batch, torch.Generator().manual_seed(0))
+    calls = [("", inputs), ("_backward", (grad, *inputs))]
+    if batch == (4,) and not requires_grad:  # the Python-implemented derivative op, once per op (slow to trace)
+        calls.append(("_backward_vjp", (grad_out, grad, *inputs)))
+    if e.loss:  # (the mean of an empty batch is NaN, which opcheck does not compare equal)
+        calls += [("_reduce", (*inputs, False))] + ([("_reduce", (*inputs, True))] if 0 not in batch else [])
+    for kind, args in calls:
+        args = tuple(a.detach().clone().requires_grad_(requires_grad) if isinstance(a, torch.Tensor) else a
+                     for a in args)
+        result = opcheck(getattr(torch.ops.torchlie, e.name + kind).default, args)
+        assert all(v == "SUCCESS" for v in result.values()), (kind, result)
+
+
+@pytest.mark.both_backends
+@pytest.mark.parametrize("name", list(OPS))
+def test_gradcheck_and_gradgradcheck(name, torchlie_backend):
+    inputs = [x[:6] for x in _inputs(name, seed=2)]
+    if name in ("so3_relative_angle", "so3_angle"):
+        # along the group, away from the kinks of the angle at 0 and π
+        R = inputs[-1][2:5]
+        z = (0.1 * torch.randn(3, 3, dtype=torch.float64)).requires_grad_()
+        fn = (lambda z: PUBLIC[name](tl.so3.plus(R, z))) if name == "so3_angle" else (
+            lambda z: PUBLIC[name](tl.so3.plus(R, z), R.flip(0)))
+        assert gradcheck(fn, (z,)) and gradgradcheck(fn, (z,))
+        return
+    leaves = tuple(x[2:5].clone().requires_grad_() for x in inputs)
+    assert gradcheck(PUBLIC[name], leaves) and gradgradcheck(PUBLIC[name], leaves)
+
+
+@pytest.mark.both_backends
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_angle_at_zero_and_pi_is_exact_with_finite_gradients(dtype, torchlie_backend):
+    R = _sweep_rotations(dtype)
+    expected = torch.tensor(THETAS + [math.pi] * 3, dtype=torch.float64)
+    x = R.clone().requires_grad_()
+    ang = tnn.rotation_angle(x)
+    atol = 1e-15 * 8 if dtype == torch.float64 else 4e-7
+    assert (ang.double() - expected).abs().max() <= atol
+    (g,) = torch.autograd.grad(ang.sum(), x)
+    assert torch.isfinite(g).all()
+    assert torch.equal(g[0], torch.zeros_like(g[0]))  # θ = 0: the subgradient 0
+    # the derivative along the group: d/dt θ(R·exp(t·δ)) = n·δ below π (n the unit axis), ±1 along n at π
+    delta = torch.randn(R.shape[0], 3, dtype=dtype, generator=torch.Generator().manual_seed(4))
+    rate = (g * (R @ tl.so3.hat(delta))).sum((-1, -2))
+    n = tl.so3.log(R.double()).to(dtype)
+    n = n / n.norm(dim=-1, keepdim=True).clamp_min(1e-300)
+    tol = 1e-12 if dtype == torch.float64 else 1e-5
+    assert torch.allclose(rate[1:], (n * delta).sum(-1)[1:], atol=tol, rtol=0)
+
+
+@pytest.mark.both_backends
+def test_geodesic_loss_reductions_and_broadcasting(torchlie_backend):
+    R1, R2 = tl.so3.rand(3, 1, dtype=torch.float64), tl.so3.rand(4, dtype=torch.float64)
+    per = tnn.geodesic_loss(R1, R2, reduction="none")
+    assert per.shape == (3, 4)
+    assert torch.allclose(per, tnn.rotation_angle(R1.mT @ R2), atol=1e-14)
+    for loss in (tnn.geodesic_loss, tnn.chordal_loss):
+        per = loss(R1, R2, reduction="none")
+        assert torch.allclose(loss(R1, R2), per.mean(), atol=1e-14)
+        assert torch.allclose(loss(R1, R2, reduction="sum"), per.sum(), atol=1e-13)
+        x = R1.clone().requires_grad_()
+        (g,) = torch.autograd.grad(loss(x, R2), x)
+        (g_ref,) = torch.autograd.grad(loss(x, R2, reduction="none").mean(), x)
+        assert torch.allclose(g, g_ref, atol=1e-14)
+        empty = torch.empty(0, 3, 3, dtype=torch.float64)
+        assert loss(empty, empty, reduction="sum").item() == 0 and loss(empty, empty).isnan()
+        with pytest.raises(ValueError, match=r"torchlie\.nn\.\w+_loss: reduction must be"):
+            loss(R1, R2, reduction="max")
+    assert tnn.geodesic_loss(R1.half(), R2.half()).dtype == torch.float16
+
+
+@pytest.mark.both_backends
+@pytest.mark.parametrize("name", list(OPS))
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_non_finite_entries_poison_only_their_element(name, bad, torchlie_backend):
+    inputs = [x[:4] for x in _inputs(name, seed=5)]
+    clean = _values_and_grads(PUBLIC[name], inputs)
+    for j, x in enumerate(inputs):
+        for k in range(x[0].numel()):
+            dirty = [y.clone() for y in inputs]
+            dirty[j][2].view(-1)[k] = bad
+            got = _values_and_grads(PUBLIC[name], dirty)
+            for a, b in zip(got, clean):
+                assert torch.isnan(a[2]).all(), (j, k)
+                keep = [0, 1, 3]
+                assert torch.allclose(a[keep], b[keep], rtol=0, atol=0, equal_nan=True), (j, k)
+
+
+@needs_cpp
+def test_compile_fullgraph_dynamic_runs_the_ops():
+    torch._dynamo.reset()
+
+    def f(x6, q, R_true):
+        R = tnn.sixd_to_matrix(x6) @ tl.so3.from_quaternion(q)
+        return tnn.geodesic_loss(R, R_true) + tnn.chordal_loss(R, R_true, reduction="sum") + tnn.rotation_angle(R).sum()
+
+    from torch._dynamo.testing import CompileCounterWithBackend
+
+    counter = CompileCounterWithBackend("aot_eager")
+    compiled = torch.compile(f, fullgraph=True, dynamic=True, backend=counter)
+    for n in (5, 7):
+        x6 = torch.randn(n, 6, dtype=torch.float64, requires_grad=True)
+        q = torch.randn(n, 4, dtype=torch.float64, requires_grad=True)
+        Rt = tl.so3.rand(n, dtype=torch.float64)
+        out = compiled(x6, q, Rt)
+        ref = f(x6, q, Rt)
+        g = torch.autograd.grad(out, (x6, q))
+        g_ref = torch.autograd.grad(ref, (x6, q))
+        assert torch.allclose(out, ref, atol=1e-13) and all(torch.allclose(a, b, atol=1e-12) for a, b in zip(g, g_ref))
+    assert counter.frame_count == 1
+    code = "\n".join(str(gm.graph) for gm in counter.graphs)
+    for op in ("so3_from_sixd", "so3_from_quaternion", "so3_relative_angle_reduce", "so3_chordal_reduce", "so3_angle"):
+        assert f"torchlie.{op}" in code, op
+    torch._dynamo.reset()
+
+
+@needs_cpp
+def test_eager_runs_the_cpp_ops_and_torch_func_the_python_reference():
+    R1, R2 = tl.so3.rand(6, dtype=torch.float64), tl.so3.rand(6, dtype=torch.float64)
+    x = R1.clone().requires_grad_()
+    with torch.profiler.profile() as prof:
+        torch.autograd.grad(tnn.geodesic_loss(x, R2), x)
+    names = {e.name for e in prof.events()}
+    assert "torchlie::so3_relative_angle_reduce" in names and "torchlie::so3_relative_angle_backward" in names
+    (g,) = torch.autograd.grad(tnn.geodesic_loss(x, R2, reduction="sum"), x)
+    # vmap, jacrev and jacfwd (the Python Function, with its jvp) give the same derivative
+    jr = torch.func.vmap(torch.func.jacrev(lambda a, b: tnn.geodesic_loss(a, b, reduction="sum")))(R1[:, None], R2[:, None])
+    jf = torch.func.vmap(torch.func.jacfwd(lambda a, b: tnn.geodesic_loss(a, b, reduction="sum")))(R1[:, None], R2[:, None])
+    assert torch.allclose(jr[:, 0], g, atol=1e-13) and torch.allclose(jf[:, 0], g, atol=1e-13)
+    q = torch.randn(6, 4, dtype=torch.float64)
+    J = torch.func.jacfwd(tl.so3.from_quaternion)(q[0])
+    J_cpp = torch.autograd.functional.jacobian(tl.so3.from_quaternion, q[0])
+    assert torch.allclose(J, J_cpp, atol=1e-14)
+
+
+def test_bad_input_names_the_function():
+    R = tl.so3.rand(2)
+    with pytest.raises(ValueError, match=r"torchlie\.nn\.chordal_loss: R_true must have shape \(\.\.\., 3, 3\)"):
+        tnn.chordal_loss(R, torch.zeros(2, 4, 4))
+    with pytest.raises(TypeError, match=r"torchlie\.nn\.geodesic_loss: inputs must have one dtype"):
+        tnn.geodesic_loss(R, R.double())
+    with pytest.raises(ValueError, match=r"torchlie\.nn\.geodesic_loss: batch shapes \(2,\), \(3,\) do not broadcast"):
+        tnn.geodesic_loss(R, tl.so3.rand(3))
+    with pytest.raises(TypeError, match=r"torchlie\.nn\.sixd_to_matrix: x must have a real floating dtype"):
+        tnn.sixd_to_matrix(torch.zeros(2, 6, dtype=torch.int64))

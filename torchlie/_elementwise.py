@@ -1,0 +1,98 @@
+"""Element ops: per-batch-element maps outside the group table that have C++ kernels (csrc/rotation.h).
+
+An :class:`ElementOp` is a map of a fixed number of inputs, each with a fixed trailing shape and one batch
+shape, to an output with a fixed trailing shape: the rotation angle, the 6D and quaternion maps, the chordal
+distance. Its Python reference (``forward``, differentiable torch code or a Function with a closed-form
+backward) is what the Python backend runs; the C++ backend runs the op ``torchlie::<name>``, whose backward is
+the op ``<name>_backward`` (the gradients of every input, stacked along a new dim before the trailing ones when
+there are two) and whose double backward is ``<name>_backward_vjp``, taken from the Python reference
+(``torchlie/_cpp.py`` registers them, as for exp and log). A loss (two inputs, one value per element) also has
+``<name>_reduce(X, Y, mean)``, its mean or sum over the batch in one op: at batch 256 ``Tensor.mean`` and its
+backward node cost as much as the loss itself.
+
+Calling an op dispatches like the group maps (``torchlie/_backend.py``: ``cpp_ops``): the C++ op eagerly and
+under torch.compile with the C++ backend, the Python reference under the Python backend, forward-mode AD and
+torch.func transforms. The inputs must already share one batch shape, dtype and device (the public functions
+check and broadcast them).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Dict, Tuple
+
+import torch
+
+from . import _backend
+from ._common import Tensor
+
+_cpp_ops = _backend.cpp_ops
+
+
+class ElementOp:
+    """``name``: the op's name (``torchlie::<name>``); ``args``: the inputs' names; ``shapes``: their trailing
+    shapes; ``out_shape``: the output's trailing shape; ``forward``: the Python reference."""
+
+    def __init__(self, name: str, args: Tuple[str, ...], shapes: Tuple[Tuple[int, ...], ...],
+                 out_shape: Tuple[int, ...], forward: Callable[..., Tensor], loss: bool = False):
+        if len(args) not in (1, 2) or len(shapes) != len(args):
+            raise ValueError(f"torchlie: element op {name} must have one or two inputs with a shape each")
+        if len(args) == 2 and shapes[0] != shapes[1]:
+            raise ValueError(f"torchlie: element op {name}: two inputs must have one trailing shape")
+        if loss and (len(args) != 2 or out_shape != ()):
+            raise ValueError(f"torchlie: element op {name}: a loss has two inputs and one value per element")
+        self.name, self.args, self.shapes, self.out_shape, self.forward = name, args, shapes, out_shape, forward
+        self.loss = loss
+        self.kinds = KINDS + (("_reduce",) if loss else ())
+        if name in ELEMENT_OPS:
+            raise RuntimeError(f"torchlie: element op {name} defined twice")
+        ELEMENT_OPS[name] = self
+
+    @property
+    def grad_shape(self) -> Tuple[int, ...]:
+        """The trailing shape of the backward op's output: the input's, or (2, *shape) for two inputs."""
+        return self.shapes[0] if len(self.args) == 1 else (2,) + self.shapes[0]
+
+    def schema(self, kind: str) -> str:
+        """The schema of the op (``kind`` ""), of its backward ("_backward") or of that one's vjp."""
+        inputs = ", ".join(f"Tensor {a}" for a in self.args)
+        if kind == "":
+            return f"({inputs}) -> Tensor"
+        if kind == "_backward":
+            return f"(Tensor grad, {inputs}) -> Tensor"
+        if kind == "_reduce":
+            return f"({inputs}, bool mean) -> Tensor"
+        outs = ", ".join(["Tensor"] * (len(self.args) + 1))
+        return f"(Tensor grad_out, Tensor grad, {inputs}) -> ({outs})"
+
+    def reduce_reference(self, *args) -> Tensor:
+        """The reduce op from the Python reference: the mean (``mean`` True) or the sum over the batch."""
+        *inputs, mean = args
+        out = self.forward(*inputs)
+        return out.mean() if mean else out.sum()
+
+    def backward_reference(self, grad: Tensor, *inputs: Tensor) -> Tensor:
+        """The backward op from the Python reference: the vector-Jacobian product, stacked for two inputs."""
+        _, pullback = torch.func.vjp(self.forward, *inputs)
+        grads = pullback(grad)
+        if len(grads) == 1:
+            return grads[0]
+        return torch.stack(grads, -len(self.shapes[0]) - 1)
+
+    def __call__(self, *inputs: Tensor) -> Tensor:
+        ops = _cpp_ops(inputs[0])
+        if ops is None:
+            return self.forward(*inputs)
+        return ops[self.name](*inputs)
+
+    def reduced(self, X: Tensor, Y: Tensor, mean: bool) -> Tensor:
+        """A loss's mean (or sum) over the batch: one op (the C++ op ``<name>_reduce``: one graph node, the
+        reduction inside it) or the Python reference's."""
+        ops = _cpp_ops(X)
+        if ops is None:
+            out = self.forward(X, Y)
+            return out.mean() if mean else out.sum()
+        return ops[self.name + "_reduce"](X, Y, mean)
+
+
+ELEMENT_OPS: Dict[str, ElementOp] = {}  # by name, in definition order (csrc/constants.h lists them)
+KINDS = ("", "_backward", "_backward_vjp")  # the three ops of each element op
