@@ -72,9 +72,13 @@ void cpu_loop_simd(int64_t n, const Arg* args, float* out) {
 template <typename Op>
 void cpu_kernel(int64_t n, const Arg* args, void* out, at::ScalarType dtype) {
 #ifdef TORCHLIE_HAVE_SIMD
+  // float32 runs on the packs only: no scalar float instantiation (a third less to compile)
   if (dtype == at::kFloat) return cpu_loop_simd<Op>(n, args, static_cast<float*>(out));
-#endif
+  TORCH_CHECK(dtype == at::kDouble, "torchlie_cpu: unsupported dtype ", dtype);
+  cpu_loop<Op, double>(n, args, static_cast<double*>(out));
+#else
   AT_DISPATCH_FLOATING_TYPES(dtype, "torchlie_cpu", [&] { cpu_loop<Op, scalar_t>(n, args, static_cast<scalar_t*>(out)); });
+#endif
 }
 
 }  // namespace

@@ -260,6 +260,12 @@ C10_HOST_DEVICE inline void eigh4(const T* A_in, T* lam, T* V) {
     A[k] = A_in[k];
     V[k] = T(k % 5 == 0 ? 1 : 0);
   }
+  // a rolled loop: unrolled, the sweeps multiply the code (and the build time) of four kernels by eight
+#if defined(__CUDACC__)
+#pragma unroll 1
+#elif defined(__GNUC__)
+#pragma GCC unroll 1
+#endif
   for (int sweep = 0; sweep < jacobi_sweeps<T>(); ++sweep) {
     jacobi_rotate(A, V, 0, 1);
     jacobi_rotate(A, V, 0, 2);
