@@ -89,8 +89,7 @@ class ElementOp:
         reduction inside it) or the Python reference's."""
         ops = _cpp_ops(X)
         if ops is None:
-            out = self.forward(X, Y)
-            return out.mean() if mean else out.sum()
+            return self.reduce_reference(X, Y, mean)
         return ops[self.name + "_reduce"](X, Y, mean)
 
 
