@@ -11,6 +11,7 @@ import os
 
 if os.environ.get("PYTEST_XDIST_WORKER"):
     os.environ["OMP_NUM_THREADS"] = "1"  # before torch starts its thread pool; inherited by subprocesses
+    os.environ.setdefault("TORCHINDUCTOR_COMPILE_THREADS", "1")  # no pool of compile processes per worker
 
 import pytest
 import torch
@@ -24,6 +25,10 @@ BACKENDS = ["cpp", "python"]
 
 
 def pytest_configure(config):
+    # -n 2 with xdist's default "load" hands each worker its share of the tests up front; the suite's long
+    # compile tests then left one core idle for minutes at the end. Workers that run out steal instead.
+    if getattr(config.option, "dist", "no") == "load" and config.pluginmanager.hasplugin("xdist"):
+        config.option.dist = "worksteal"
     config.addinivalue_line(
         "markers", "both_backends: run the test under the C++ and the Python backend (fixture torchlie_backend)"
     )
@@ -36,6 +41,7 @@ def pytest_generate_tests(metafunc):
 
 @pytest.fixture(autouse=True)
 def torchlie_backend(request):
+    torch.manual_seed(0)  # each test draws the same numbers whatever ran before it (xdist's order varies)
     name = getattr(request, "param", None)
     if name is None:  # not marked both_backends: the default backend
         yield tl.get_backend()

@@ -59,11 +59,18 @@ def _group_fn(g):
 
 
 def _maps_fn(g):
-    """The functions of a group whose code differs by backend: exp and log (the C++ ops under "cpp") and the ones
-    that call them; every other function is the same Python code under both backends."""
+    """The functions of a group whose code differs by backend: exp and log (the C++ ops under "cpp"), so3's
+    projection and quaternion map (element ops, torchlie/_elementwise.py) and the ones that call them; every
+    other function is the same Python code under both backends."""
+    gid = name(g)
 
     def maps(xi, X, Y, p, t):
-        return [g.exp(xi), g.log(X), g.plus(X, xi), g.minus(Y, X), g.interpolate(X, Y, t)]
+        batch = X.shape[:-2]
+        out = [g.exp(xi), g.log(X), g.plus(X, xi), g.minus(Y, X), g.interpolate(X, Y, t), g.project(X + 0.01),
+               g.check(g.rand(batch, dtype=xi.dtype))]
+        if gid == "so3":
+            out.append(g.from_quaternion(g.to_quaternion(X)))
+        return out
 
     return maps
 
@@ -167,17 +174,15 @@ def _kinematics_case(learnable: bool) -> Case:
 CASE_IDS = GROUP_IDS + ["linalg", "nn", "kinematics", "kinematics-learnable"]
 
 
-# The time budget: the groups whose case, under the C++ backend, is cut to the functions that differ by backend
-# (``case(..., backend="cpp")``): Sim(3), the fifth group, whose whole case costs ~10-20 s a trace; the others
-# run every function under both backends, as before.
-CPP_MAPS_ONLY = ("sim3",)
+# Under "cpp" a group's case is cut to the functions whose code differs by backend (_maps_fn): the others run
+# the same Python code under both, and tracing them twice doubled the suite's longest tests.
 
 
 def case(case_id: str, backend: str = "python") -> Case:
     """The case named ``case_id`` (built on demand: the kinematics ones need pytorch-kinematics), for ``backend``
-    (a group of CPP_MAPS_ONLY gets only exp, log and their callers under "cpp")."""
+    (a group's case under "cpp" is cut to the functions that differ by backend, _maps_fn)."""
     if case_id in GROUP_IDS:
-        return group_cases(backend == "cpp" and case_id in CPP_MAPS_ONLY)[GROUP_IDS.index(case_id)]
+        return group_cases(backend == "cpp")[GROUP_IDS.index(case_id)]
     if case_id == "linalg":
         return Case("linalg", _linalg_fn, _linalg_make, (0, 1))
     if case_id == "nn":

@@ -108,6 +108,10 @@ def build(tmp_path_factory):
         env["PATH"] = f"{tmp / 'bin'}{os.pathsep}{env.get('PATH', '')}"
         b = Build(tmp / "base", here.name, env)
         shutil.copytree(here, b.root / b.tag, ignore=shutil.ignore_patterns("lock"))
+        # relink once with this environment's ninja: a library built by another ninja (a log format it
+        # does not read) would otherwise make every staged repair below a full rebuild, not a relink
+        _relink_needed(b.root / b.tag)
+        _on_cpp(b.run(b.root))
         return b
     real = shutil.which(os.environ.get("CXX", "c++"))
     if real is None:

@@ -125,7 +125,7 @@ def test_every_public_function_one_graph_for_ten_batch_sizes(case_id, torchlie_b
     backward graphs are traced by the aot_eager test above."""
     if case_id == "linalg" and torchlie_backend == "cpp":
         pytest.skip("torchlie.linalg does not depend on the backend")
-    c = api.case(case_id, torchlie_backend)  # under "cpp", Sim(3) is cut to its maps (api.CPP_MAPS_ONLY: the budget)
+    c = api.case(case_id, torchlie_backend)  # under "cpp", cut to what differs by backend (api._maps_fn)
     compiled, counter = _one_graph(c.fn, "eager")
     with torch._dynamo.config.patch(error_on_recompile=True):
         for n in api.BATCH_SIZES:

@@ -421,15 +421,16 @@ def test_simd_exp_expm1_log_against_libm(tmp_path):
 
 @needs_cpp
 def test_forward_ad_and_functorch_use_the_python_functions():
-    w = torch.randn(4, 3, dtype=torch.float64)
-    v = torch.randn(4, 3, dtype=torch.float64)
+    gen = torch.Generator().manual_seed(0)
+    w = torch.randn(4, 3, dtype=torch.float64, generator=gen)
+    w = w * (3.0 / w.norm(dim=-1, keepdim=True)).clamp(max=1.0)  # |ω| ≤ 3 < π: log ∘ exp is the identity
+    v = torch.randn(4, 3, dtype=torch.float64, generator=gen)
     with tl.use_backend("cpp"):
         _, jvp = torch.func.jvp(tl.so3.exp, (w,), (v,))
         jac = torch.func.vmap(torch.func.jacfwd(lambda x: tl.so3.log(tl.so3.exp(x))))(w)
     # independent references: the matrix exponential's own jvp; log ∘ exp is the identity for |ω| < π
     _, jvp_ref = torch.func.jvp(lambda x: torch.linalg.matrix_exp(tl.so3.hat(x)), (w,), (v,))
     torch.testing.assert_close(jvp, jvp_ref, rtol=0, atol=1e-13)
-    assert (w.norm(dim=-1) < math.pi).all()
     torch.testing.assert_close(jac, torch.eye(3, dtype=torch.float64).expand(4, 3, 3), rtol=0, atol=1e-13)
 
 

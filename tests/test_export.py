@@ -25,7 +25,7 @@ class _Module(torch.nn.Module):
 def test_export_with_dynamic_batch(case_id, torchlie_backend):
     if case_id == "linalg" and torchlie_backend == "cpp":
         pytest.skip("torchlie.linalg does not depend on the backend")
-    c = api.case(case_id, torchlie_backend)  # under "cpp", Sim(3) is cut to its maps (api.CPP_MAPS_ONLY: the budget)
+    c = api.case(case_id, torchlie_backend)  # under "cpp", cut to what differs by backend (api._maps_fn)
     args = c.make(5)
     batch = torch.export.Dim("batch")
     ep = torch.export.export(_Module(c.fn), args, dynamic_shapes=(tuple({0: batch} for _ in args),))
