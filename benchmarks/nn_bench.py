@@ -20,7 +20,9 @@ the equivalents installed here:
 Each cell is min / median / max over ``--repeats`` samples, a sample the mean of enough calls to take ~2 ms;
 the libraries are interleaved sample by sample. Then the training step — a 32→64→k MLP, the head, the geodesic
 loss (each library its own), SGD, batch 256 — for each head, eager and compiled, and the first compile of the
-step, each in a fresh process with an empty inductor cache. Last, issue 15's targets with the measured ratios.
+step, each in a fresh process with an empty inductor cache. Last, the targets with the measured ratios: each piece's
+eager forward+backward ≥ 2× the fastest peer (eager or compiled), compiled never slower than the fastest compiled
+peer, the training step faster than RoMa's, eager and compiled, and its first compile no longer than RoMa's.
 """
 
 from __future__ import annotations
@@ -320,7 +322,7 @@ def report(results, steps):
                 ts = row.get((lib, variant))
                 cells.append(fmt(ts, batch) if ts else "—")
         print(f"| {name} | {batch} | {mode} | " + " | ".join(cells) + " |")
-    print("\n## Targets (issue 15), by medians\n")
+    print("\n## Targets, by medians\n")
     misses = 0
     for (name, batch, mode), row in results.items():
         if mode != "fwd+bwd":

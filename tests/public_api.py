@@ -174,13 +174,10 @@ def _kinematics_case(learnable: bool) -> Case:
 CASE_IDS = GROUP_IDS + ["linalg", "nn", "kinematics", "kinematics-learnable"]
 
 
-# Under "cpp" a group's case is cut to the functions whose code differs by backend (_maps_fn): the others run
-# the same Python code under both, and tracing them twice doubled the suite's longest tests.
-
-
 def case(case_id: str, backend: str = "python") -> Case:
     """The case named ``case_id`` (built on demand: the kinematics ones need pytorch-kinematics), for ``backend``
-    (a group's case under "cpp" is cut to the functions that differ by backend, _maps_fn)."""
+    (a group's case under "cpp" is cut to the functions that differ by backend, _maps_fn: the others run the
+    same Python code under both, and tracing them twice doubled the suite's longest tests)."""
     if case_id in GROUP_IDS:
         return group_cases(backend == "cpp")[GROUP_IDS.index(case_id)]
     if case_id == "linalg":

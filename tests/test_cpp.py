@@ -431,6 +431,7 @@ def test_forward_ad_and_functorch_use_the_python_functions():
     # independent references: the matrix exponential's own jvp; log ∘ exp is the identity for |ω| < π
     _, jvp_ref = torch.func.jvp(lambda x: torch.linalg.matrix_exp(tl.so3.hat(x)), (w,), (v,))
     torch.testing.assert_close(jvp, jvp_ref, rtol=0, atol=1e-13)
+    assert (w.norm(dim=-1) < math.pi).all()
     torch.testing.assert_close(jac, torch.eye(3, dtype=torch.float64).expand(4, 3, 3), rtol=0, atol=1e-13)
 
 

@@ -228,14 +228,16 @@ def _symmetric_forward(x: Tensor) -> Tensor:
 _symmetric_op = ElementOp("so3_from_symmetric", ("x",), ((10,),), (3, 3), _symmetric_forward)
 
 
+def _check_reduction(fn: str, reduction: str) -> None:
+    if reduction not in ("mean", "sum", "none"):
+        raise ValueError(f"torchlie.{fn}: reduction must be 'mean', 'sum' or 'none', got {reduction!r}")
+
+
 def _reduce(x: Tensor, reduction: str, fn: str) -> Tensor:
-    if reduction == "mean":
-        return x.mean()
-    if reduction == "sum":
-        return x.sum()
+    _check_reduction(fn, reduction)
     if reduction == "none":
         return x
-    raise ValueError(f"torchlie.nn.{fn}: reduction must be 'mean', 'sum' or 'none', got {reduction!r}")
+    return x.mean() if reduction == "mean" else x.sum()
 
 
 # The rotation angle as a Function: θ = atan2(|v|/2, (tr R − 1)/2), v = skew3_dual(R) (docs/theory.md eqs. 9, 50),
@@ -298,10 +300,9 @@ def _loss(fn: str, op: ElementOp, X: Tensor, Y: Tensor, names: Tuple[str, str], 
         X, Y = torch.broadcast_tensors(X, Y)
     dtype = X.dtype
     X, Y = _c.upcast(X), _c.upcast(Y)
+    _check_reduction(fn, reduction)
     if reduction == "none":
         return _c.cast(op(X, Y), dtype)
-    if reduction not in ("mean", "sum"):
-        raise ValueError(f"torchlie.{fn}: reduction must be 'mean', 'sum' or 'none', got {reduction!r}")
     return _c.cast(op.reduced(X, Y, reduction == "mean"), dtype)
 
 
@@ -338,4 +339,4 @@ def se3_loss(T_pred: Tensor, T_true: Tensor, weights: Optional[Tensor] = None, r
     xi = se3.minus(T_true, T_pred)
     if weights is not None:
         xi = xi * torch.as_tensor(weights, dtype=xi.dtype, device=xi.device)
-    return _reduce(xi.pow(2).sum(-1), reduction, "se3_loss")
+    return _reduce(xi.pow(2).sum(-1), reduction, "nn.se3_loss")
