@@ -1,18 +1,32 @@
-"""Benchmark torchlie.kinematics against pytorch-kinematics on the KUKA iiwa and the Franka Panda.
+"""Benchmark torchlie.kinematics against pytorch-kinematics (pk) on robot models from pybullet_data.
 
-    python benchmarks/kinematics_bench.py [--quick] [--no-compile]
+    python benchmarks/kinematics_bench.py [--quick] [--repeats N] [--contention] [--no-ik] [--robots iiwa,panda]
 
-FK forward, forward+backward (sum of all frames' matrices, backward to q) and the end-effector Jacobian at
-batch 1, 1000 and 100 000 (float32), eager and torch.compile'd, torchlie against pk's
-``forward_kinematics_tensor`` (its analytical-gradient path) and ``jacobian_tensor``; then IK on 1000
-random reachable goals (FK of uniform in-limit configurations, float64, 10 retries, tolerances 1e-4 m and
-1e-3 rad) against pk's PseudoInverseIK with the same retries. Median wall times; markdown tables.
+For the KUKA iiwa, the Franka Panda and the xArm6 (serial chains to the end effector, float32), at batch 1,
+1000 and 100 000: FK of every frame ("fwd"), FK then the sum of every frame's matrix and its backward to q
+("fwd+bwd"), and the end effector's geometric Jacobian in pk's layout ("jacobian"), for
+
+* torchlie eager with the C++ backend, torchlie ``torch.compile(fullgraph=True)``, torchlie eager with the
+  Python backend (what a user without a compiler gets);
+* pk eager (``forward_kinematics_tensor``, its analytical-gradient path, and ``jacobian_tensor``) and pk
+  ``torch.compile(fullgraph=True)`` of the same calls.
+
+Every implementation is timed in turn within each round (interleaved, so a noisy neighbour hits all of them
+alike); a sample is the mean of enough back-to-back calls to last ~2 ms. Each cell is the median over
+rounds, with (min–max). "pk ÷ torchlie" is the faster of pk eager and pk compiled (medians) over torchlie
+eager (C++). ``--contention`` runs a busy loop in another process for the whole run (the second core
+loaded). Then IK: 1000 reachable goals per robot (FK of uniform in-limit configurations), float64 and
+float32, ``solve_ik`` against pk's ``PseudoInverseIK`` with the same number of retries (10) and tolerances
+(1e-4 m, 1e-3 rad).
 """
 
 import argparse
 import os
 import platform
 import re
+import statistics
+import subprocess
+import sys
 import time
 
 import pybullet_data
@@ -20,80 +34,96 @@ import pytorch_kinematics as pk
 import torch
 
 import torchlie
-from _timing import median_time
 from torchlie.kinematics import ForwardKinematics, solve_ik
 
-MODELS = {"iiwa": ("kuka_iiwa/model.urdf", "lbr_iiwa_link_7"), "panda": ("franka_panda/panda.urdf", "panda_hand")}
+MODELS = {
+    "iiwa": ("kuka_iiwa/model.urdf", "lbr_iiwa_link_7"),
+    "panda": ("franka_panda/panda.urdf", "panda_hand"),
+    "xarm6": ("xarm/xarm6_robot.urdf", "link6"),
+}
+IMPLS = ("torchlie C++", "torchlie compiled", "torchlie Python", "pk eager", "pk compiled")
 
 
 def load(model, dtype):
     text = open(os.path.join(pybullet_data.getDataPath(), MODELS[model][0])).read()
-    text = re.sub(r"<transmission.*?</transmission>", "", text, flags=re.S)
+    text = re.sub(r"<transmission.*?</transmission>", "", text, flags=re.S)  # pk's parser fails on xArm6's
     return pk.build_serial_chain_from_urdf(text.encode(), MODELS[model][1]).to(dtype=dtype)
 
 
-
 def fmt(t):
-    return f"{t * 1e3:.2f} ms" if t >= 1e-3 else f"{t * 1e6:.0f} µs"
+    return f"{t * 1e3:.2f} ms" if t >= 1e-3 else f"{t * 1e6:.1f} µs"
 
 
-def fk_table(model, batches, compile_, repeats):
+def cell(ts):
+    return f"{fmt(statistics.median(ts))} ({fmt(min(ts))}–{fmt(max(ts))})"
+
+
+def interleaved(fns, rounds):
+    """{name: [seconds per call, one per round]}: each round times every fn in turn, a sample being the mean
+    of enough calls to last ~2 ms (after warm-up calls, which also trigger compilation)."""
+    inner = {}
+    for name, fn in fns.items():
+        fn()
+        t0 = time.perf_counter()
+        fn()
+        inner[name] = max(1, int(2e-3 / max(time.perf_counter() - t0, 1e-7)))
+    out = {name: [] for name in fns}
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            k = inner[name]
+            t0 = time.perf_counter()
+            for _ in range(k):
+                fn()
+            out[name].append((time.perf_counter() - t0) / k)
+    return out
+
+
+def in_backend(backend, fn):
+    def run(*args):
+        with torchlie.use_backend(backend):
+            return fn(*args)
+    return run
+
+
+def fk_rows(model, batches, rounds):
     sc = load(model, torch.float32)
     fk = ForwardKinematics(sc)
-    n = fk.n_joints
     ee = MODELS[model][1]
-
-    def ours_fwd(q):
-        return fk(q)
-
-    def ours_loss(q):
-        return fk(q).sum()
-
-    def ours_jac(q):
-        return fk.jacobian(q, ee, kind="pk")
-
-    compiled = {}
-    if compile_:
-        compiled = {
-            "fwd": torch.compile(ours_fwd, fullgraph=True, dynamic=False),
-            "loss": torch.compile(ours_loss, fullgraph=True, dynamic=False),
-            "jac": torch.compile(ours_jac, fullgraph=True, dynamic=False),
-        }
+    ops = {
+        "fwd": (lambda q: fk(q), lambda q: sc.forward_kinematics_tensor(q)),
+        "fwd+bwd": (lambda q: fk(q).sum(), lambda q: sc.forward_kinematics_tensor(q).sum()),
+        "jacobian": (lambda q: fk.jacobian(q, ee, kind="pk"), lambda q: sc.jacobian_tensor(q)),
+    }
     rows = []
-    for B in batches:
-        q = torch.rand(B, n) * 2 - 1
-
-        def fb(loss):
-            def run():
-                x = q.clone().requires_grad_()
-                loss(x).backward()
-            return run
-
-        r = repeats if B < 100_000 else max(3, repeats // 2)
-        res = {
-            "fwd": (median_time(lambda: ours_fwd(q), r), median_time(lambda: sc.forward_kinematics_tensor(q), r)),
-            "fwd+bwd": (median_time(fb(ours_loss), r), median_time(fb(lambda x: sc.forward_kinematics_tensor(x).sum()), r)),
-            "jacobian": (median_time(lambda: ours_jac(q), r), median_time(lambda: sc.jacobian_tensor(q), r)),
-        }
-        comp = {}
-        if compile_:
-            comp = {
-                "fwd": median_time(lambda: compiled["fwd"](q), r),
-                "fwd+bwd": median_time(fb(compiled["loss"]), r),
-                "jacobian": median_time(lambda: compiled["jac"](q), r),
-            }
-        for op, (ours, theirs) in res.items():
-            c = comp.get(op)
-            best = min(ours, c) if c is not None else ours
-            rows.append((model, B, op, ours, c, theirs, theirs / best))
+    for op, (ours, theirs) in ops.items():
+        with torchlie.use_backend("cpp"):  # traced under the C++ backend (the backend is read when traced)
+            ours_c = torch.compile(ours, fullgraph=True, dynamic=False)
+            theirs_c = torch.compile(theirs, fullgraph=True, dynamic=False)
+            fns = {"torchlie C++": in_backend("cpp", ours), "torchlie compiled": in_backend("cpp", ours_c),
+                   "torchlie Python": in_backend("python", ours), "pk eager": theirs, "pk compiled": theirs_c}
+        for B in batches:
+            q = torch.rand(B, fk.n_joints, generator=torch.Generator().manual_seed(B)) * 2 - 1
+            if op == "fwd+bwd":
+                def make(fn):
+                    def run():
+                        x = q.clone().requires_grad_()
+                        fn(x).backward()
+                    return run
+            else:
+                def make(fn):
+                    return lambda: fn(q)
+            times = interleaved({name: make(fn) for name, fn in fns.items()}, rounds if B < 100_000 else max(3, rounds // 2))
+            med = {name: statistics.median(ts) for name, ts in times.items()}
+            ratio = min(med["pk eager"], med["pk compiled"]) / med["torchlie C++"]
+            rows.append((model, B, op, times, ratio, med["torchlie compiled"] / med["torchlie C++"]))
     return rows
 
 
-def ik_row(model):
-    sc = load(model, torch.float64)
+def ik_row(model, dtype):
+    sc = load(model, dtype)
     fk = ForwardKinematics(sc)
     gen = torch.Generator().manual_seed(0)
-    q_true = fk.lower + torch.rand(1000, fk.n_joints, generator=gen, dtype=torch.float64) * (fk.upper - fk.lower)
+    q_true = fk.lower + torch.rand(1000, fk.n_joints, generator=gen, dtype=dtype) * (fk.upper - fk.lower)
     T_goal = fk(q_true, frames=[MODELS[model][1]])[:, 0]
     t0 = time.perf_counter()
     res = solve_ik(fk, T_goal, num_retries=10, generator=torch.Generator().manual_seed(1))
@@ -104,32 +134,46 @@ def ik_row(model):
                             joint_limits=torch.stack([fk.lower, fk.upper], -1), max_iterations=50,
                             early_stopping_any_converged=True)
     t0 = time.perf_counter()
-    sol = ik.solve(pk.Transform3d(matrix=T_goal))
+    sol = ik.solve(pk.Transform3d(matrix=T_goal, dtype=dtype))
     t_pk = time.perf_counter() - t0
-    return model, res.converged.float().mean().item(), in_limits, t_ours, sol.converged_any.float().mean().item(), t_pk
+    return res.converged.float().mean().item(), in_limits, t_ours, sol.converged_any.float().mean().item(), t_pk
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="batches 1 and 1000 only, fewer repeats")
-    ap.add_argument("--no-compile", action="store_true")
-    ap.add_argument("--repeats", type=int, default=11)
+    ap.add_argument("--quick", action="store_true", help="batches 1 and 1000 only, 5 rounds")
+    ap.add_argument("--repeats", type=int, default=11, help="rounds per measurement (half at batch 100 000)")
+    ap.add_argument("--contention", action="store_true", help="a busy loop in another process during the run")
+    ap.add_argument("--no-ik", action="store_true")
+    ap.add_argument("--robots", default=",".join(MODELS))
     args = ap.parse_args()
     batches = [1, 1000] if args.quick else [1, 1000, 100_000]
-    repeats = 3 if args.quick else args.repeats
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__} ({torch.get_num_threads()} threads),"
-          f" pytorch-kinematics {getattr(pk, '__version__', '0.10')}, torchlie {torchlie.__version__}\n")
-    print("| robot | batch | op | torchlie eager | torchlie compiled | pk | pk ÷ best torchlie |")
-    print("|---|---|---|---|---|---|---|")
-    for model in MODELS:
-        for m, B, op, ours, comp, theirs, ratio in fk_table(model, batches, not args.no_compile, repeats):
-            print(f"| {m} | {B} | {op} | {fmt(ours)} | {fmt(comp) if comp is not None else '—'} | {fmt(theirs)} | {ratio:.1f}× |")
-    print()
-    print("| robot | torchlie solve_ik converged | within limits | time | pk PseudoInverseIK converged | time |")
-    print("|---|---|---|---|---|---|")
-    for model in MODELS:
-        m, c, lim, t, cpk, tpk = ik_row(model)
-        print(f"| {m} | {c:.1%} | {lim:.1%} | {t:.2f} s | {cpk:.1%} | {tpk:.2f} s |")
+    rounds = 5 if args.quick else args.repeats
+    robots = [r for r in args.robots.split(",") if r]
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if args.contention else None
+    try:
+        print(f"machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__} "
+              f"({torch.get_num_threads()} threads), pytorch-kinematics {getattr(pk, '__version__', '?')}, "
+              f"torchlie {torchlie.__version__} ({torchlie.cpp_status()}){', busy loop beside it' if busy else ''}\n")
+        print("float32; median (min–max) per call over interleaved rounds\n")
+        print("| robot | batch | op | " + " | ".join(IMPLS) + " | pk ÷ torchlie | compiled ÷ eager |")
+        print("|---|---|---|" + "---|" * len(IMPLS) + "---|---|")
+        for model in robots:
+            for m, B, op, times, ratio, comp in fk_rows(model, batches, rounds):
+                print(f"| {m} | {B} | {op} | " + " | ".join(cell(times[i]) for i in IMPLS) + f" | {ratio:.1f}× | {comp:.2f} |",
+                      flush=True)
+        if args.no_ik:
+            return
+        print("\n| robot | dtype | torchlie solve_ik converged | within limits | time | pk PseudoInverseIK converged | time | pk ÷ torchlie |")
+        print("|---|---|---|---|---|---|---|---|")
+        for model in robots:
+            for dtype in (torch.float64, torch.float32):
+                c, lim, t, cpk, tpk = ik_row(model, dtype)
+                print(f"| {model} | {str(dtype)[6:]} | {c:.1%} | {lim:.1%} | {t:.2f} s | {cpk:.1%} | {tpk:.2f} s | {tpk / t:.1f}× |",
+                      flush=True)
+    finally:
+        if busy is not None:
+            busy.kill()
 
 
 if __name__ == "__main__":

@@ -3,8 +3,10 @@
 #include <ATen/Dispatch.h>
 #include <c10/cuda/CUDAStream.h>
 #include <c10/cuda/CUDAException.h>
+#include <c10/cuda/CUDAGuard.h>
 #include <torch/library.h>
 
+#include "kinematics.h"
 #include "launch.h"
 #include "lie.h"
 #include "rotation.h"
@@ -34,8 +36,104 @@ void cuda_kernel(int64_t n, const Arg* args, void* out, at::ScalarType dtype) {
   });
 }
 
+
+// ---- the kinematics ops (csrc/kinematics.h): one thread per batch element; the chain's tree is copied to
+// the device on each call (3 ints per frame), the per-element work space is a scratch tensor
+namespace kinematics_cuda {
+
+template <typename T>
+__global__ void fk_loop(int64_t N, int64_t n, int64_t F, const T* q, const T* terms, const int64_t* tree, T* out) {
+  const int64_t i = blockIdx.x * static_cast<int64_t>(blockDim.x) + threadIdx.x;
+  if (i < N) kin::fk_frames(q + i * n, terms, tree, F, F, out + i * 16 * F);
+}
+
+template <typename T>
+__global__ void fk_backward_loop(int64_t N, int64_t n, int64_t F, const T* G, const T* Tw, const T* screws,
+                                 const int64_t* tree, T* work, T* out) {
+  const int64_t i = blockIdx.x * static_cast<int64_t>(blockDim.x) + threadIdx.x;
+  if (i < N) kin::fk_backward_element(G + i * 16 * F, Tw + i * 16 * F, screws, tree, F, n, work + i * 6 * F, out + i * n);
+}
+
+template <typename T>
+__global__ void fk_jacobian_loop(int64_t N, int64_t n, int64_t F, const T* q, const T* terms, const T* screws,
+                                 const int64_t* tree, int64_t frame, int64_t kind, T* work, T* out) {
+  const int64_t i = blockIdx.x * static_cast<int64_t>(blockDim.x) + threadIdx.x;
+  if (i < N)
+    kin::fk_jacobian_element(q + i * n, terms, screws, tree, F, n, frame, kind, work + i * 16 * (frame + 1),
+                             out + i * 6 * n);
+}
+
+constexpr int kThreads = 128;
+inline int64_t blocks(int64_t N) { return (N + kThreads - 1) / kThreads; }
+
+at::Tensor device_tree(at::IntArrayRef tree, const at::Tensor& like) {
+  return at::tensor(tree, at::kLong).to(like.device());
+}
+
+at::Tensor fk(const at::Tensor& q, const at::Tensor& terms, const at::Tensor& screws, at::IntArrayRef tree) {
+  const ChainCall c = check_fk("fk", q, terms, screws, tree);
+  c10::cuda::CUDAGuard guard(q.device());
+  auto shape = c.batch;
+  shape.append({c.F, 4, 4});
+  at::Tensor out = at::empty(shape, q.options());
+  if (c.N == 0) return out;
+  const at::Tensor qc = q.contiguous(), tc = terms.contiguous(), t = device_tree(tree, q);
+  AT_DISPATCH_FLOATING_TYPES(q.scalar_type(), "torchlie_fk_cuda", [&] {
+    fk_loop<scalar_t><<<blocks(c.N), kThreads, 0, c10::cuda::getCurrentCUDAStream()>>>(
+        c.N, c.n, c.F, qc.const_data_ptr<scalar_t>(), tc.const_data_ptr<scalar_t>(), t.const_data_ptr<int64_t>(),
+        out.data_ptr<scalar_t>());
+    C10_CUDA_KERNEL_LAUNCH_CHECK();
+  });
+  return out;
+}
+
+at::Tensor fk_backward(const at::Tensor& grad, const at::Tensor& T, const at::Tensor& screws, at::IntArrayRef tree) {
+  const ChainCall c = check_fk_backward(grad, T, screws, tree);
+  c10::cuda::CUDAGuard guard(T.device());
+  auto shape = c.batch;
+  shape.push_back(c.n);
+  at::Tensor out = at::empty(shape, T.options());
+  if (c.N == 0) return out;
+  const at::Tensor gc = grad.contiguous(), Tc = T.contiguous(), sc = screws.contiguous(), t = device_tree(tree, T);
+  at::Tensor work = at::empty({c.N, 6 * c.F}, T.options());
+  AT_DISPATCH_FLOATING_TYPES(T.scalar_type(), "torchlie_fk_backward_cuda", [&] {
+    fk_backward_loop<scalar_t><<<blocks(c.N), kThreads, 0, c10::cuda::getCurrentCUDAStream()>>>(
+        c.N, c.n, c.F, gc.const_data_ptr<scalar_t>(), Tc.const_data_ptr<scalar_t>(), sc.const_data_ptr<scalar_t>(),
+        t.const_data_ptr<int64_t>(), work.data_ptr<scalar_t>(), out.data_ptr<scalar_t>());
+    C10_CUDA_KERNEL_LAUNCH_CHECK();
+  });
+  return out;
+}
+
+at::Tensor fk_jacobian(const at::Tensor& q, const at::Tensor& terms, const at::Tensor& screws, at::IntArrayRef tree,
+                       int64_t frame, int64_t kind) {
+  const ChainCall c = check_fk("fk_jacobian", q, terms, screws, tree);
+  check_jacobian_args(c, frame, kind);
+  c10::cuda::CUDAGuard guard(q.device());
+  auto shape = c.batch;
+  shape.append({6, c.n});
+  at::Tensor out = at::empty(shape, q.options());
+  if (c.N == 0) return out;
+  const at::Tensor qc = q.contiguous(), tc = terms.contiguous(), sc = screws.contiguous(), t = device_tree(tree, q);
+  at::Tensor work = at::empty({c.N, 16 * (frame + 1)}, q.options());
+  AT_DISPATCH_FLOATING_TYPES(q.scalar_type(), "torchlie_fk_jacobian_cuda", [&] {
+    fk_jacobian_loop<scalar_t><<<blocks(c.N), kThreads, 0, c10::cuda::getCurrentCUDAStream()>>>(
+        c.N, c.n, c.F, qc.const_data_ptr<scalar_t>(), tc.const_data_ptr<scalar_t>(), sc.const_data_ptr<scalar_t>(),
+        t.const_data_ptr<int64_t>(), frame, kind, work.data_ptr<scalar_t>(), out.data_ptr<scalar_t>());
+    C10_CUDA_KERNEL_LAUNCH_CHECK();
+  });
+  return out;
+}
+
+}  // namespace kinematics_cuda
+
 }  // namespace
 
-TORCH_LIBRARY_IMPL(torchlie, CUDA, m) { TORCHLIE_IMPL_ALL(m, cuda_kernel) }
+TORCH_LIBRARY_IMPL(torchlie, CUDA, m) {
+  TORCHLIE_IMPL_ALL(m, cuda_kernel)
+  m.impl("fk", &kinematics_cuda::fk);
+  m.impl("fk_backward", &kinematics_cuda::fk_backward);
+  m.impl("fk_jacobian", &kinematics_cuda::fk_jacobian);
+}
 
 }  // namespace torchlie

@@ -5,6 +5,8 @@
 
 #include "constants.h"
 
+#include <c10/util/SmallVector.h>
+
 #include <initializer_list>
 
 namespace torchlie {
@@ -32,6 +34,19 @@ at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_
 // trailing shape out (the element ops of rotation.h, with their shapes from csrc/constants.h)
 at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inputs, const Trailing* in,
                          Trailing out, Kernel kernel);
+
+// The kinematics ops (csrc/kinematics.cpp): a call's chain of F frames and n joints, checked (shapes,
+// dtypes, devices, and the tree: parents before children, joint indices and types in range), and the batch
+// shape: fk and fk_jacobian of q (..., n); fk_backward of grad and T (..., F, 4, 4); the frame and kind of
+// fk_jacobian.
+struct ChainCall {
+  int64_t N, n, F;
+  c10::SmallVector<int64_t, 8> batch;
+};
+ChainCall check_fk(const char* name, const at::Tensor& q, const at::Tensor& terms, const at::Tensor& screws,
+                   at::IntArrayRef tree);
+ChainCall check_fk_backward(const at::Tensor& grad, const at::Tensor& T, const at::Tensor& screws, at::IntArrayRef tree);
+void check_jacobian_args(const ChainCall& c, int64_t frame, int64_t kind);
 
 // m.impl of the four ops of a group, for one device; KERNEL is the device's kernel template
 #define TORCHLIE_IMPL_GROUP(grp, Grp, DOF, N, READ, m, KERNEL)                                               \

@@ -209,3 +209,8 @@ TREE_URDF = """<?xml version="1.0"?>
   </joint>
 </robot>
 """
+
+
+# opcheck's (batch, requires_grad) cases: every batch shape without gradients; with gradients (its autograd
+# registration check, which does not depend on the batch) at batch (4,) only
+OPCHECK_CASES = [((4,), False), ((4,), True), ((), False), ((2, 0), False)]

@@ -24,30 +24,21 @@ def _fresh_dynamo():
     torch._dynamo.reset()
 
 
-def _loss(g):
+def _loss(g, backend):
+    """Under the Python backend, a loss through most of a group's functions; under the C++ backend through
+    the ones whose code differs by backend (exp and log: the C++ ops and their backward ops), as
+    public_api._maps_fn: the rest is the same Python code, traced under the Python backend."""
     k = point_dim(g)
 
     def loss(xi, X0):
         X = g.compose(X0, g.exp(xi))
         w = g.log(X)
+        if backend == "cpp":
+            return (w * w).sum()
         J = g.jac_right_inv(w) @ g.jac_left(xi)[..., :, :1]
         return (w * w).sum() + J.sum() + g.adjoint(X).sum() + g.act(g.inverse(X), X[..., :k, 0]).sum()
 
     return loss
-
-
-@each_group()
-def test_fullgraph_forward_and_backward_match_eager(g):
-    xi = sample_tangent(g, (4,), "random", seed=0).requires_grad_()
-    X0 = g.exp(sample_tangent(g, (4,), "near_pi", seed=1))
-    loss = _loss(g)
-    ref = loss(xi, X0)
-    (ref_grad,) = torch.autograd.grad(ref, xi)
-    compiled = torch.compile(loss, fullgraph=True, backend="aot_eager")
-    out = compiled(xi, X0)
-    (grad,) = torch.autograd.grad(out, xi)
-    assert torch.allclose(out, ref, atol=1e-12)
-    assert torch.allclose(grad, ref_grad, atol=1e-12)
 
 
 class GraphCounter:
@@ -68,23 +59,22 @@ def _one_graph(fn, backend):
     return torch.compile(fn, fullgraph=True, dynamic=True, backend=counter), counter
 
 
-@pytest.mark.parametrize("g", [tl.so3, tl.se3, tl.sim3], ids=["so3", "se3", "sim3"])
-def test_fullgraph_dynamic_shapes_one_graph_forward_and_backward(g):
-    # AOTAutograd (aot_eager) traces the backward too: exp's and log's closed-form backward at a symbolic batch
-    def loss(xi, X0):
-        return (g.log(g.compose(X0, g.exp(xi))) ** 2).sum()
-
+@each_group()
+def test_fullgraph_dynamic_forward_and_backward_match_eager(g, torchlie_backend):
+    # AOTAutograd (aot_eager) traces the backward too: the closed-form backward passes at a symbolic batch,
+    # one graph for batches with elements near π and near the identity (both sides of every branch)
+    loss = _loss(g, torchlie_backend)
     compiled, counter = _one_graph(loss, "aot_eager")
     with torch._dynamo.config.patch(error_on_recompile=True):
-        for n in api.BATCH_SIZES:
+        for n in (5, 8):  # the first differs from every fixed size (duck sizing would tie them)
             xi = sample_tangent(g, (n,), "random", seed=n).requires_grad_()
             X0 = g.exp(sample_tangent(g, (n,), "near_pi" if n % 2 else "near_identity", seed=n + 1))
             out = compiled(xi, X0)
             (grad,) = torch.autograd.grad(out, xi)
             ref = loss(xi, X0)
             (ref_grad,) = torch.autograd.grad(ref, xi)
-            assert torch.allclose(out, ref, atol=1e-10)
-            assert torch.allclose(grad, ref_grad, atol=1e-10)
+            assert torch.allclose(out, ref, atol=1e-12)
+            assert torch.allclose(grad, ref_grad, atol=1e-12)
     assert counter.graphs == 1
 
 

@@ -24,7 +24,7 @@ from torch.library import opcheck
 import torchlie as tl
 from torchlie import _backend, _common, _cpp, _elementwise
 
-from helpers import KINDS, THETAS, has_scale, name, rotation_part, sample_tangent, tangent_with_angle
+from helpers import KINDS, OPCHECK_CASES, THETAS, has_scale, name, rotation_part, sample_tangent, tangent_with_angle
 
 needs_cpp = pytest.mark.skipif(not tl.cpp_available(), reason=f"C++ backend {tl.cpp_status()}")
 REPO = Path(__file__).resolve().parent.parent
@@ -82,9 +82,8 @@ def _op_inputs(g, batch, dtype, seed=0):
 
 @needs_cpp
 @each_cpp_group
-@pytest.mark.parametrize("requires_grad", [False, True])
-@pytest.mark.parametrize("batch", [(4,), (), (2, 0)])
-def test_opcheck_every_op(g, requires_grad, batch):
+@pytest.mark.parametrize("batch, requires_grad", OPCHECK_CASES)
+def test_opcheck_every_op(g, batch, requires_grad):
     for kind, args in _op_inputs(g, batch, torch.float64).items():
         if kind.endswith("_vjp") and (requires_grad or batch != (4,)):
             continue  # the Python-implemented derivative ops: once per group (tracing them is slow)
@@ -670,7 +669,12 @@ def test_python_schemas_are_the_ones_csrc_defines():
     header = (REPO / "csrc" / "constants.h").read_text(encoding="utf-8")
     schemas = dict(re.findall(r'#define TORCHLIE_SCHEMA_(\w+) "(.*)"', header))
     elements = {e.name + kind: e.schema(kind) for e in _elementwise.ELEMENT_OPS.values() for kind in e.kinds}
-    assert schemas == {**_cpp.SCHEMAS, **elements}
+    assert schemas == {**_cpp.SCHEMAS, **_cpp.KINEMATICS_SCHEMAS, **elements}
+    # the kinematics ops (csrc/kinematics.cpp), each with its own macro
+    kin = re.findall(r'm\.def\("(\w+)" TORCHLIE_SCHEMA_(\w+)\)', (REPO / "csrc" / "kinematics.cpp").read_text(encoding="utf-8"))
+    assert [op for op, _ in kin] == list(_cpp.KINEMATICS_SCHEMAS) and all(op == macro for op, macro in kin)
+    for op, schema in _cpp.KINEMATICS_SCHEMAS.items():
+        assert str(getattr(torch.ops.torchlie, op).default._schema) == f"torchlie::{op}{schema}"
     # the element ops: each defined with its own macro, and every one of them registered in this process
     defined = re.findall(r'm\.def\(#op (?:"(\w+)" )?TORCHLIE_SCHEMA_##op(?:##(\w+))?\)', text)
     assert sorted(a for a, _ in defined) == sorted(b for _, b in defined)
@@ -695,6 +699,19 @@ _FALLBACK_OPS = textwrap.dedent("""
         args = tuple(a.clone().requires_grad_() if isinstance(a, torch.Tensor) else a for a in args)
         result = opcheck(getattr(torch.ops.torchlie, op).default, args)
         assert all(v == "SUCCESS" for v in result.values()), (op, result)
+    # the kinematics ops, on a revolute joint about z and a prismatic one along x below it, then a fixed frame
+    S = torch.eye(4, dtype=torch.float64).repeat(3, 1, 1)
+    S[:, :3, 3] = torch.tensor([0.1, 0.2, 0.3], dtype=torch.float64)
+    screws = torch.tensor([[0, 0, 0, 0, 0, 1], [1, 0, 0, 0, 0, 0]], dtype=torch.float64)
+    terms = tl.kinematics._local_terms(S, screws, [0, 1, -1])
+    tree = [-1, 0, 1, 0, 1, 2, 1, -1, 0]
+    q = torch.randn(4, 2, dtype=torch.float64)
+    T = torch.ops.torchlie.fk(q, terms, screws, tree)
+    for op, args in (("fk", (q.clone().requires_grad_(), terms, screws, tree)),
+                     ("fk_backward", (torch.randn_like(T), T, screws, tree)),
+                     ("fk_jacobian", (q, terms, screws, tree, 2, 1))):
+        result = opcheck(getattr(torch.ops.torchlie, op).default, args)
+        assert all(v == "SUCCESS" for v in result.values()), (op, result)
 """)
 
 
@@ -703,6 +720,7 @@ def test_fallback_defines_the_ops_with_the_same_schemas():
     # the ops defined from Python where the library is not loaded, against the C++ library's (this process)
     groups = [g.name for g in _cpp.cpp_groups()]
     elements = [e.name + kind for e in _elementwise.ELEMENT_OPS.values() for kind in e.kinds]
+    elements += list(_cpp.KINEMATICS_SCHEMAS)
     out, err = _run({"TORCHLIE_NO_EXT": "1"},
                     _FALLBACK_OPS % (json.dumps(groups), json.dumps(list(_cpp.SCHEMAS)), json.dumps(elements)))
     schemas = json.loads(out.splitlines()[-1])

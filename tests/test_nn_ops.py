@@ -10,7 +10,7 @@ from torch.autograd import gradcheck, gradgradcheck
 from torch.library import opcheck
 
 import torchlie as tl
-from helpers import THETAS
+from helpers import OPCHECK_CASES, THETAS
 from torchlie import _elementwise
 from torchlie import nn as tnn
 
@@ -132,9 +132,8 @@ def _op_args(e, batch, gen):
 
 @needs_cpp
 @pytest.mark.parametrize("name", list(OPS))
-@pytest.mark.parametrize("requires_grad", [False, True])
-@pytest.mark.parametrize("batch", [(4,), (), (2, 0)])
-def test_opcheck_every_element_op(name, requires_grad, batch):
+@pytest.mark.parametrize("batch, requires_grad", OPCHECK_CASES)
+def test_opcheck_every_element_op(name, batch, requires_grad):
     e = OPS[name]
     inputs, grad, grad_out = _op_args(e, batch, torch.Generator().manual_seed(0))
     calls = [("", inputs), ("_backward", (grad, *inputs))]

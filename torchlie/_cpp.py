@@ -88,7 +88,14 @@ SCHEMAS = {
     "exp_backward_vjp": "(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)",
     "log_backward_vjp": "(Tensor grad_out, Tensor grad, Tensor X, Tensor xi) -> (Tensor, Tensor, Tensor)",
 }
-_CPU_SOURCES = ("ops.cpp", "launch.cpp", "cpu.cpp")
+# the kinematics ops (csrc/kinematics.cpp; torchlie/kinematics.py): "tree" holds [parent, joint, type] per frame
+KINEMATICS_SCHEMAS = {
+    "fk": "(Tensor q, Tensor terms, Tensor screws, int[] tree) -> Tensor",
+    "fk_backward": "(Tensor grad, Tensor T, Tensor screws, int[] tree) -> Tensor",
+    "fk_backward_vjp": "(Tensor grad_out, Tensor grad, Tensor T, Tensor screws, int[] tree) -> (Tensor, Tensor)",
+    "fk_jacobian": "(Tensor q, Tensor terms, Tensor screws, int[] tree, int frame, int kind) -> Tensor",
+}
+_CPU_SOURCES = ("ops.cpp", "launch.cpp", "cpu.cpp", "kinematics.cpp")
 _CUDA_SOURCES = ("cuda.cu",)
 _CFLAGS = ("-O3", "-fno-math-errno", "-fopenmp", "-DNDEBUG")  # at::parallel_for is OpenMP, inline in its header
 _CUDA_FLAGS = ("-O3", "--expt-relaxed-constexpr")
@@ -196,6 +203,8 @@ def constants_header() -> str:
     out += [row + " \\" for row in rows[:-1]] + [rows[-1], ""]
     out.append("// The schemas of every group's ops (torchlie/_cpp.py SCHEMAS)")
     out += [f'#define TORCHLIE_SCHEMA_{op} "{schema}"' for op, schema in SCHEMAS.items()]
+    out.append("// The schemas of the kinematics ops (torchlie/_cpp.py KINEMATICS_SCHEMAS)")
+    out += [f'#define TORCHLIE_SCHEMA_{op} "{schema}"' for op, schema in KINEMATICS_SCHEMAS.items()]
     out.append("")
     out += _element_ops_header()
     # the coefficients of _common.Coefficients, and the derivatives d/ds that Sim(3)'s Jacobians read
@@ -761,7 +770,67 @@ def _register() -> Dict[str, Callable]:
         torch.library.impl(f"torchlie::{e.name}_backward_vjp", "CompositeImplicitAutograd")(
             _vjp_of(e.backward_reference))
         ops[e.name] = getattr(torch.ops.torchlie, e.name).default
+    _register_kinematics()
+    for op in ("fk", "fk_backward", "fk_jacobian"):
+        ops[op] = getattr(torch.ops.torchlie, op).default
     return ops
+
+
+def _register_kinematics() -> None:
+    """Fake kernels of the kinematics ops, and fk_backward_vjp from the Python formula (every order)."""
+    from . import kinematics
+
+    torch.library.register_fake(
+        "torchlie::fk", lambda q, terms, screws, tree: q.new_empty(q.shape[:-1] + (len(tree) // 3, 4, 4)))
+    torch.library.register_fake(
+        "torchlie::fk_backward", lambda grad, T, screws, tree: T.new_empty(T.shape[:-3] + (screws.shape[0],)))
+    torch.library.register_fake(
+        "torchlie::fk_jacobian",
+        lambda q, terms, screws, tree, frame, kind: q.new_empty(q.shape[:-1] + (6, screws.shape[0])))
+
+    def fk_backward_vjp(grad_out, grad, T, screws, tree):
+        tree = tuple(tree)
+        _, pullback = torch.func.vjp(lambda G, Tw: kinematics._fk_vjp(G, Tw, screws, tree), grad, T)
+        return pullback(grad_out)
+
+    torch.library.impl("torchlie::fk_backward_vjp", "CompositeImplicitAutograd")(fk_backward_vjp)
+
+
+def _define_kinematics_ops(lib) -> None:
+    """The kinematics ops from Python (the formulas of torchlie/kinematics.py), with their derivatives."""
+    from . import kinematics as kin
+
+    for op, schema in KINEMATICS_SCHEMAS.items():
+        lib.define(op + schema)
+    lib.impl("fk", lambda q, terms, screws, tree: kin._fk_forward(q, terms, screws, tuple(tree)).contiguous(),
+             "CompositeExplicitAutograd")
+    lib.impl("fk_backward", lambda grad, T, screws, tree: kin._fk_vjp(grad, T, screws, tuple(tree)).contiguous(),
+             "CompositeExplicitAutograd")
+
+    def jacobian(q, terms, screws, tree, frame, kind):
+        Ts = list(kin._fk_forward(q, terms, screws, tuple(tree)).unbind(-3))
+        return kin._frame_jacobian(Ts, screws, tuple(tree), frame, kin._KINDS[kind]).contiguous()
+
+    lib.impl("fk_jacobian", jacobian, "CompositeExplicitAutograd")
+    ops = torch.ops.torchlie
+
+    def save_fk(ctx, inputs, output):
+        ctx.save_for_backward(output, inputs[2])
+        ctx.tree = inputs[3]
+
+    def fk_backward(ctx, grad):
+        T, screws = ctx.saved_tensors
+        return ops.fk_backward.default(grad, T, screws, ctx.tree), None, None, None
+
+    def save_bwd(ctx, inputs, output):
+        ctx.save_for_backward(*inputs[:3])
+        ctx.tree = inputs[3]
+
+    def fk_bwd_backward(ctx, grad_out):
+        return (*ops.fk_backward_vjp.default(grad_out, *ctx.saved_tensors, ctx.tree), None, None)
+
+    torch.library.register_autograd("torchlie::fk", fk_backward, setup_context=save_fk)
+    torch.library.register_autograd("torchlie::fk_backward", fk_bwd_backward, setup_context=save_bwd)
 
 
 def _vjp_of(ref: Callable) -> Callable:
@@ -822,6 +891,7 @@ def _define_python_ops() -> None:
         lib.impl(f"{e.name}_backward", _in_dtype(e.backward_reference), "CompositeExplicitAutograd")
         if e.loss:
             lib.impl(f"{e.name}_reduce", _in_dtype_reduce(e.reduce_reference), "CompositeExplicitAutograd")
+    _define_kinematics_ops(lib)
     _register()
     for g in cpp_groups():
         _register_autograd(g.name)

@@ -5,10 +5,15 @@ offset of every frame) and computes everything with :mod:`torchlie.se3`:
 
 * each joint is a screw in our [ρ, φ] order — revolute ``(0, axis)``, prismatic ``(axis, 0)`` — and a
   frame's local transform is ``S_f · exp(ξ_j·q_j)`` (``S_f`` = pk's link offset · joint offset);
-* world transforms are products along the tree, so FK is a composition of closed-form Functions and is
-  differentiable in every way torchlie is (double backward, ``vmap``, ``jacrev``, ``jacfwd``,
-  ``torch.compile(fullgraph=True)``), with any number of batch dimensions;
-* the screw Jacobians give space, body and pk-layout geometric Jacobians without autograd.
+* world transforms are products along the tree (docs/theory.md eq. 52), and FK is differentiable in every
+  way torchlie is (double backward, ``vmap``, ``jacrev``, ``jacfwd``, ``torch.compile(fullgraph=True)``),
+  with any number of batch dimensions; its backward is one pass up the tree (eq. 53);
+* the screw Jacobians give space, body and pk-layout geometric Jacobians without autograd (eq. 54).
+
+With the C++ backend, FK, its backward and the Jacobians are the ops ``torchlie::fk``, ``fk_backward`` and
+``fk_jacobian`` (csrc/kinematics.h: one pass per batch element, threads over the batch); the Python
+functions here are the reference, and the path under ``torch.func`` transforms, forward-mode AD, for a
+``learnable`` model and (for the Jacobian) when a gradient is recorded.
 
 ``pytorch_kinematics`` is needed only to build from a chain and for :func:`to_transform3d`.
 """
@@ -22,13 +27,26 @@ from typing import List, Optional, Sequence, Union
 import torch
 from torch import nn
 
+from . import _backend
 from . import _common as _c
 from . import se3, so3
 from ._common import Tensor, skew3, skew3_dual
 
 __all__ = ["ForwardKinematics", "IKResult", "solve_ik", "pose_error", "from_transform3d", "to_transform3d"]
 
-_SUPPORTED = ("fixed", "revolute", "prismatic")  # pk parses URDF "continuous" as revolute
+_SUPPORTED = ("fixed", "revolute", "prismatic")  # pk parses URDF "continuous" as revolute; index = type code
+_KINDS = ("space", "body", "pk")  # the Jacobian layouts; index = the C++ op's kind code
+
+
+def _tree_parts(tree):
+    """The flat tree (3 ints per frame: parent, joint or −1, type code of _SUPPORTED) as (parents,
+    frame_joint, revolute flags per joint)."""
+    parents, frame_joint = tree[0::3], tree[1::3]
+    revolute = [False] * (max(frame_joint) + 1 if frame_joint else 0)
+    for j, t in zip(frame_joint, tree[2::3]):
+        if j >= 0:
+            revolute[j] = t == 1
+    return parents, frame_joint, tuple(revolute)
 
 
 def _frames_bfs(chain):
@@ -135,8 +153,8 @@ def _mul(x, y):
     return x * y
 
 
-def _fk_forward_soa(q: Tensor, terms: Tensor, struct) -> Tensor:
-    parents, frame_joint, revolute = struct
+def _fk_forward_soa(q: Tensor, terms: Tensor, tree) -> Tensor:
+    parents, frame_joint, revolute = _tree_parts(tree)
     n, F = q.shape[-1], len(parents)
     qs = q.reshape(-1, n).T.contiguous()
     N = qs.shape[1]
@@ -165,8 +183,8 @@ def _fk_forward_soa(q: Tensor, terms: Tensor, struct) -> Tensor:
     return out.permute(3, 0, 1, 2).reshape(*q.shape[:-1], F, 4, 4)
 
 
-def _fk_backward_soa(G: Tensor, T: Tensor, screws: Tensor, struct) -> Tensor:
-    parents, frame_joint, _ = struct
+def _fk_backward_soa(G: Tensor, T: Tensor, screws: Tensor, tree) -> Tensor:
+    parents, frame_joint, _ = _tree_parts(tree)
     F, n = len(parents), screws.shape[0]
     batch = T.shape[:-3]
     Gs = G.reshape(-1, F, 4, 4)[:, :, :3, :].permute(1, 2, 3, 0).contiguous()  # (F, 3, 4, N)
@@ -200,10 +218,12 @@ def _fk_backward_soa(G: Tensor, T: Tensor, screws: Tensor, struct) -> Tensor:
     return torch.stack(grads, -1).reshape(*batch, n)
 
 
-def _fk_forward(q: Tensor, terms: Tensor, screws: Tensor, struct) -> Tensor:
+def _fk_forward(q: Tensor, terms: Tensor, screws: Tensor, tree) -> Tensor:
+    """Every frame's world transform, ``(..., n_joints) -> (..., n_frames, 4, 4)`` (docs/theory.md eq. 52;
+    csrc/kinematics.h fk_frames): local_f = L0_f + a·L1_f + b·L2_f (_local_terms), world_f = world_parent·local_f."""
     if _use_soa(q, q.numel() // max(q.shape[-1], 1)):
-        return _fk_forward_soa(q, terms, struct)
-    parents, frame_joint, revolute = struct
+        return _fk_forward_soa(q, terms, tree)
+    parents, frame_joint, revolute = _tree_parts(tree)
     rev = torch.tensor(revolute, device=q.device)
     a = torch.where(rev, torch.sin(q), q)
     b = torch.where(rev, 1.0 - torch.cos(q), torch.zeros_like(q))
@@ -221,7 +241,7 @@ def _fk_forward(q: Tensor, terms: Tensor, screws: Tensor, struct) -> Tensor:
 
 
 def _fk_setup(ctx, inputs, output):
-    ctx.struct = inputs[3]
+    ctx.tree = inputs[3]
     ctx.save_for_backward(inputs[2], output)
     ctx.save_for_forward(inputs[2], output)
 
@@ -241,12 +261,20 @@ def _spatial_screws(T: Tensor, screws: Tensor, frame_joint) -> Tensor:
 
 
 def _fk_backward(ctx, G):
-    # dT_f/dq_j = hat(ξˢ_j)·T_f for every joint j above f, so q̄_j = ξˢ_j · Σ_{f below j} dual(Ḡ_f·T_fᵀ):
-    # one pass up the tree (the dual of the pairing ⟨M, hat(ξ)⟩ is [M₀₃, vee(M − Mᵀ)]).
     screws, T = ctx.saved_tensors
-    parents, frame_joint, _ = ctx.struct
+    return _fk_vjp(G, T, screws, ctx.tree), None, None, None
+
+
+def _fk_vjp(G: Tensor, T: Tensor, screws: Tensor, tree) -> Tensor:
+    """q̄ ``(..., n_joints)`` from Ḡ and T ``(..., n_frames, 4, 4)`` (docs/theory.md eq. 53; csrc/kinematics.h
+    fk_backward_element).
+
+    dT_f/dq_j = hat(ξˢ_j)·T_f for every joint j above f, so q̄_j = ξˢ_j · Σ_{f below j} dual(Ḡ_f·T_fᵀ):
+    one pass up the tree (the dual of the pairing ⟨M, hat(ξ)⟩ is [M₀₃, vee(M − Mᵀ)]).
+    """
+    parents, frame_joint, _ = _tree_parts(tree)
     if _use_soa(T, T[..., 0, 0, 0].numel()):
-        return _fk_backward_soa(G, T, screws, ctx.struct), None, None, None
+        return _fk_backward_soa(G, T, screws, tree)
     # top rows of M = Ḡ·Tᵀ (the bottom row of T is constant), as multiply-adds
     M = sum(G[..., :3, k, None] * T[..., None, :, k] for k in range(4))  # (..., F, 3, 4)
     w = torch.cat([M[..., :, 3], skew3_dual(M[..., :, :3])], -1)  # (..., F, 6)
@@ -259,13 +287,12 @@ def _fk_backward(ctx, G):
     for f, j in enumerate(frame_joint):
         if j >= 0:
             Wj[j] = W[f]
-    grad_q = (xs * torch.stack(Wj, -2)).sum(-1)
-    return grad_q, None, None, None
+    return (xs * torch.stack(Wj, -2)).sum(-1)
 
 
 def _fk_jvp(ctx, dq, dterms, dscrews, _):
     screws, T = ctx.saved_tensors
-    parents, frame_joint, _ = ctx.struct
+    parents, frame_joint, _ = _tree_parts(ctx.tree)
     xs = _spatial_screws(T, screws, frame_joint) * dq[..., None]
     V: List[Tensor] = []
     for f, (parent, j) in enumerate(zip(parents, frame_joint)):
@@ -326,9 +353,10 @@ class ForwardKinematics(nn.Module):
             if j >= 0:
                 self.joint_types[j] = frame.joint.joint_type
         self.register_buffer("static_offsets", torch.stack(offsets))  # (n_frames, 4, 4)
-        # the tree as hashable constants for the FK Function: parents, driving joint, revolute flags
-        self._fk_struct = (tuple(self.parents), tuple(self.frame_joint),
-                           tuple(t == "revolute" for t in self.joint_types))
+        # the tree as one hashable constant for the FK Function and the C++ ops (csrc/kinematics.h):
+        # [parent, driving joint or -1, joint type code] per frame
+        self._fk_tree = tuple(x for f, (frame, _) in enumerate(frames)
+                              for x in (self.parents[f], self.frame_joint[f], _SUPPORTED.index(frame.joint.joint_type)))
         self.register_buffer("screws", screws)  # (n_joints, 6), [ρ, φ]
         self.register_buffer("local_terms", _local_terms(self.static_offsets, screws, self.frame_joint))
         low, high = chain.get_joint_limits()
@@ -374,8 +402,11 @@ class ForwardKinematics(nn.Module):
         """``(..., n_joints) -> (..., n_frames, 4, 4)``, every frame's world transform."""
         self._check_q(q)
         q = q.to(self.screws.dtype)
-        if not self.learnable:  # a Function whose backward is the screw Jacobian, one pass up the tree
-            return _fk_fn(q, self.local_terms, self.screws, self._fk_struct)
+        if not self.learnable:  # the C++ op, else a Function; both differentiate by one pass up the tree
+            ops = _backend.cpp_ops(q)
+            if ops is not None:
+                return ops["fk"](q, self.local_terms, self.screws, self._fk_tree)
+            return _fk_fn(q, self.local_terms, self.screws, self._fk_tree)
         E = _joint_motions(q, self.screws)
         S = se3.exp(self.xi_offsets) @ self.static_offsets
         out: List[Tensor] = []
@@ -406,25 +437,51 @@ class ForwardKinematics(nn.Module):
         Ad(T⁻¹)·J_space; ``"pk"``: pytorch-kinematics' layout, [linear velocity of the frame's origin, ω],
         both in world coordinates (equals ``chain.jacobian(q)``). Joints that do not move the frame give 0.
         """
-        if kind not in ("space", "body", "pk"):
+        if kind not in _KINDS:
             raise ValueError(f"torchlie.kinematics.jacobian: kind must be 'space', 'body' or 'pk', got {kind!r}")
         f = self.frame_indices([frame])[0] if frame is not None else len(self.frame_names) - 1
+        self._check_q(q)
+        q = q.to(self.screws.dtype)
+        # the C++ op computes it in one pass but is not differentiable: with a gradient to record, the frames
+        # come from fk (differentiable to every order) and the columns from _frame_jacobian
+        if not (self.learnable or (q.requires_grad and torch.is_grad_enabled())):
+            ops = _backend.cpp_ops(q)
+            if ops is not None:
+                return ops["fk_jacobian"](q, self.local_terms, self.screws, self._fk_tree, f, _KINDS.index(kind))
         return self._jacobian(self.world_transforms(q), f, kind)
 
     def _jacobian(self, Ts: List[Tensor], f: int, kind: str) -> Tensor:
-        zero = Ts[f].new_zeros(*Ts[f].shape[:-2], 6)
-        cols = [zero] * self.n_joints
-        for fi, j in enumerate(self.frame_joint):
-            if j in self.ancestor_joints[f]:  # each joint drives one frame: an ancestor of f or f itself
-                cols[j] = (se3.adjoint(Ts[fi]) @ self.screws[j][:, None])[..., 0]
-        J = torch.stack(cols, -1)  # (..., 6, n_joints)
-        if kind == "space":
-            return J
-        T = Ts[f]
-        if kind == "body":
-            return se3.adjoint(se3.inverse(T)) @ J
-        p = T[..., :3, 3]
-        return torch.cat([J[..., :3, :] - so3.hat(p) @ J[..., 3:, :], J[..., 3:, :]], -2)
+        return _frame_jacobian(Ts, self.screws, self._fk_tree, f, kind)
+
+
+def _ancestor_frames(tree, f: int):
+    """The frames from f up to its root (f first)."""
+    out = []
+    while f >= 0:
+        out.append(f)
+        f = tree[3 * f]
+    return tuple(out)
+
+
+def _frame_jacobian(Ts: List[Tensor], screws: Tensor, tree, f: int, kind: str) -> Tensor:
+    """The geometric Jacobian ``(..., 6, n_joints)`` of frame f from the world transforms ``Ts`` (a list over
+    frames of ``(..., 4, 4)``; docs/theory.md eq. 54; csrc/kinematics.h fk_jacobian_element): column j is
+    Ad(T_g)·ξ_j for the frame g that joint j drives when g is f or one of its ancestors, else 0 (each joint
+    drives one frame)."""
+    zero = Ts[f].new_zeros(*Ts[f].shape[:-2], 6)
+    cols = [zero] * screws.shape[0]
+    for g in _ancestor_frames(tree, f):
+        j = tree[3 * g + 1]
+        if j >= 0:
+            cols[j] = (se3.adjoint(Ts[g]) @ screws[j][:, None])[..., 0]
+    J = torch.stack(cols, -1)  # (..., 6, n_joints)
+    if kind == "space":
+        return J
+    T = Ts[f]
+    if kind == "body":
+        return se3.adjoint(se3.inverse(T)) @ J
+    p = T[..., :3, 3]
+    return torch.cat([J[..., :3, :] - so3.hat(p) @ J[..., 3:, :], J[..., 3:, :]], -2)
 
 
 def pose_error(T: Tensor, T_target: Tensor, frame: str = "world") -> Tensor:
@@ -520,9 +577,19 @@ def solve_ik(
     def clamp(x):
         return torch.maximum(torch.minimum(x, hi), lo) if joint_limits else x
 
+    # with the C++ ops, the frame's Jacobian comes from q in one call (fk_jacobian); the Python path reuses
+    # the world transforms of the error evaluation
+    frame_name = fk.frame_names[f]
+    use_op = not fk.learnable and _backend.cpp_ops(Tt_all) is not None
+
     def errors(qq, Tt):
+        if use_op:
+            return pose_error(fk(qq, frames=[frame_name])[..., 0, :, :], Tt, "world"), None
         Ts = fk.world_transforms(qq)
         return pose_error(Ts[f], Tt, "world"), Ts
+
+    def jacobian(qq, Ts):
+        return fk.jacobian(qq, frame_name, "pk") if use_op else fk._jacobian(Ts, f, "pk")
 
     q = sample(N, R)
     if q0 is not None:
@@ -535,6 +602,8 @@ def solve_ik(
     active = torch.arange(N, device=device)
     Tt = Tt_all[:, None].expand(N, R, 4, 4)
     lam = torch.full((N, R), damping, dtype=dtype, device=device)
+    # the smallest damping: JᵀJ of a redundant arm is singular, so λ·(I + diag JᵀJ) must stay above rounding
+    lam_min = max(1e-9, 100.0 * torch.finfo(dtype).eps)
     rejected = torch.zeros((N, R), dtype=torch.long, device=device)
     history = []
     with torch.no_grad():
@@ -555,20 +624,20 @@ def solve_ik(
             if bool(done.any()):
                 keep = ~done
                 active, q, e, cost, lam, rejected, Tt = (x[keep] for x in (active, q, e, cost, lam, rejected, Tt))
-                Ts = [T[keep] for T in Ts]
-            Jpk = fk._jacobian(Ts, f, "pk")
+                Ts = None if Ts is None else [T[keep] for T in Ts]
+            Jpk = jacobian(q, Ts)
             Je = -torch.cat([Jpk[..., :3, :], so3.jac_right_inv(e[..., 3:]) @ Jpk[..., 3:, :]], -2)
             H = Je.mT @ Je
             g = (Je.mT @ e[..., None])[..., 0]
             D = eye + torch.diag_embed(H.diagonal(dim1=-2, dim2=-1))
             A = H + lam[..., None, None] * D
-            step = -torch.linalg.solve(A, g)
+            step = _damped_step(A, g)
             if joint_limits:
                 # active set: joints at a limit that the step pushes outward are held, the rest re-solved
                 held = ((q <= lo) & (step < 0)) | ((q >= hi) & (step > 0))
                 free = (~held).to(dtype)
                 A = A * free[..., :, None] * free[..., None, :] + torch.diag_embed(1.0 - free)
-                step = -torch.linalg.solve(A, g * free) * free
+                step = _damped_step(A, g * free) * free
             q_new = clamp(q + step)
             stuck = rejected >= restart_after
             q_new = torch.where(stuck[..., None], clamp(sample(*q.shape[:-1])), q_new)
@@ -578,8 +647,9 @@ def solve_ik(
             q = torch.where(accept[..., None], q_new, q)
             e = torch.where(accept[..., None], e_new, e)
             cost = torch.where(accept, cost_new, cost)
-            Ts = [torch.where(accept[..., None, None], a, b) for a, b in zip(Ts_new, Ts)]
-            lam = torch.where(stuck, torch.full_like(lam, damping), torch.where(accept, lam / 3.0, lam * 4.0)).clamp(1e-9, 1e9)
+            if Ts is not None:
+                Ts = [torch.where(accept[..., None, None], a, b) for a, b in zip(Ts_new, Ts)]
+            lam = torch.where(stuck, torch.full_like(lam, damping), torch.where(accept, lam / 3.0, lam * 4.0)).clamp(lam_min, 1e9)
             rejected = torch.where(accept, torch.zeros_like(rejected), rejected + 1)
     pos_err, rot_err = out_e[:, :3].norm(dim=-1), out_e[:, 3:].norm(dim=-1)
     converged = (pos_err < tol_pos) & (rot_err < tol_rot)
@@ -587,6 +657,12 @@ def solve_ik(
         q=out_q.reshape(*batch, n), converged=converged.reshape(batch), pos_err=pos_err.reshape(batch),
         rot_err=rot_err.reshape(batch), iterations=out_it.reshape(batch), err_history=torch.stack(history),
     )
+
+
+def _damped_step(A: Tensor, g: Tensor) -> Tensor:
+    """−A⁻¹·g, and 0 for a start whose A is singular in this precision (the step is then rejected and λ grows)."""
+    x, info = torch.linalg.solve_ex(A, g)
+    return torch.where((info == 0)[..., None], -x, torch.zeros_like(x))
 
 
 def from_transform3d(tf) -> Tensor:
