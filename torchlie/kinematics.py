@@ -21,6 +21,8 @@ functions here are the reference, and the path under ``torch.func`` transforms, 
 from __future__ import annotations
 
 import math
+import os
+import re
 from dataclasses import dataclass
 from typing import List, Optional, Sequence, Union
 
@@ -47,6 +49,58 @@ def _tree_parts(tree):
         if j >= 0:
             revolute[j] = t == 1
     return parents, frame_joint, tuple(revolute)
+
+
+def _read_urdf(urdf) -> bytes:
+    """A URDF's text (UTF-8 bytes, which the XML parser needs when the file declares its encoding) from a
+    path or from the text itself; without its <transmission> blocks (pk's parser fails on some, and FK does
+    not need them)."""
+    if isinstance(urdf, bytes):
+        text = urdf.decode("utf-8")
+    elif isinstance(urdf, str) and "<robot" in urdf:
+        text = urdf
+    elif isinstance(urdf, (str, os.PathLike)):
+        if not os.path.isfile(urdf):
+            raise ValueError(f"torchlie.kinematics.from_urdf: urdf must be a URDF file's path or its text; no file {urdf!r}")
+        with open(urdf, encoding="utf-8") as fh:
+            text = fh.read()
+    else:
+        raise ValueError(f"torchlie.kinematics.from_urdf: urdf must be a path, str or bytes, got {type(urdf).__name__}")
+    return re.sub(r"<transmission.*?</transmission>", "", text, flags=re.S).encode("utf-8")
+
+
+def _origin_matrix(origin) -> Tensor:
+    """A URDF ``<origin xyz rpy>`` as a float64 4×4: translation xyz, rotation Rz(yaw)·Ry(pitch)·Rx(roll)."""
+    T = torch.eye(4, dtype=torch.float64)
+    if origin is None:
+        return T
+    x, y, z = (float(v) for v in (origin.xyz or (0.0, 0.0, 0.0)))
+    r, p, w = (float(v) for v in (origin.rpy or (0.0, 0.0, 0.0)))
+    cr, sr, cp, sp, cw, sw = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(w), math.sin(w)
+    T[:3, :3] = torch.tensor([
+        [cw * cp, cw * sp * sr - sw * cr, cw * sp * cr + sw * sr],
+        [sw * cp, sw * sp * sr + cw * cr, sw * sp * cr - cw * sr],
+        [-sp, cp * sr, cp * cr],
+    ], dtype=torch.float64)
+    T[:3, 3] = torch.tensor([x, y, z], dtype=torch.float64)
+    return T
+
+
+def _resolve_mimic(name: str, mimic, independent: List[str]):
+    """(index into q, multiplier, offset, master name) of a movable joint's value: itself, or its mimic chain
+    followed to an independent joint (a cycle raises)."""
+    a, b, seen = 1.0, 0.0, [name]
+    while name in mimic:
+        master, m, o = mimic[name]
+        a, b = a * m, a * o + b  # q_name = m·q_master + o, composed into the running a·q + b
+        if master in seen:
+            raise ValueError(f"torchlie.kinematics.from_urdf: the <mimic> tags form a cycle: {' -> '.join(seen + [master])}")
+        seen.append(master)
+        name = master
+    if name not in independent:
+        raise ValueError(f"torchlie.kinematics.from_urdf: joint {seen[0]!r} mimics {name!r}, which is not a joint of"
+                         f" the chain (the chain's joints: {independent})")
+    return independent.index(name), a, b, name
 
 
 def _frames_bfs(chain):
@@ -321,60 +375,143 @@ class ForwardKinematics(nn.Module):
 
     def __init__(self, chain, learnable: bool = False):
         super().__init__()
+        self._setup(chain, learnable, None, {})
+
+    @classmethod
+    def from_urdf(cls, urdf: Union[str, bytes, "os.PathLike[str]"], *, end_link: Optional[str] = None,
+                  dtype: torch.dtype = torch.float32, device=None, learnable: bool = False) -> "ForwardKinematics":
+        """A model read from a URDF file (a path) or its text (``str`` or ``bytes`` holding ``<robot``).
+
+        The tree, the joint names, types and limits come from pytorch-kinematics' parser (so frames and joints
+        are in pk's order); every static offset (each joint's ``<origin xyz rpy>``) and axis is computed here
+        in float64 from the file's numbers and then cast to ``dtype``, so a float64 model is exact to rounding
+        (pk parses offsets in float32: ~1e-7). ``end_link``: only the frames from the root to that link, as
+        ``pk.build_serial_chain_from_urdf``.
+
+        ``<mimic joint=… multiplier=… offset=…>`` joints (parallel grippers) are not inputs: ``q`` holds only
+        the independent joints (``fk.joint_names``), a mimic joint's value is multiplier·q_master + offset
+        (default 1 and 0; a mimic of a mimic composes), and FK, its derivatives, the Jacobians and IK follow
+        (a master's Jacobian column sums its own and its mimics', times their multipliers). A mimic joint's own
+        limits are not enforced. ``<transmission>`` blocks are ignored (FK does not need them).
+        """
+        import pytorch_kinematics as pk
+        from pytorch_kinematics.urdf_parser_py.urdf import URDF
+
+        text = _read_urdf(urdf)
+        try:
+            robot = URDF.from_xml_string(text)
+            chain = pk.build_chain_from_urdf(text)
+            if end_link is not None:
+                chain = pk.SerialChain(chain, end_link, "")
+        except Exception as e:  # noqa: BLE001 - the parser's errors, with the function named
+            raise ValueError(f"torchlie.kinematics.from_urdf: could not read the URDF ({type(e).__name__}: {e})") from e
+        chain = chain.to(dtype=dtype, device=device if device is not None else "cpu")
+        movable = set(chain.get_joint_parameter_names())
+        mimic = {}
+        for j in robot.joints:
+            if getattr(j, "mimic", None) is None or j.name not in movable:
+                continue
+            m = j.mimic
+            if m.joint not in {jj.name for jj in robot.joints if jj.type != "fixed"}:
+                raise ValueError(
+                    f"torchlie.kinematics.from_urdf: joint {j.name!r} has <mimic joint={m.joint!r}>, which is not a"
+                    f" movable joint of the robot; expected one of {sorted(jj.name for jj in robot.joints if jj.type != 'fixed')}"
+                )
+            mimic[j.name] = (m.joint, 1.0 if m.multiplier is None else float(m.multiplier),
+                             0.0 if m.offset is None else float(m.offset))
+        out = cls.__new__(cls)
+        nn.Module.__init__(out)
+        out._setup(chain, learnable, robot, mimic)
+        return out
+
+    def _setup(self, chain, learnable: bool, robot, mimic) -> None:
+        """Build from a pk chain; with ``robot`` (the parsed URDF) the offsets and axes in float64 from its
+        numbers; ``mimic``: joint name -> (master name, multiplier, offset)."""
         dtype = getattr(chain, "dtype", torch.float32)
         device = torch.device(getattr(chain, "device", "cpu"))
         frames = _frames_bfs(chain)
-        self.joint_names: List[str] = list(chain.get_joint_parameter_names())
+        all_joints: List[str] = list(chain.get_joint_parameter_names())  # every movable joint (the kernels' q)
         self.frame_names: List[str] = [f.name.strip("\n") for f, _ in frames]
         self.parents: List[int] = [p for _, p in frames]
         self.frame_joint: List[int] = []
-        offsets, screws = [], torch.zeros(len(self.joint_names), 6, dtype=dtype, device=device)
-        for frame, _ in frames:
+        offsets, screws = [], torch.zeros(len(all_joints), 6, dtype=dtype, device=device)
+        types = [None] * len(all_joints)
+        for frame, parent in frames:
             jt = frame.joint.joint_type
             if jt not in _SUPPORTED:
                 raise ValueError(
                     f"torchlie.kinematics: joint {frame.joint.name!r} has type {jt!r}; supported types are"
                     f" {', '.join(_SUPPORTED)} (URDF 'continuous' joints arrive as revolute)"
                 )
-            offsets.append(_offset_matrix(frame.link.offset, dtype, device) @ _offset_matrix(frame.joint.offset, dtype, device))
+            if robot is not None:
+                link = robot.link_map.get(frame.link.name)
+                joint = robot.joint_map.get(frame.joint.name) if parent >= 0 else None
+                S = _origin_matrix(getattr(link, "origin", None)) @ _origin_matrix(getattr(joint, "origin", None))
+                offsets.append(S.to(dtype=dtype, device=device))
+            else:
+                offsets.append(_offset_matrix(frame.link.offset, dtype, device) @ _offset_matrix(frame.joint.offset, dtype, device))
             if jt == "fixed":
                 self.frame_joint.append(-1)
                 continue
-            j = self.joint_names.index(frame.joint.name)
+            j = all_joints.index(frame.joint.name)
             self.frame_joint.append(j)
-            axis = frame.joint.axis.to(dtype=dtype, device=device)  # pk normalised it, in its parse dtype
+            types[j] = jt
+            if robot is not None:  # the file's axis (URDF default: x), normalised in float64
+                axis = torch.tensor(robot.joint_map[frame.joint.name].axis or [1.0, 0.0, 0.0], dtype=torch.float64)
+                axis = (axis / axis.norm()).to(dtype=dtype, device=device)
+            else:
+                axis = frame.joint.axis.to(dtype=dtype, device=device)  # pk normalised it, in its parse dtype
             zero = torch.zeros(3, dtype=dtype, device=device)
             if jt == "revolute":  # a rotation by q needs a unit axis; a translation uses pk's axis as is
                 screws[j] = torch.cat([zero, axis / axis.norm()])
             else:
                 screws[j] = torch.cat([axis, zero])
-        self.joint_types = [None] * len(self.joint_names)
-        for (frame, _), j in zip(frames, self.frame_joint):
-            if j >= 0:
-                self.joint_types[j] = frame.joint.joint_type
         self.register_buffer("static_offsets", torch.stack(offsets))  # (n_frames, 4, 4)
         # the tree as one hashable constant for the FK Function and the C++ ops (csrc/kinematics.h):
         # [parent, driving joint or -1, joint type code] per frame
         self._fk_tree = tuple(x for f, (frame, _) in enumerate(frames)
                               for x in (self.parents[f], self.frame_joint[f], _SUPPORTED.index(frame.joint.joint_type)))
-        self.register_buffer("screws", screws)  # (n_joints, 6), [ρ, φ]
+        self.register_buffer("screws", screws)  # (n_all_joints, 6), [ρ, φ]: every movable joint, mimics included
         self.register_buffer("local_terms", _local_terms(self.static_offsets, screws, self.frame_joint))
+        # the independent joints (q's layout) and each movable joint's value as multiplier·q[index] + offset
+        self.joint_names: List[str] = [n for n in all_joints if n not in mimic]
+        self.all_joint_names: List[str] = all_joints
+        self.mimic = dict(mimic)
+        self.joint_types = [types[all_joints.index(n)] for n in self.joint_names]
         low, high = chain.get_joint_limits()
-        self.register_buffer("lower", torch.as_tensor(low, dtype=dtype, device=device).reshape(-1))
-        self.register_buffer("upper", torch.as_tensor(high, dtype=dtype, device=device).reshape(-1))
+        keep = [all_joints.index(n) for n in self.joint_names]
+        self.register_buffer("lower", torch.as_tensor(low, dtype=dtype, device=device).reshape(-1)[keep])
+        self.register_buffer("upper", torch.as_tensor(high, dtype=dtype, device=device).reshape(-1)[keep])
+        self._has_mimic = False  # whether some joints mimic others
+        if mimic:
+            index, mult, off, _ = zip(*(_resolve_mimic(n, mimic, self.joint_names) for n in all_joints))
+            M = torch.zeros(len(all_joints), len(self.joint_names), dtype=dtype, device=device)
+            M[torch.arange(len(all_joints)), torch.tensor(index)] = torch.tensor(mult, dtype=dtype)
+            self.register_buffer("mimic_matrix", M)  # (n_all_joints, n_joints): q_all = M·q + mimic_offset
+            self.register_buffer("mimic_offset", torch.tensor(off, dtype=dtype, device=device))
+            self.register_buffer("mimic_index", torch.tensor(index, device=device))
+            self.register_buffer("mimic_multiplier", torch.tensor(mult, dtype=dtype, device=device))
+            self._has_mimic = True
         self.learnable = learnable
         if learnable:
             self.xi_base = nn.Parameter(torch.zeros(6, dtype=dtype, device=device))
             self.xi_offsets = nn.Parameter(torch.zeros(len(frames), 6, dtype=dtype, device=device))
-        # ancestors[f]: the joints that move frame f (static, for the Jacobians)
+        # ancestors[f]: the (independent) joints that move frame f (static, for the Jacobians)
         self.ancestor_joints: List[List[int]] = []
         for f in range(len(frames)):
-            js, k = [], f
+            js, k = set(), f
             while k >= 0:
                 if self.frame_joint[k] >= 0:
-                    js.append(self.frame_joint[k])
+                    name = all_joints[self.frame_joint[k]]
+                    js.add(self.joint_names.index(_resolve_mimic(name, mimic, self.joint_names)[3]))
                 k = self.parents[k]
             self.ancestor_joints.append(sorted(js))
+
+    def _all_q(self, q: Tensor) -> Tensor:
+        """Every movable joint's value from the independent ones, ``(..., n_joints) -> (..., n_all_joints)``."""
+        if not self._has_mimic:
+            return q
+        return q.index_select(-1, self.mimic_index) * self.mimic_multiplier + self.mimic_offset
 
     @property
     def n_joints(self) -> int:
@@ -401,7 +538,7 @@ class ForwardKinematics(nn.Module):
     def _all_frames(self, q: Tensor) -> Tensor:
         """``(..., n_joints) -> (..., n_frames, 4, 4)``, every frame's world transform."""
         self._check_q(q)
-        q = q.to(self.screws.dtype)
+        q = self._all_q(q.to(self.screws.dtype))
         if not self.learnable:  # the C++ op, else a Function; both differentiate by one pass up the tree
             ops = _backend.cpp_ops(q)
             if ops is not None:
@@ -447,11 +584,13 @@ class ForwardKinematics(nn.Module):
         if not (self.learnable or (q.requires_grad and torch.is_grad_enabled())):
             ops = _backend.cpp_ops(q)
             if ops is not None:
-                return ops["fk_jacobian"](q, self.local_terms, self.screws, self._fk_tree, f, _KINDS.index(kind))
+                J = ops["fk_jacobian"](self._all_q(q), self.local_terms, self.screws, self._fk_tree, f, _KINDS.index(kind))
+                return J @ self.mimic_matrix if self._has_mimic else J
         return self._jacobian(self.world_transforms(q), f, kind)
 
     def _jacobian(self, Ts: List[Tensor], f: int, kind: str) -> Tensor:
-        return _frame_jacobian(Ts, self.screws, self._fk_tree, f, kind)
+        J = _frame_jacobian(Ts, self.screws, self._fk_tree, f, kind)  # (..., 6, n_all_joints)
+        return J @ self.mimic_matrix if self._has_mimic else J
 
 
 def _ancestor_frames(tree, f: int):
