@@ -21,6 +21,7 @@ float32, ``solve_ik`` against pk's ``PseudoInverseIK`` with the same number of r
 """
 
 import argparse
+import importlib.metadata
 import os
 import platform
 import re
@@ -86,6 +87,7 @@ def in_backend(backend, fn):
 
 
 def fk_rows(model, batches, rounds):
+    torch._dynamo.reset()  # the same functions, traced again for this robot (else the recompile limit)
     sc = load(model, torch.float32)
     fk = ForwardKinematics(sc)
     ee = MODELS[model][1]
@@ -153,7 +155,7 @@ def main():
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if args.contention else None
     try:
         print(f"machine: {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__} "
-              f"({torch.get_num_threads()} threads), pytorch-kinematics {getattr(pk, '__version__', '?')}, "
+              f"({torch.get_num_threads()} threads), pytorch-kinematics {importlib.metadata.version('pytorch_kinematics')}, "
               f"torchlie {torchlie.__version__} ({torchlie.cpp_status()}){', busy loop beside it' if busy else ''}\n")
         print("float32; median (min–max) per call over interleaved rounds\n")
         print("| robot | batch | op | " + " | ".join(IMPLS) + " | pk ÷ torchlie | compiled ÷ eager |")

@@ -141,17 +141,26 @@ at::Tensor fk_backward_cpu(const at::Tensor& grad, const at::Tensor& T, const at
   shape.push_back(c.n);
   at::Tensor out = at::empty(shape, T.options());
   if (c.N == 0) return out;
-  const at::Tensor gc = grad.contiguous(), Tc = T.contiguous(), sc = screws.contiguous();
+  // grad as (N, 16F), a view where possible: the expanded gradient of a sum stays unmaterialised (at 10⁵
+  // elements, materialising it took as long as the backward itself)
+  const at::Tensor g2 = grad.reshape({c.N, 16 * c.F}), Tc = T.contiguous(), sc = screws.contiguous();
+  const int64_t gs0 = g2.stride(0), gs1 = g2.stride(1);
   const int64_t* t = tree.data();
   AT_DISPATCH_FLOATING_TYPES(T.scalar_type(), "torchlie_fk_backward", [&] {
-    const scalar_t* gp = gc.const_data_ptr<scalar_t>();
+    const scalar_t* gp = g2.const_data_ptr<scalar_t>();
     const scalar_t* Tp = Tc.const_data_ptr<scalar_t>();
     const scalar_t* s = sc.const_data_ptr<scalar_t>();
     scalar_t* o = out.data_ptr<scalar_t>();
     parallel_chunks(c.N, 96 * c.F, [&](int64_t begin, int64_t end) {
-      std::vector<scalar_t> work(6 * c.F);
-      for (int64_t i = begin; i < end; ++i)
-        kin::fk_backward_element(gp + i * 16 * c.F, Tp + i * 16 * c.F, s, t, c.F, c.n, work.data(), o + i * c.n);
+      std::vector<scalar_t> work(6 * c.F), gbuf(gs1 == 1 ? 0 : 16 * c.F);
+      for (int64_t i = begin; i < end; ++i) {
+        const scalar_t* g = gp + i * gs0;
+        if (gs1 != 1) {
+          for (int64_t k = 0; k < 16 * c.F; ++k) gbuf[k] = g[k * gs1];
+          g = gbuf.data();
+        }
+        kin::fk_backward_element(g, Tp + i * 16 * c.F, s, t, c.F, c.n, work.data(), o + i * c.n);
+      }
     });
   });
   return out;

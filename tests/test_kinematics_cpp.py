@@ -161,3 +161,15 @@ def test_cpp_ops_reject_a_bad_tree_and_bad_shapes():
     # the public API keeps its ValueErrors, which name the function and the expected form
     with pytest.raises(ValueError, match=r"q must have shape \(\.\.\., "):
         fk.jacobian(q[..., :-1])
+
+
+def test_fk_backward_reads_expanded_and_strided_gradients():
+    fk = kin.ForwardKinematics(chain("tree"))
+    q, terms, screws, tree = _fk_args(fk, random_q(fk, 3, seed=8))
+    T = OPS.fk(q, terms, screws, tree)
+    G = torch.randn_like(T)
+    for grad in (torch.ones((), dtype=T.dtype).expand_as(T),  # a sum's gradient: read in place, stride 0
+                 G.mT.contiguous().mT,  # transposed matrices
+                 torch.randn(T.shape[:-3] + (1, 4, 4), dtype=T.dtype).expand_as(T)):
+        assert not grad.is_contiguous()
+        assert torch.equal(OPS.fk_backward(grad, T, screws, tree), OPS.fk_backward(grad.contiguous(), T, screws, tree))
