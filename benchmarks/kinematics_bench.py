@@ -17,7 +17,7 @@ rounds, with (min–max). "pk ÷ torchlie" is the faster of pk eager and pk comp
 eager (C++). ``--contention`` runs a busy loop in another process for the whole run (the second core
 loaded). Then IK: 1000 reachable goals per robot (FK of uniform in-limit configurations), float64 and
 float32, ``solve_ik`` against pk's ``PseudoInverseIK`` with the same number of retries (10) and tolerances
-(1e-4 m, 1e-3 rad).
+(1e-4 m, 1e-3 rad): one warm-up run each, then three interleaved timed runs (median). ``--no-fk``: IK only.
 """
 
 import argparse
@@ -121,24 +121,39 @@ def fk_rows(model, batches, rounds):
     return rows
 
 
-def ik_row(model, dtype):
+def ik_row(model, dtype, runs=3):
+    """Both solvers on the same 1000 goals: one untimed warm-up run each, then ``runs`` interleaved timed runs
+    (median); success and limits from the last."""
     sc = load(model, dtype)
     fk = ForwardKinematics(sc)
     gen = torch.Generator().manual_seed(0)
     q_true = fk.lower + torch.rand(1000, fk.n_joints, generator=gen, dtype=dtype) * (fk.upper - fk.lower)
     T_goal = fk(q_true, frames=[MODELS[model][1]])[:, 0]
-    t0 = time.perf_counter()
-    res = solve_ik(fk, T_goal, num_retries=10, generator=torch.Generator().manual_seed(1))
-    t_ours = time.perf_counter() - t0
-    in_limits = ((res.q >= fk.lower) & (res.q <= fk.upper)).all(-1).float().mean().item()
-    torch.manual_seed(1)
     ik = pk.PseudoInverseIK(sc, pos_tolerance=1e-4, rot_tolerance=1e-3, num_retries=10,
                             joint_limits=torch.stack([fk.lower, fk.upper], -1), max_iterations=50,
                             early_stopping_any_converged=True)
-    t0 = time.perf_counter()
-    sol = ik.solve(pk.Transform3d(matrix=T_goal, dtype=dtype))
-    t_pk = time.perf_counter() - t0
-    return res.converged.float().mean().item(), in_limits, t_ours, sol.converged_any.float().mean().item(), t_pk
+
+    def ours():
+        return solve_ik(fk, T_goal, num_retries=10, generator=torch.Generator().manual_seed(1))
+
+    def theirs():
+        torch.manual_seed(1)
+        return ik.solve(pk.Transform3d(matrix=T_goal, dtype=dtype))
+
+    ours(), theirs()
+    t_ours, t_pk = [], []
+    for _ in range(runs):
+        for fn, ts in ((ours, t_ours), (theirs, t_pk)):
+            t0 = time.perf_counter()
+            out = fn()
+            ts.append(time.perf_counter() - t0)
+            if fn is ours:
+                res = out
+            else:
+                sol = out
+    in_limits = ((res.q >= fk.lower) & (res.q <= fk.upper)).all(-1).float().mean().item()
+    return (res.converged.float().mean().item(), in_limits, statistics.median(t_ours),
+            sol.converged_any.float().mean().item(), statistics.median(t_pk))
 
 
 def main():
@@ -147,6 +162,7 @@ def main():
     ap.add_argument("--repeats", type=int, default=11, help="rounds per measurement (half at batch 100 000)")
     ap.add_argument("--contention", action="store_true", help="a busy loop in another process during the run")
     ap.add_argument("--no-ik", action="store_true")
+    ap.add_argument("--no-fk", action="store_true", help="the IK table only")
     ap.add_argument("--robots", default=",".join(MODELS))
     args = ap.parse_args()
     batches = [1, 1000] if args.quick else [1, 1000, 100_000]
@@ -160,13 +176,14 @@ def main():
         print("float32; median (min–max) per call over interleaved rounds\n")
         print("| robot | batch | op | " + " | ".join(IMPLS) + " | pk ÷ torchlie | compiled ÷ eager |")
         print("|---|---|---|" + "---|" * len(IMPLS) + "---|---|")
-        for model in robots:
+        for model in robots if not args.no_fk else []:
             for m, B, op, times, ratio, comp in fk_rows(model, batches, rounds):
                 print(f"| {m} | {B} | {op} | " + " | ".join(cell(times[i]) for i in IMPLS) + f" | {ratio:.1f}× | {comp:.2f} |",
                       flush=True)
         if args.no_ik:
             return
-        print("\n| robot | dtype | torchlie solve_ik converged | within limits | time | pk PseudoInverseIK converged | time | pk ÷ torchlie |")
+        print("\n| robot | dtype | torchlie solve_ik converged | within limits | time (median of 3) | pk PseudoInverseIK converged"
+              " | time (median of 3) | pk ÷ torchlie |")
         print("|---|---|---|---|---|---|---|---|")
         for model in robots:
             for dtype in (torch.float64, torch.float32):

@@ -231,7 +231,8 @@ def test_solve_ik_bad_arguments_name_the_function_and_the_expected_form():
     T_goal = fk(random_q(fk, 2, seed=3), frames=[MODELS["iiwa"][1]])[..., 0, :, :]
     with pytest.raises(ValueError, match=r"solve_ik: num_retries must be an int ≥ 1, got 0"):
         kin.solve_ik(fk, T_goal, num_retries=0)
-    with pytest.raises(ValueError, match=r"solve_ik: T_target must have shape \(\.\.\., 4, 4\), got \(2, 16\)"):
+    with pytest.raises(ValueError, match=r"solve_ik: the target of frame 'lbr_iiwa_link_7' must be a pose \(\.\.\., 4, 4\)"
+                                         r" or a position \(\.\.\., 3\), got \(2, 16\)"):
         kin.solve_ik(fk, T_goal.reshape(2, 16))
     with pytest.raises(ValueError, match=r"solve_ik: q0 must have shape \(\.\.\., 7\), got \(2, 6\)"):
         kin.solve_ik(fk, T_goal, q0=torch.zeros(2, 6, dtype=torch.float64))

@@ -24,7 +24,7 @@ import math
 import os
 import re
 from dataclasses import dataclass
-from typing import List, Optional, Sequence, Union
+from typing import List, Mapping, Optional, Sequence, Tuple, Union
 
 import torch
 from torch import nn
@@ -661,10 +661,12 @@ class IKResult:
 
 def solve_ik(
     chain_or_fk: Union["ForwardKinematics", object],
-    T_target: Tensor,
+    T_target: Union[Tensor, Mapping[str, Tensor]],
     q0: Optional[Tensor] = None,
     *,
     frame: Optional[str] = None,
+    weights: Optional[Mapping[str, Tuple[float, float]]] = None,
+    joint_mask: Optional[Union[Tensor, Sequence[bool]]] = None,
     max_iters: int = 60,
     tol_pos: float = 1e-4,
     tol_rot: float = 1e-3,
@@ -676,126 +678,214 @@ def solve_ik(
 ) -> IKResult:
     """Batched Levenberg–Marquardt inverse kinematics on the SE(3) log error, with restarts.
 
-    ``T_target`` ``(..., 4, 4)`` world poses of ``frame`` (default: the last frame). Every target is
-    solved from ``num_retries`` starts at once (``q0`` ``(..., n_joints)`` for the first, if given; the
-    others uniform within the joint limits). Each step solves (JᵀJ + λ·(I + diag JᵀJ))·Δq = −Jᵀe for the
-    world pose error e = [p* − p, log(R*·Rᵀ)] with its exact Jacobian J = −[J_v; Jr⁻¹(e_rot)·J_ω]; a step
-    is kept only if it lowers ‖e‖ (then λ shrinks), else λ grows; q is clamped to the limits when
-    ``joint_limits``. A start whose step has been rejected ``restart_after`` times in a row (stuck at a
-    limit or in a local minimum) restarts from a new random configuration. A target is done as soon as one
-    of its starts has converged (‖e_pos‖ < tol_pos and ‖e_rot‖ < tol_rot) and leaves the batch; iteration
-    ends when all are done or after ``max_iters``. For each target the best start is returned.
+    ``T_target``: ``(..., 4, 4)`` world poses of ``frame`` (default: the last frame), or a mapping from
+    frame names to targets for several frames at once, each a pose ``(..., 4, 4)`` or a position
+    ``(..., 3)`` (position only), all with one batch shape (...). ``weights``: frame -> (position weight,
+    orientation weight), default (1, 1); a zero drops that part (position weight 0: orientation only).
+    ``joint_mask`` ``(n_joints,)`` bool: False holds a joint at its value in ``q0`` (then required) in
+    every start.
+
+    Every target is solved from ``num_retries`` starts at once (``q0`` ``(..., n_joints)`` for the first,
+    if given; the others uniform within the joint limits). Each step solves (JᵀJ + λ·(I + diag JᵀJ))·Δq =
+    −Jᵀe for the stacked weighted world errors e = [w_p·(p* − p), w_r·log(R*·Rᵀ)] of every target frame,
+    with their exact Jacobians −[w_p·J_v; w_r·Jr⁻¹(e_rot)·J_ω] (docs/theory.md eq. 55); a step is kept only
+    if it lowers ‖e‖ (then λ shrinks), else λ grows; q is clamped to the limits when ``joint_limits``. A
+    start whose step has been rejected ``restart_after`` times in a row (stuck at a limit or in a local
+    minimum) restarts from a new random configuration. A target is done as soon as one of its starts has
+    every frame within tolerance (position error < tol_pos where its position weight is > 0, rotation
+    error < tol_rot where its orientation weight is > 0) and leaves the batch; iteration ends when all are
+    done or after ``max_iters``. For each target the best start is returned; ``pos_err`` and ``rot_err``
+    are the largest unweighted errors over its frames (0 for a part that is not asked for).
     """
     fk = chain_or_fk if isinstance(chain_or_fk, ForwardKinematics) else ForwardKinematics(chain_or_fk)
     dtype, device = fk.screws.dtype, fk.screws.device
-    _c.check_shape("kinematics.solve_ik", T_target, (4, 4), "T_target")
+    where = "torchlie.kinematics.solve_ik"
+    targets = _ik_targets(fk, T_target, frame, where)
+    batch = _ik_batch(targets, where)
+    w = _ik_weights(targets, weights, where)
     if isinstance(num_retries, bool) or not isinstance(num_retries, int) or num_retries < 1:
-        raise ValueError(f"torchlie.kinematics.solve_ik: num_retries must be an int ≥ 1, got {num_retries!r}")
+        raise ValueError(f"{where}: num_retries must be an int ≥ 1, got {num_retries!r}")
+    n, N, R = fk.n_joints, batch.numel(), num_retries
     if q0 is not None:
-        _c.check_shape("kinematics.solve_ik", q0, (fk.n_joints,), "q0")
-        if q0.shape[:-1] not in (T_target.shape[:-2], torch.Size()):
+        _c.check_shape("kinematics.solve_ik", q0, (n,), "q0")
+        if q0.shape[:-1] not in (batch, torch.Size()):
             raise ValueError(
-                f"torchlie.kinematics.solve_ik: q0 must have shape (n_joints,) = ({fk.n_joints},) or the"
-                f" targets' batch shape {tuple(T_target.shape[:-2])} + ({fk.n_joints},), got {tuple(q0.shape)}"
+                f"{where}: q0 must have shape (n_joints,) = ({n},) or the targets' batch shape {tuple(batch)} +"
+                f" ({n},), got {tuple(q0.shape)}"
             )
-    batch = T_target.shape[:-2]
-    Tt_all = T_target.to(dtype=dtype, device=device).reshape(-1, 4, 4)
-    N, R, n = Tt_all.shape[0], num_retries, fk.n_joints
-    f = fk.frame_indices([frame if frame is not None else fk.frame_names[-1]])[0]
+    moving = torch.ones(n, dtype=dtype, device=device)  # 1 for a joint that moves, 0 for a held one
+    if joint_mask is not None:
+        mask = torch.as_tensor(joint_mask, device=device)
+        if mask.dtype != torch.bool or mask.shape != (n,):
+            raise ValueError(f"{where}: joint_mask must be {n} bools (True: the joint moves) for the joints"
+                             f" {fk.joint_names}, got {mask.dtype} of shape {tuple(mask.shape)}")
+        if q0 is None and not bool(mask.all()):
+            raise ValueError(f"{where}: joint_mask holds joints at their value in q0; give q0")
+        moving = mask.to(dtype)
     lo, hi = fk.lower, fk.upper
     finite = torch.isfinite(lo) & torch.isfinite(hi)
     lo_s = torch.where(finite, lo, torch.full_like(lo, -math.pi))
     hi_s = torch.where(finite, hi, torch.full_like(hi, math.pi))
     eye = torch.eye(n, dtype=dtype, device=device)
+    start = torch.zeros(N, 1, n, dtype=dtype, device=device)
+    if q0 is not None:
+        start = start + q0.to(dtype=dtype, device=device).reshape(-1, 1, n)
 
-    def sample(*shape):  # drawn on the generator's device (the CPU by default), then moved
-        gdev = generator.device if generator is not None else "cpu"
-        u = torch.rand(*shape, n, generator=generator, dtype=dtype, device=gdev).to(device)
-        return lo_s + u * (hi_s - lo_s)
+    def sample(base):  # a uniform start for every moving joint (the held ones from base), drawn on the
+        gdev = generator.device if generator is not None else "cpu"  # generator's device, then moved
+        u = torch.rand(*base.shape, generator=generator, dtype=dtype, device=gdev).to(device)
+        return torch.where(moving > 0, lo_s + u * (hi_s - lo_s), base)
 
     def clamp(x):
         return torch.maximum(torch.minimum(x, hi), lo) if joint_limits else x
 
-    # with the C++ ops, the frame's Jacobian comes from q in one call (fk_jacobian); the Python path reuses
+    # with the C++ ops each frame's Jacobian comes from q in one call (fk_jacobian); the Python path reuses
     # the world transforms of the error evaluation
-    frame_name = fk.frame_names[f]
-    use_op = not fk.learnable and _backend.cpp_ops(Tt_all) is not None
+    frames = fk.frame_indices(list(targets))
+    names = [fk.frame_names[f] for f in frames]
+    use_op = not fk.learnable and _backend.cpp_ops(moving) is not None
+    Tts = [t.to(dtype=dtype, device=device).reshape(N, 1, *t.shape[len(batch):]).expand(N, R, *t.shape[len(batch):])
+           for t in targets.values()]
 
-    def errors(qq, Tt):
+    def evaluate(qq, Tts):
+        """The weighted errors (…, 6K), the largest position and rotation errors (…), the world transforms."""
         if use_op:
-            return pose_error(fk(qq, frames=[frame_name])[..., 0, :, :], Tt, "world"), None
-        Ts = fk.world_transforms(qq)
-        return pose_error(Ts[f], Tt, "world"), Ts
+            T, Ts = fk(qq, frames=names), None
+            poses = [T[..., k, :, :] for k in range(len(names))]
+        else:
+            Ts = fk.world_transforms(qq)
+            poses = [Ts[f] for f in frames]
+        es, pos, rot = [], [], []
+        for (wp, wr), Tk, Tt in zip(w, poses, Tts):
+            p_err = (Tt if Tt.shape[-1] == 3 else Tt[..., :3, 3]) - Tk[..., :3, 3]
+            r_err = torch.zeros_like(p_err) if wr == 0 else so3.log(so3.compose(Tt[..., :3, :3], so3.inverse(Tk[..., :3, :3])))
+            es += [wp * p_err, wr * r_err]
+            pos.append(p_err.norm(dim=-1) if wp > 0 else torch.zeros_like(p_err[..., 0]))
+            rot.append(r_err.norm(dim=-1))
+        return torch.cat(es, -1), torch.stack(pos, -1).amax(-1), torch.stack(rot, -1).amax(-1), Ts
 
-    def jacobian(qq, Ts):
-        return fk.jacobian(qq, frame_name, "pk") if use_op else fk._jacobian(Ts, f, "pk")
+    def jacobian(qq, e, Ts):
+        blocks = []
+        for k, (wp, wr) in enumerate(w):
+            J = fk.jacobian(qq, names[k], "pk") if use_op else fk._jacobian(Ts, frames[k], "pk")
+            Jr = torch.zeros_like(J[..., 3:, :]) if wr == 0 else wr * (so3.jac_right_inv(e[..., 6 * k + 3:6 * k + 6] / wr) @ J[..., 3:, :])
+            blocks += [wp * J[..., :3, :], Jr]
+        return -torch.cat(blocks, -2) * moving
 
-    q = sample(N, R)
+    q = sample(start.expand(N, R, n).clone())
     if q0 is not None:
-        q[:, 0] = q0.to(dtype=dtype, device=device).reshape(-1, n).expand(N, n)
+        q[:, 0] = start[:, 0]
     q = clamp(q)
     # results, filled in as targets finish
     out_q = q[:, 0].clone()
-    out_e = torch.full((N, 6), float("inf"), dtype=dtype, device=device)
+    out_pos = torch.full((N,), float("inf"), dtype=dtype, device=device)
+    out_rot = torch.full((N,), float("inf"), dtype=dtype, device=device)
     out_it = torch.zeros(N, dtype=torch.long, device=device)
     active = torch.arange(N, device=device)
-    Tt = Tt_all[:, None].expand(N, R, 4, 4)
     lam = torch.full((N, R), damping, dtype=dtype, device=device)
     # the smallest damping: JᵀJ of a redundant arm is singular, so λ·(I + diag JᵀJ) must stay above rounding
     lam_min = max(1e-9, 100.0 * torch.finfo(dtype).eps)
     rejected = torch.zeros((N, R), dtype=torch.long, device=device)
     history = []
     with torch.no_grad():
-        e, Ts = errors(q, Tt)
+        e, pos, rot, Ts = evaluate(q, Tts)
         cost = (e * e).sum(-1)
         for it in range(max_iters + 1):
-            conv = (e[..., :3].norm(dim=-1) < tol_pos) & (e[..., 3:].norm(dim=-1) < tol_rot)
+            conv = (pos < tol_pos) & (rot < tol_rot)
             # record every active target's best start so far; finished targets leave the batch
             best = torch.where(conv, torch.zeros_like(cost), cost).argmin(-1)
             idx = torch.arange(len(active), device=device)
-            out_q[active] = q[idx, best]
-            out_e[active] = e[idx, best]
+            out_q[active], out_pos[active], out_rot[active] = q[idx, best], pos[idx, best], rot[idx, best]
             out_it[active] = it
             done = conv.any(-1)
-            history.append(torch.where(torch.isfinite(out_e[:, 0]), out_e[:, :3].norm(dim=-1), 0.0).median())
+            history.append(torch.where(torch.isfinite(out_pos), out_pos, 0.0).median())
             if it == max_iters or bool(done.all()):
                 break
             if bool(done.any()):
                 keep = ~done
-                active, q, e, cost, lam, rejected, Tt = (x[keep] for x in (active, q, e, cost, lam, rejected, Tt))
+                active, q, e, pos, rot, cost, lam, rejected, start = (
+                    x[keep] for x in (active, q, e, pos, rot, cost, lam, rejected, start))
+                Tts = [t[keep] for t in Tts]
                 Ts = None if Ts is None else [T[keep] for T in Ts]
-            Jpk = jacobian(q, Ts)
-            Je = -torch.cat([Jpk[..., :3, :], so3.jac_right_inv(e[..., 3:]) @ Jpk[..., 3:, :]], -2)
+            Je = jacobian(q, e, Ts)
             H = Je.mT @ Je
             g = (Je.mT @ e[..., None])[..., 0]
             D = eye + torch.diag_embed(H.diagonal(dim1=-2, dim2=-1))
             A = H + lam[..., None, None] * D
-            step = _damped_step(A, g)
+            step = _damped_step(A, g) * moving
             if joint_limits:
                 # active set: joints at a limit that the step pushes outward are held, the rest re-solved
                 held = ((q <= lo) & (step < 0)) | ((q >= hi) & (step > 0))
-                free = (~held).to(dtype)
+                free = (~held).to(dtype) * moving
                 A = A * free[..., :, None] * free[..., None, :] + torch.diag_embed(1.0 - free)
                 step = _damped_step(A, g * free) * free
             q_new = clamp(q + step)
             stuck = rejected >= restart_after
-            q_new = torch.where(stuck[..., None], clamp(sample(*q.shape[:-1])), q_new)
-            e_new, Ts_new = errors(q_new, Tt)
+            q_new = torch.where(stuck[..., None], clamp(sample(start.expand_as(q))), q_new)
+            e_new, pos_new, rot_new, Ts_new = evaluate(q_new, Tts)
             cost_new = (e_new * e_new).sum(-1)
             accept = (cost_new < cost) | stuck
             q = torch.where(accept[..., None], q_new, q)
             e = torch.where(accept[..., None], e_new, e)
+            pos, rot = torch.where(accept, pos_new, pos), torch.where(accept, rot_new, rot)
             cost = torch.where(accept, cost_new, cost)
             if Ts is not None:
                 Ts = [torch.where(accept[..., None, None], a, b) for a, b in zip(Ts_new, Ts)]
             lam = torch.where(stuck, torch.full_like(lam, damping), torch.where(accept, lam / 3.0, lam * 4.0)).clamp(lam_min, 1e9)
             rejected = torch.where(accept, torch.zeros_like(rejected), rejected + 1)
-    pos_err, rot_err = out_e[:, :3].norm(dim=-1), out_e[:, 3:].norm(dim=-1)
-    converged = (pos_err < tol_pos) & (rot_err < tol_rot)
+    converged = (out_pos < tol_pos) & (out_rot < tol_rot)
     return IKResult(
-        q=out_q.reshape(*batch, n), converged=converged.reshape(batch), pos_err=pos_err.reshape(batch),
-        rot_err=rot_err.reshape(batch), iterations=out_it.reshape(batch), err_history=torch.stack(history),
+        q=out_q.reshape(*batch, n), converged=converged.reshape(batch), pos_err=out_pos.reshape(batch),
+        rot_err=out_rot.reshape(batch), iterations=out_it.reshape(batch), err_history=torch.stack(history),
     )
+
+
+def _ik_targets(fk, T_target, frame, where):
+    """{frame name: target} from one target (of ``frame``, default the last frame) or a mapping."""
+    if isinstance(T_target, Mapping):
+        if frame is not None:
+            raise ValueError(f"{where}: frame names the frame of a single T_target; a mapping's keys name its frames")
+        if not T_target:
+            raise ValueError(f"{where}: T_target must map at least one frame to its target")
+        targets = dict(T_target)
+    else:
+        targets = {frame if frame is not None else fk.frame_names[-1]: T_target}
+    fk.frame_indices(list(targets))  # a frame that does not exist raises, naming the chain's frames
+    return targets
+
+
+def _ik_batch(targets, where) -> torch.Size:
+    """The one batch shape of the targets (each a pose (..., 4, 4) or a position (..., 3))."""
+    batch = None
+    for key, t in targets.items():
+        pose = isinstance(t, torch.Tensor) and t.dim() >= 2 and tuple(t.shape[-2:]) == (4, 4)
+        if not (pose or (isinstance(t, torch.Tensor) and t.dim() >= 1 and t.shape[-1] == 3)):
+            shape = tuple(t.shape) if isinstance(t, torch.Tensor) else type(t).__name__
+            raise ValueError(f"{where}: the target of frame {key!r} must be a pose (..., 4, 4) or a position (..., 3),"
+                             f" got {shape}")
+        b = t.shape[:-2] if pose else t.shape[:-1]
+        if batch is not None and b != batch:
+            raise ValueError(f"{where}: every target must have one batch shape, got {tuple(batch)} and {tuple(b)}"
+                             f" (frame {key!r})")
+        batch = b
+    return batch
+
+
+def _ik_weights(targets, weights, where):
+    """(position weight, orientation weight) per target; a position target has no orientation part."""
+    weights = dict(weights or {})
+    unknown = [k for k in weights if k not in targets]
+    if unknown:
+        raise ValueError(f"{where}: weights name frames without a target: {unknown}; the targets are {list(targets)}")
+    out = []
+    for key, t in targets.items():
+        wp, wr = weights.get(key, (1.0, 1.0))
+        if tuple(t.shape[-2:]) != (4, 4):
+            wr = 0.0
+        if not (wp >= 0 and wr >= 0 and wp + wr > 0):
+            raise ValueError(f"{where}: weights[{key!r}] must be two weights ≥ 0, not both 0, got {(wp, wr)}")
+        out.append((float(wp), float(wr)))
+    return out
 
 
 def _damped_step(A: Tensor, g: Tensor) -> Tensor:
