@@ -73,6 +73,7 @@ struct Sim3Threshold<double> {
 #define TORCHLIE_SCHEMA_fk_backward "(Tensor grad, Tensor T, Tensor screws, int[] tree) -> Tensor"
 #define TORCHLIE_SCHEMA_fk_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T, Tensor screws, int[] tree) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_fk_jacobian "(Tensor q, Tensor terms, Tensor screws, int[] tree, int frame, int kind) -> Tensor"
+#define TORCHLIE_SCHEMA_ik_terms "(Tensor q, Tensor terms, Tensor screws, int[] tree, Tensor T_target, int frame, float w_pos, float w_rot) -> (Tensor, Tensor, Tensor)"
 
 // The trailing shape of an op's input or output (rank ≤ 3; rank 0: one entry per batch element)
 struct Trailing {

@@ -63,6 +63,16 @@ __global__ void fk_jacobian_loop(int64_t N, int64_t n, int64_t F, const T* q, co
                              out + i * 6 * n);
 }
 
+template <typename T>
+__global__ void ik_terms_loop(int64_t N, int64_t n, int64_t F, const T* q, const T* terms, const T* screws,
+                              const int64_t* tree, int64_t frame, const T* Tt, T w_pos, T w_rot, T* work, T* e, T* H,
+                              T* g) {
+  const int64_t i = blockIdx.x * static_cast<int64_t>(blockDim.x) + threadIdx.x;
+  if (i < N)
+    kin::ik_terms_element(q + i * n, terms, screws, tree, F, n, frame, Tt + 16 * i, w_pos, w_rot,
+                          work + i * (16 * (frame + 1) + 6 * n), e + 6 * i, H + i * n * n, g + i * n);
+}
+
 constexpr int kThreads = 128;
 inline int64_t blocks(int64_t N) { return (N + kThreads - 1) / kThreads; }
 
@@ -125,6 +135,29 @@ at::Tensor fk_jacobian(const at::Tensor& q, const at::Tensor& terms, const at::T
   return out;
 }
 
+std::tuple<at::Tensor, at::Tensor, at::Tensor> ik_terms(const at::Tensor& q, const at::Tensor& terms,
+                                                        const at::Tensor& screws, at::IntArrayRef tree,
+                                                        const at::Tensor& T_target, int64_t frame, double w_pos,
+                                                        double w_rot) {
+  c10::cuda::CUDAGuard guard(q.device());
+  IkTermsCall call = ik_terms_outputs(q, terms, screws, tree, T_target, frame);
+  const ChainCall& c = call.c;  // (references, not structured bindings: C++17 lambdas cannot capture those)
+  at::Tensor &e = call.e, &H = call.H, &g = call.g;
+  if (c.N == 0) return {e, H, g};
+  const at::Tensor qc = q.contiguous(), tc = terms.contiguous(), sc = screws.contiguous(), Tt = T_target.contiguous();
+  const at::Tensor t = device_tree(tree, q);
+  at::Tensor work = at::empty({c.N, 16 * (frame + 1) + 6 * c.n}, q.options());
+  AT_DISPATCH_FLOATING_TYPES(q.scalar_type(), "torchlie_ik_terms_cuda", [&] {
+    ik_terms_loop<scalar_t><<<blocks(c.N), kThreads, 0, c10::cuda::getCurrentCUDAStream()>>>(
+        c.N, c.n, c.F, qc.const_data_ptr<scalar_t>(), tc.const_data_ptr<scalar_t>(), sc.const_data_ptr<scalar_t>(),
+        t.const_data_ptr<int64_t>(), frame, Tt.const_data_ptr<scalar_t>(), static_cast<scalar_t>(w_pos),
+        static_cast<scalar_t>(w_rot), work.data_ptr<scalar_t>(), e.data_ptr<scalar_t>(), H.data_ptr<scalar_t>(),
+        g.data_ptr<scalar_t>());
+    C10_CUDA_KERNEL_LAUNCH_CHECK();
+  });
+  return {e, H, g};
+}
+
 }  // namespace kinematics_cuda
 
 }  // namespace
@@ -134,6 +167,7 @@ TORCH_LIBRARY_IMPL(torchlie, CUDA, m) {
   m.impl("fk", &kinematics_cuda::fk);
   m.impl("fk_backward", &kinematics_cuda::fk_backward);
   m.impl("fk_jacobian", &kinematics_cuda::fk_jacobian);
+  m.impl("ik_terms", &kinematics_cuda::ik_terms);
 }
 
 }  // namespace torchlie

@@ -5,10 +5,12 @@
 //   fk_backward(grad (..., F, 4, 4), T (..., F, 4, 4), screws, tree) -> (..., n)  the vector-Jacobian product
 //   fk_backward_vjp(grad_out, grad, T, screws, tree) -> (grad_grad, grad_T)       its derivatives (Python)
 //   fk_jacobian(q, terms, screws, tree, frame, kind) -> (..., 6, n)              a frame's geometric Jacobian
+//   ik_terms(q, terms, screws, tree, T_target, frame, w_pos, w_rot) -> (e (..., 6), H (..., n, n), g (..., n))
+//                                                          one IK target's error and normal-equation terms
 //
 // fk has a C++ autograd kernel whose backward is fk_backward, which has one too (its backward is
 // fk_backward_vjp, implemented in Python from the Python formulas: CompositeImplicitAutograd, so every
-// order). fk_jacobian is not differentiable here: torchlie/kinematics.py calls it only when no gradient
+// order). fk_jacobian and ik_terms are not differentiable here: torchlie/kinematics.py calls it only when no gradient
 // is recorded. Fake kernels are registered from Python (torchlie/_cpp.py).
 #include <ATen/Parallel.h>
 #include <torch/autograd.h>
@@ -89,6 +91,27 @@ void check_jacobian_args(const ChainCall& c, int64_t frame, int64_t kind) {
   TORCH_CHECK(frame >= 0 && frame < c.F, "torchlie::fk_jacobian: frame must be 0 … ", c.F - 1, ", got ", frame);
   TORCH_CHECK(kind >= kin::kSpace && kind <= kin::kPk, "torchlie::fk_jacobian: kind must be 0 (space), 1 (body) or 2 (pk), got ",
               kind);
+}
+
+IkTermsCall ik_terms_outputs(const at::Tensor& q, const at::Tensor& terms, const at::Tensor& screws,
+                             at::IntArrayRef tree, const at::Tensor& T_target, int64_t frame) {
+  IkTermsCall out{check_fk("ik_terms", q, terms, screws, tree), {}, {}, {}};
+  const ChainCall& c = out.c;
+  check_jacobian_args(c, frame, kin::kPk);
+  TORCH_CHECK(T_target.scalar_type() == q.scalar_type() && T_target.device() == q.device(),
+              "torchlie::ik_terms: T_target must have q's dtype and device");
+  TORCH_CHECK(T_target.dim() == static_cast<int64_t>(c.batch.size()) + 2 &&
+                  T_target.sizes().slice(0, c.batch.size()) == at::IntArrayRef(c.batch) && T_target.size(-2) == 4 &&
+                  T_target.size(-1) == 4,
+              "torchlie::ik_terms: T_target must have shape ", at::IntArrayRef(c.batch), " + (4, 4), got ", T_target.sizes());
+  auto se = c.batch, sH = c.batch, sg = c.batch;
+  se.push_back(6);
+  sH.append({c.n, c.n});
+  sg.push_back(c.n);
+  out.e = at::empty(se, q.options());
+  out.H = at::empty(sH, q.options());
+  out.g = at::empty(sg, q.options());
+  return out;
 }
 
 namespace {
@@ -190,6 +213,33 @@ at::Tensor fk_jacobian_cpu(const at::Tensor& q, const at::Tensor& terms, const a
   return out;
 }
 
+std::tuple<at::Tensor, at::Tensor, at::Tensor> ik_terms_cpu(const at::Tensor& q, const at::Tensor& terms,
+                                                            const at::Tensor& screws, at::IntArrayRef tree,
+                                                            const at::Tensor& T_target, int64_t frame, double w_pos,
+                                                            double w_rot) {
+  IkTermsCall call = ik_terms_outputs(q, terms, screws, tree, T_target, frame);
+  const ChainCall& c = call.c;  // (references, not structured bindings: C++17 lambdas cannot capture those)
+  at::Tensor &e = call.e, &H = call.H, &g = call.g;
+  if (c.N == 0) return {e, H, g};
+  const at::Tensor qc = q.contiguous(), tc = terms.contiguous(), sc = screws.contiguous(), Tt = T_target.contiguous();
+  const int64_t* t = tree.data();
+  AT_DISPATCH_FLOATING_TYPES(q.scalar_type(), "torchlie_ik_terms", [&] {
+    const scalar_t* qp = qc.const_data_ptr<scalar_t>();
+    const scalar_t* L = tc.const_data_ptr<scalar_t>();
+    const scalar_t* s = sc.const_data_ptr<scalar_t>();
+    const scalar_t* Tp = Tt.const_data_ptr<scalar_t>();
+    scalar_t *ep = e.data_ptr<scalar_t>(), *Hp = H.data_ptr<scalar_t>(), *gp = g.data_ptr<scalar_t>();
+    const scalar_t wp = static_cast<scalar_t>(w_pos), wr = static_cast<scalar_t>(w_rot);
+    parallel_chunks(c.N, 64 * (frame + 1) + 24 * c.n * c.n, [&](int64_t begin, int64_t end) {
+      std::vector<scalar_t> work(16 * (frame + 1) + 6 * c.n);
+      for (int64_t i = begin; i < end; ++i)
+        kin::ik_terms_element(qp + i * c.n, L, s, t, c.F, c.n, frame, Tp + 16 * i, wp, wr, work.data(), ep + 6 * i,
+                              Hp + i * c.n * c.n, gp + i * c.n);
+    });
+  });
+  return {e, H, g};
+}
+
 // ---- autograd ------------------------------------------------------------------------------------
 using Tree = at::IntArrayRef;
 
@@ -240,12 +290,14 @@ TORCH_LIBRARY_FRAGMENT(torchlie, m) {
   m.def("fk_backward" TORCHLIE_SCHEMA_fk_backward);
   m.def("fk_backward_vjp" TORCHLIE_SCHEMA_fk_backward_vjp);
   m.def("fk_jacobian" TORCHLIE_SCHEMA_fk_jacobian);
+  m.def("ik_terms" TORCHLIE_SCHEMA_ik_terms);
 }
 
 TORCH_LIBRARY_IMPL(torchlie, CPU, m) {
   m.impl("fk", &fk_cpu);
   m.impl("fk_backward", &fk_backward_cpu);
   m.impl("fk_jacobian", &fk_jacobian_cpu);
+  m.impl("ik_terms", &ik_terms_cpu);
 }
 
 // Without a gradient to record, the Function (a graph node, saved tensors) is skipped, as in ops.cpp.
@@ -278,6 +330,18 @@ TORCH_LIBRARY_IMPL(torchlie, Autograd, m) {
                          .typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&, Tree, int64_t, int64_t)>();
     at::AutoDispatchBelowADInplaceOrView guard;
     return op.call(q, terms, screws, tree, frame, kind);
+  });
+  m.impl("ik_terms", [](const at::Tensor& q, const at::Tensor& terms, const at::Tensor& screws, Tree tree,
+                        const at::Tensor& T_target, int64_t frame, double w_pos, double w_rot) {
+    TORCH_CHECK(!(at::GradMode::is_enabled() && (q.requires_grad() || T_target.requires_grad() || terms.requires_grad() ||
+                                                 screws.requires_grad())),
+                "torchlie::ik_terms is not differentiable (it serves solve_ik, which runs without gradients)");
+    static auto op = find("torchlie::ik_terms")
+                         .typed<std::tuple<at::Tensor, at::Tensor, at::Tensor>(const at::Tensor&, const at::Tensor&,
+                                                                               const at::Tensor&, Tree, const at::Tensor&,
+                                                                               int64_t, double, double)>();
+    at::AutoDispatchBelowADInplaceOrView guard;
+    return op.call(q, terms, screws, tree, T_target, frame, w_pos, w_rot);
   });
 }
 

@@ -155,5 +155,50 @@ C10_HOST_DEVICE inline void fk_jacobian_element(const T* q, const T* terms, cons
   }
 }
 
+// One Levenberg–Marquardt term of inverse kinematics for frame `frame` (docs/theory.md eq. 55): the weighted
+// world pose error e = [w_p·(p* − p), w_r·log(R*·Rᵀ)] (6) against the target pose Tt (4, 4), its Jacobian
+// Je = −[w_p·J_v; w_r·Jr⁻¹(log(R*·Rᵀ))·J_ω] from the pk-layout Jacobian, and the normal equations' terms
+// H = JeᵀJe (n, n) and g = Jeᵀe (n); work holds 16·(frame + 1) + 6n scalars. Mirrors _ik_terms.
+template <typename T>
+C10_HOST_DEVICE inline void ik_terms_element(const T* q, const T* terms, const T* screws, const int64_t* tree, int64_t F,
+                                             int64_t n, int64_t frame, const T* Tt, T w_pos, T w_rot, T* work, T* e, T* H,
+                                             T* g) {
+  T* J = work + 16 * (frame + 1);
+  fk_jacobian_element(q, terms, screws, tree, F, n, frame, kPk, work, J);
+  const T* Tf = work + 16 * frame;
+  T Rerr[9];  // R*·Rᵀ
+  for (int i = 0; i < 3; ++i)
+    for (int k = 0; k < 3; ++k)
+      Rerr[3 * i + k] = Tt[4 * i] * Tf[4 * k] + Tt[4 * i + 1] * Tf[4 * k + 1] + Tt[4 * i + 2] * Tf[4 * k + 2];
+  T r[3];
+  so3_log(Rerr, r);
+  for (int i = 0; i < 3; ++i) {
+    e[i] = w_pos * (Tt[4 * i + 3] - Tf[4 * i + 3]);
+    e[3 + i] = w_rot * r[i];
+  }
+  const Coefs<T> k(norm2(r));
+  const T D = k.D();
+  for (int64_t j = 0; j < n; ++j) {  // the columns of Je, in place: −w_p·v, −w_r·Jr⁻¹(r)·ω
+    const T w[3] = {J[3 * n + j], J[4 * n + j], J[5 * n + j]};
+    T u[3];
+    jac_apply(r, T(-0.5), D, w, u);
+    for (int i = 0; i < 3; ++i) {
+      J[i * n + j] = -w_pos * J[i * n + j];
+      J[(3 + i) * n + j] = -w_rot * u[i];
+    }
+  }
+  for (int64_t a = 0; a < n; ++a) {
+    T ga = T(0);
+    for (int i = 0; i < 6; ++i) ga += J[i * n + a] * e[i];
+    g[a] = ga;
+    for (int64_t b = a; b < n; ++b) {
+      T h = T(0);
+      for (int i = 0; i < 6; ++i) h += J[i * n + a] * J[i * n + b];
+      H[a * n + b] = h;
+      H[b * n + a] = h;
+    }
+  }
+}
+
 }  // namespace kin
 }  // namespace torchlie

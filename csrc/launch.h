@@ -47,6 +47,13 @@ ChainCall check_fk(const char* name, const at::Tensor& q, const at::Tensor& term
                    at::IntArrayRef tree);
 ChainCall check_fk_backward(const at::Tensor& grad, const at::Tensor& T, const at::Tensor& screws, at::IntArrayRef tree);
 void check_jacobian_args(const ChainCall& c, int64_t frame, int64_t kind);
+// ik_terms: the checked call and its outputs e (..., 6), H (..., n, n), g (..., n)
+struct IkTermsCall {
+  ChainCall c;
+  at::Tensor e, H, g;
+};
+IkTermsCall ik_terms_outputs(const at::Tensor& q, const at::Tensor& terms, const at::Tensor& screws,
+                             at::IntArrayRef tree, const at::Tensor& T_target, int64_t frame);
 
 // m.impl of the four ops of a group, for one device; KERNEL is the device's kernel template
 #define TORCHLIE_IMPL_GROUP(grp, Grp, DOF, N, READ, m, KERNEL)                                               \

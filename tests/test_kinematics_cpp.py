@@ -173,3 +173,33 @@ def test_fk_backward_reads_expanded_and_strided_gradients():
                  torch.randn(T.shape[:-3] + (1, 4, 4), dtype=T.dtype).expand_as(T)):
         assert not grad.is_contiguous()
         assert torch.equal(OPS.fk_backward(grad, T, screws, tree), OPS.fk_backward(grad.contiguous(), T, screws, tree))
+
+
+@pytest.mark.parametrize("model", ALL)
+def test_ik_terms_equal_python(model):
+    fk = kin.ForwardKinematics(chain(model))
+    q = random_q(fk, 2, 3, seed=9)
+    target = fk(random_q(fk, 2, 3, seed=10))
+    args = _fk_args(fk, q)
+    for frame in (len(fk.frame_names) - 1, len(fk.frame_names) // 2):
+        for w_pos, w_rot in ((1.0, 1.0), (2.0, 0.0), (0.0, 0.5)):
+            got = OPS.ik_terms(*args, target[..., frame, :, :], frame, w_pos, w_rot)
+            ref = kin._ik_terms(q, fk.local_terms, fk.screws, fk._fk_tree, target[..., frame, :, :], frame, w_pos, w_rot)
+            for a, b in zip(got, ref):
+                assert a.shape == b.shape and (a - b).abs().max() <= 1e-12 * max(1.0, b.abs().max().item())
+
+
+@pytest.mark.parametrize("batch", [(), (0,), (4,)])
+def test_opcheck_ik_terms_and_its_errors(batch):
+    fk = kin.ForwardKinematics(chain("tree"))
+    q, terms, screws, tree = _fk_args(fk, random_q(fk, *batch, seed=11))
+    target = tl.se3.rand(*batch, dtype=torch.float64)
+    opcheck(OPS.ik_terms.default, (q, terms, screws, tree, target, len(fk.frame_names) - 1, 1.0, 0.5))
+    if batch != (4,):
+        return
+    with pytest.raises(RuntimeError, match=r"T_target must have shape \[4\] \+ \(4, 4\)"):
+        OPS.ik_terms(q, terms, screws, tree, target[:2], 0, 1.0, 1.0)
+    with pytest.raises(RuntimeError, match="frame must be"):
+        OPS.ik_terms(q, terms, screws, tree, target, len(fk.frame_names), 1.0, 1.0)
+    with pytest.raises(RuntimeError, match="not differentiable"):
+        OPS.ik_terms(q.clone().requires_grad_(), terms, screws, tree, target, 0, 1.0, 1.0)

@@ -94,6 +94,8 @@ KINEMATICS_SCHEMAS = {
     "fk_backward": "(Tensor grad, Tensor T, Tensor screws, int[] tree) -> Tensor",
     "fk_backward_vjp": "(Tensor grad_out, Tensor grad, Tensor T, Tensor screws, int[] tree) -> (Tensor, Tensor)",
     "fk_jacobian": "(Tensor q, Tensor terms, Tensor screws, int[] tree, int frame, int kind) -> Tensor",
+    "ik_terms": "(Tensor q, Tensor terms, Tensor screws, int[] tree, Tensor T_target, int frame, float w_pos,"
+                " float w_rot) -> (Tensor, Tensor, Tensor)",
 }
 _CPU_SOURCES = ("ops.cpp", "launch.cpp", "cpu.cpp", "kinematics.cpp")
 _CUDA_SOURCES = ("cuda.cu",)
@@ -771,7 +773,7 @@ def _register() -> Dict[str, Callable]:
             _vjp_of(e.backward_reference))
         ops[e.name] = getattr(torch.ops.torchlie, e.name).default
     _register_kinematics()
-    for op in ("fk", "fk_backward", "fk_jacobian"):
+    for op in ("fk", "fk_backward", "fk_jacobian", "ik_terms"):
         ops[op] = getattr(torch.ops.torchlie, op).default
     return ops
 
@@ -787,6 +789,12 @@ def _register_kinematics() -> None:
     torch.library.register_fake(
         "torchlie::fk_jacobian",
         lambda q, terms, screws, tree, frame, kind: q.new_empty(q.shape[:-1] + (6, screws.shape[0])))
+
+    def ik_terms_fake(q, terms, screws, tree, T_target, frame, w_pos, w_rot):
+        n = screws.shape[0]
+        return q.new_empty(q.shape[:-1] + (6,)), q.new_empty(q.shape[:-1] + (n, n)), q.new_empty(q.shape[:-1] + (n,))
+
+    torch.library.register_fake("torchlie::ik_terms", ik_terms_fake)
 
     def fk_backward_vjp(grad_out, grad, T, screws, tree):
         tree = tuple(tree)
@@ -812,6 +820,9 @@ def _define_kinematics_ops(lib) -> None:
         return kin._frame_jacobian(Ts, screws, tuple(tree), frame, kin._KINDS[kind]).contiguous()
 
     lib.impl("fk_jacobian", jacobian, "CompositeExplicitAutograd")
+    lib.impl("ik_terms", lambda q, terms, screws, tree, T_target, frame, w_pos, w_rot: tuple(
+        x.contiguous() for x in kin._ik_terms(q, terms, screws, tuple(tree), T_target, frame, w_pos, w_rot)),
+        "CompositeExplicitAutograd")
     ops = torch.ops.torchlie
 
     def save_fk(ctx, inputs, output):

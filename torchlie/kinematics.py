@@ -739,22 +739,16 @@ def solve_ik(
     def clamp(x):
         return torch.maximum(torch.minimum(x, hi), lo) if joint_limits else x
 
-    # with the C++ ops each frame's Jacobian comes from q in one call (fk_jacobian); the Python path reuses
-    # the world transforms of the error evaluation
+    # the Python path: the errors from the world transforms, then the Jacobians from the same transforms
     frames = fk.frame_indices(list(targets))
-    names = [fk.frame_names[f] for f in frames]
     use_op = not fk.learnable and _backend.cpp_ops(moving) is not None
     Tts = [t.to(dtype=dtype, device=device).reshape(N, 1, *t.shape[len(batch):]).expand(N, R, *t.shape[len(batch):])
            for t in targets.values()]
 
     def evaluate(qq, Tts):
         """The weighted errors (…, 6K), the largest position and rotation errors (…), the world transforms."""
-        if use_op:
-            T, Ts = fk(qq, frames=names), None
-            poses = [T[..., k, :, :] for k in range(len(names))]
-        else:
-            Ts = fk.world_transforms(qq)
-            poses = [Ts[f] for f in frames]
+        Ts = fk.world_transforms(qq)
+        poses = [Ts[f] for f in frames]
         es, pos, rot = [], [], []
         for (wp, wr), Tk, Tt in zip(w, poses, Tts):
             p_err = (Tt if Tt.shape[-1] == 3 else Tt[..., :3, 3]) - Tk[..., :3, 3]
@@ -764,13 +758,42 @@ def solve_ik(
             rot.append(r_err.norm(dim=-1))
         return torch.cat(es, -1), torch.stack(pos, -1).amax(-1), torch.stack(rot, -1).amax(-1), Ts
 
-    def jacobian(qq, e, Ts):
+    def normal_terms(qq, e, Ts):
+        """H = JeᵀJe and g = Jeᵀe of the stacked Jacobian (Python path: from the world transforms Ts)."""
         blocks = []
         for k, (wp, wr) in enumerate(w):
-            J = fk.jacobian(qq, names[k], "pk") if use_op else fk._jacobian(Ts, frames[k], "pk")
+            J = fk._jacobian(Ts, frames[k], "pk")
             Jr = torch.zeros_like(J[..., 3:, :]) if wr == 0 else wr * (so3.jac_right_inv(e[..., 6 * k + 3:6 * k + 6] / wr) @ J[..., 3:, :])
             blocks += [wp * J[..., :3, :], Jr]
-        return -torch.cat(blocks, -2) * moving
+        Je = -torch.cat(blocks, -2) * moving
+        return Je.mT @ Je, (Je.mT @ e[..., None])[..., 0]
+
+    # with the C++ ops, one torchlie::ik_terms call per target frame gives its error and H, g (summed over
+    # the frames; through the mimic map and the joint mask); a position target is a pose with w_r = 0
+    if use_op:
+        ops = _backend.cpp_ops(moving)
+        poses = []
+        for t in Tts:
+            if t.shape[-1] == 3:
+                P = torch.eye(4, dtype=dtype, device=device).expand(*t.shape[:-1], 4, 4).clone()
+                P[..., :3, 3] = t
+                t = P
+            poses.append(t)
+        Tts = poses
+        wmask = moving[:, None] * moving[None, :]
+
+        def evaluate(qq, Tts):  # noqa: F811 - the C++ path's
+            qa = fk._all_q(qq)
+            es, pos, rot, H, g = [], [], [], 0.0, 0.0
+            for k, ((wp, wr), Tt) in enumerate(zip(w, Tts)):
+                ek, Hk, gk = ops["ik_terms"](qa, fk.local_terms, fk.screws, fk._fk_tree, Tt, frames[k], wp, wr)
+                es.append(ek)
+                pos.append(ek[..., :3].norm(dim=-1) / wp if wp > 0 else torch.zeros_like(ek[..., 0]))
+                rot.append(ek[..., 3:].norm(dim=-1) / wr if wr > 0 else torch.zeros_like(ek[..., 0]))
+                H, g = H + Hk, g + gk
+            if fk._has_mimic:
+                H, g = fk.mimic_matrix.mT @ H @ fk.mimic_matrix, g @ fk.mimic_matrix
+            return torch.cat(es, -1), torch.stack(pos, -1).amax(-1), torch.stack(rot, -1).amax(-1), (H * wmask, g * moving)
 
     q = sample(start.expand(N, R, n).clone())
     if q0 is not None:
@@ -788,7 +811,7 @@ def solve_ik(
     rejected = torch.zeros((N, R), dtype=torch.long, device=device)
     history = []
     with torch.no_grad():
-        e, pos, rot, Ts = evaluate(q, Tts)
+        e, pos, rot, Ts = evaluate(q, Tts)  # Ts: the world transforms (Python path) or H, g (C++ path)
         cost = (e * e).sum(-1)
         for it in range(max_iters + 1):
             conv = (pos < tol_pos) & (rot < tol_rot)
@@ -806,10 +829,8 @@ def solve_ik(
                 active, q, e, pos, rot, cost, lam, rejected, start = (
                     x[keep] for x in (active, q, e, pos, rot, cost, lam, rejected, start))
                 Tts = [t[keep] for t in Tts]
-                Ts = None if Ts is None else [T[keep] for T in Ts]
-            Je = jacobian(q, e, Ts)
-            H = Je.mT @ Je
-            g = (Je.mT @ e[..., None])[..., 0]
+                Ts = tuple(T[keep] for T in Ts) if use_op else [T[keep] for T in Ts]
+            H, g = Ts if use_op else normal_terms(q, e, Ts)
             D = eye + torch.diag_embed(H.diagonal(dim1=-2, dim2=-1))
             A = H + lam[..., None, None] * D
             step = _damped_step(A, g) * moving
@@ -829,7 +850,9 @@ def solve_ik(
             e = torch.where(accept[..., None], e_new, e)
             pos, rot = torch.where(accept, pos_new, pos), torch.where(accept, rot_new, rot)
             cost = torch.where(accept, cost_new, cost)
-            if Ts is not None:
+            if use_op:  # H (..., n, n) and g (..., n)
+                Ts = (torch.where(accept[..., None, None], Ts_new[0], Ts[0]), torch.where(accept[..., None], Ts_new[1], Ts[1]))
+            else:
                 Ts = [torch.where(accept[..., None, None], a, b) for a, b in zip(Ts_new, Ts)]
             lam = torch.where(stuck, torch.full_like(lam, damping), torch.where(accept, lam / 3.0, lam * 4.0)).clamp(lam_min, 1e9)
             rejected = torch.where(accept, torch.zeros_like(rejected), rejected + 1)
@@ -886,6 +909,19 @@ def _ik_weights(targets, weights, where):
             raise ValueError(f"{where}: weights[{key!r}] must be two weights ≥ 0, not both 0, got {(wp, wr)}")
         out.append((float(wp), float(wr)))
     return out
+
+
+def _ik_terms(q: Tensor, terms: Tensor, screws: Tensor, tree, T_target: Tensor, frame: int, w_pos: float,
+              w_rot: float):
+    """One IK target's weighted world error e ``(..., 6)`` = [w_p·(p* − p), w_r·log(R*·Rᵀ)], and the normal
+    equations' terms H = JeᵀJe ``(..., n, n)`` and g = Jeᵀe ``(..., n)`` of its Jacobian
+    Je = −[w_p·J_v; w_r·Jr⁻¹(log(R*·Rᵀ))·J_ω] (docs/theory.md eq. 55; csrc/kinematics.h ik_terms_element)."""
+    Ts = list(_fk_forward(q, terms, screws, tree).unbind(-3))
+    J, T = _frame_jacobian(Ts, screws, tree, frame, "pk"), Ts[frame]
+    r = so3.log(so3.compose(T_target[..., :3, :3], so3.inverse(T[..., :3, :3])))
+    e = torch.cat([w_pos * (T_target[..., :3, 3] - T[..., :3, 3]), w_rot * r], -1)
+    Je = -torch.cat([w_pos * J[..., :3, :], w_rot * (so3.jac_right_inv(r) @ J[..., 3:, :])], -2)
+    return e, Je.mT @ Je, (Je.mT @ e[..., None])[..., 0]
 
 
 def _damped_step(A: Tensor, g: Tensor) -> Tensor:
