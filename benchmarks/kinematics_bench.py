@@ -18,6 +18,7 @@ eager (C++). ``--contention`` runs a busy loop in another process for the whole 
 loaded). Then IK: 1000 reachable goals per robot (FK of uniform in-limit configurations), float64 and
 float32, ``solve_ik`` against pk's ``PseudoInverseIK`` with the same number of retries (10) and tolerances
 (1e-4 m, 1e-3 rad): one warm-up run each, then three interleaved timed runs (median). ``--no-fk``: IK only.
+``--fixed``: also solve_ik's fixed-iteration mode, eager and compiled, in solves per second.
 """
 
 import argparse
@@ -156,6 +157,36 @@ def ik_row(model, dtype, runs=3):
             sol.converged_any.float().mean().item(), statistics.median(t_pk))
 
 
+def fixed_rows(model, dtype, iterations=20, runs=3):
+    """solve_ik's fixed-iteration mode (early_exit=False: no restarts, no host syncs) on 1000 goals, eager and
+    torch.compile(fullgraph=True) (inductor): seconds (median of ``runs`` after a warm-up), solves per second,
+    success; and the compile time."""
+    fk = ForwardKinematics(load(model, dtype))
+    gen = torch.Generator().manual_seed(0)
+    q = fk.lower + torch.rand(1000, fk.n_joints, generator=gen, dtype=dtype) * (fk.upper - fk.lower)
+    T = fk(q, frames=[MODELS[model][1]])[:, 0]
+
+    def solve(T):
+        return solve_ik(fk, T, max_iters=iterations, num_retries=10, early_exit=False)
+
+    torch._dynamo.reset()
+    t0 = time.perf_counter()
+    compiled = torch.compile(solve, fullgraph=True)
+    compiled(T)
+    compile_s = time.perf_counter() - t0
+    rows = []
+    for name, fn in (("eager", solve), ("compiled", compiled)):
+        fn(T)
+        ts = []
+        for _ in range(runs):
+            t0 = time.perf_counter()
+            res = fn(T)
+            ts.append(time.perf_counter() - t0)
+        t = statistics.median(ts)
+        rows.append((name, t, 1000 / t, res.converged.float().mean().item()))
+    return rows, compile_s
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="batches 1 and 1000 only, 5 rounds")
@@ -163,6 +194,7 @@ def main():
     ap.add_argument("--contention", action="store_true", help="a busy loop in another process during the run")
     ap.add_argument("--no-ik", action="store_true")
     ap.add_argument("--no-fk", action="store_true", help="the IK table only")
+    ap.add_argument("--fixed", action="store_true", help="also the fixed-iteration IK mode (Panda, float32)")
     ap.add_argument("--robots", default=",".join(MODELS))
     args = ap.parse_args()
     batches = [1, 1000] if args.quick else [1, 1000, 100_000]
@@ -180,6 +212,14 @@ def main():
             for m, B, op, times, ratio, comp in fk_rows(model, batches, rounds):
                 print(f"| {m} | {B} | {op} | " + " | ".join(cell(times[i]) for i in IMPLS) + f" | {ratio:.1f}× | {comp:.2f} |",
                       flush=True)
+        if args.fixed:
+            rows, compile_s = fixed_rows("panda", torch.float32)
+            print(f"\nsolve_ik(early_exit=False), Panda, float32, 1000 goals, 20 iterations, 10 starts"
+                  f" (first compile {compile_s:.0f} s)\n")
+            print("| mode | time (median of 3) | solves per second | converged |")
+            print("|---|---|---|---|")
+            for name, t, sps, conv in rows:
+                print(f"| {name} | {t:.3f} s | {sps:.0f} | {conv:.1%} |", flush=True)
         if args.no_ik:
             return
         print("\n| robot | dtype | torchlie solve_ik converged | within limits | time (median of 3) | pk PseudoInverseIK converged"

@@ -85,3 +85,28 @@ def test_bad_targets_weights_and_masks_name_the_function_and_the_expected_form()
         kin.solve_ik(fk, {"left": T[:, 0]}, frame="left")
     with pytest.raises(ValueError, match=fn + r"T_target must map at least one frame"):
         kin.solve_ik(fk, {})
+
+
+def test_fixed_iteration_mode_has_no_host_syncs_and_compiles_fullgraph():
+    import torch._dynamo
+
+    fk = kin.ForwardKinematics(serial("iiwa"))
+    T = fk(random_q(fk, 40, seed=5), frames=["lbr_iiwa_link_7"])[:, 0]
+
+    def solve(T):
+        return kin.solve_ik(fk, T, max_iters=4, num_retries=4, early_exit=False)
+
+    torch.manual_seed(0)
+    eager = solve(T)
+    assert len(eager.err_history) == 5 and (eager.iterations <= 4).all()
+    torch._dynamo.reset()
+    compiled = torch.compile(solve, fullgraph=True, backend="aot_eager")  # a graph break or a sync would raise
+    torch.manual_seed(0)
+    got = compiled(T)
+    torch._dynamo.reset()
+    for a, b in ((got.q, eager.q), (got.pos_err, eager.pos_err), (got.iterations, eager.iterations)):
+        assert torch.allclose(a.double(), b.double(), atol=1e-9)
+    # the same solver, more iterations, reaches the goals (no restarts: the starts are drawn once)
+    torch.manual_seed(1)
+    res = kin.solve_ik(fk, T, max_iters=40, num_retries=8, early_exit=False)
+    assert res.converged.float().mean() >= 0.95

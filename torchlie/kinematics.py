@@ -675,6 +675,7 @@ def solve_ik(
     damping: float = 1e-2,
     restart_after: int = 2,
     generator: Optional[torch.Generator] = None,
+    early_exit: bool = True,
 ) -> IKResult:
     """Batched Levenberg–Marquardt inverse kinematics on the SE(3) log error, with restarts.
 
@@ -696,6 +697,12 @@ def solve_ik(
     error < tol_rot where its orientation weight is > 0) and leaves the batch; iteration ends when all are
     done or after ``max_iters``. For each target the best start is returned; ``pos_err`` and ``rot_err``
     are the largest unweighted errors over its frames (0 for a part that is not asked for).
+
+    ``early_exit=False`` is the fixed-iteration mode: exactly ``max_iters`` iterations on the whole batch,
+    no restarts (the ``num_retries`` starts are drawn once, before the loop) and no host synchronisation or
+    data-dependent shape in the loop, so ``torch.compile(solve_ik, fullgraph=True)`` captures it (draw the
+    starts from the global RNG there: ``generator=None``) and it suits CUDA graphs; a target's result still
+    freezes when it first converges.
     """
     fk = chain_or_fk if isinstance(chain_or_fk, ForwardKinematics) else ForwardKinematics(chain_or_fk)
     dtype, device = fk.screws.dtype, fk.screws.device
@@ -810,21 +817,30 @@ def solve_ik(
     lam_min = max(1e-9, 100.0 * torch.finfo(dtype).eps)
     rejected = torch.zeros((N, R), dtype=torch.long, device=device)
     history = []
+    finished = torch.zeros(N, dtype=torch.bool, device=device)
     with torch.no_grad():
         e, pos, rot, Ts = evaluate(q, Tts)  # Ts: the world transforms (Python path) or H, g (C++ path)
         cost = (e * e).sum(-1)
         for it in range(max_iters + 1):
             conv = (pos < tol_pos) & (rot < tol_rot)
-            # record every active target's best start so far; finished targets leave the batch
+            # record every active target's best start so far; finished targets leave the batch (fixed mode:
+            # their results stop changing, and they stay in the batch)
             best = torch.where(conv, torch.zeros_like(cost), cost).argmin(-1)
             idx = torch.arange(len(active), device=device)
-            out_q[active], out_pos[active], out_rot[active] = q[idx, best], pos[idx, best], rot[idx, best]
-            out_it[active] = it
+            if early_exit:
+                out_q[active], out_pos[active], out_rot[active] = q[idx, best], pos[idx, best], rot[idx, best]
+                out_it[active] = it
+            else:
+                open_ = ~finished
+                out_q = torch.where(open_[:, None], q[idx, best], out_q)
+                out_pos, out_rot = torch.where(open_, pos[idx, best], out_pos), torch.where(open_, rot[idx, best], out_rot)
+                out_it = torch.where(open_, torch.full_like(out_it, it), out_it)
+                finished = finished | conv.any(-1)
             done = conv.any(-1)
             history.append(torch.where(torch.isfinite(out_pos), out_pos, 0.0).median())
-            if it == max_iters or bool(done.all()):
+            if it == max_iters or (early_exit and bool(done.all())):
                 break
-            if bool(done.any()):
+            if early_exit and bool(done.any()):
                 keep = ~done
                 active, q, e, pos, rot, cost, lam, rejected, start = (
                     x[keep] for x in (active, q, e, pos, rot, cost, lam, rejected, start))
@@ -841,8 +857,11 @@ def solve_ik(
                 A = A * free[..., :, None] * free[..., None, :] + torch.diag_embed(1.0 - free)
                 step = _damped_step(A, g * free) * free
             q_new = clamp(q + step)
-            stuck = rejected >= restart_after
-            q_new = torch.where(stuck[..., None], clamp(sample(start.expand_as(q))), q_new)
+            if early_exit:
+                stuck = rejected >= restart_after
+                q_new = torch.where(stuck[..., None], clamp(sample(start.expand_as(q))), q_new)
+            else:  # no restarts: no random draws in the loop
+                stuck = torch.zeros_like(rejected, dtype=torch.bool)
             e_new, pos_new, rot_new, Ts_new = evaluate(q_new, Tts)
             cost_new = (e_new * e_new).sum(-1)
             accept = (cost_new < cost) | stuck
