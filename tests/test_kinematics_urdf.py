@@ -3,6 +3,7 @@ mimic joints (against pytorch-kinematics with the mimicked joints filled in), an
 
 import math
 import os
+import re
 
 import pytest
 import torch
@@ -97,12 +98,11 @@ def test_float64_from_urdf_is_exact_to_rounding(model):
 @pytest.mark.parametrize("path, n_mimic", [(PANDA, 1), (XARM_GRIPPER, 5)], ids=["panda", "xarm6_gripper"])
 def test_mimic_joints_follow_their_master_in_fk_gradients_and_jacobians(path, n_mimic):
     fk = kin.ForwardKinematics.from_urdf(path, dtype=torch.float64)
-    robot = _robot(path)
     assert len(fk.mimic) == n_mimic and len(fk.all_joint_names) == fk.n_joints + n_mimic
     assert not set(fk.mimic) & set(fk.joint_names)
-    # the full model (every movable joint an input), fed the mimicked values
-    full = kin.ForwardKinematics.from_urdf(path, dtype=torch.float64)
-    full._setup(pk.build_chain_from_urdf(kin._read_urdf(path)).to(dtype=torch.float64), False, robot, {})
+    # the full model (every movable joint an input: the same file without its <mimic> tags), fed the mimicked values
+    full = kin.ForwardKinematics.from_urdf(re.sub(rb"<mimic[^>]*/>", b"", kin._read_urdf(path)), dtype=torch.float64)
+    assert not full.mimic and full.joint_names == fk.all_joint_names
     q = random_q(fk, 4, seed=2)
 
     def expand(q):

@@ -407,15 +407,16 @@ class ForwardKinematics(nn.Module):
             raise ValueError(f"torchlie.kinematics.from_urdf: could not read the URDF ({type(e).__name__}: {e})") from e
         chain = chain.to(dtype=dtype, device=device if device is not None else "cpu")
         movable = set(chain.get_joint_parameter_names())
+        robot_movable = sorted(jj.name for jj in robot.joints if jj.type != "fixed")
         mimic = {}
         for j in robot.joints:
             if getattr(j, "mimic", None) is None or j.name not in movable:
                 continue
             m = j.mimic
-            if m.joint not in {jj.name for jj in robot.joints if jj.type != "fixed"}:
+            if m.joint not in robot_movable:
                 raise ValueError(
                     f"torchlie.kinematics.from_urdf: joint {j.name!r} has <mimic joint={m.joint!r}>, which is not a"
-                    f" movable joint of the robot; expected one of {sorted(jj.name for jj in robot.joints if jj.type != 'fixed')}"
+                    f" movable joint of the robot; expected one of {robot_movable}"
                 )
             mimic[j.name] = (m.joint, 1.0 if m.multiplier is None else float(m.multiplier),
                              0.0 if m.offset is None else float(m.offset))
@@ -623,6 +624,11 @@ def _frame_jacobian(Ts: List[Tensor], screws: Tensor, tree, f: int, kind: str) -
     return torch.cat([J[..., :3, :] - so3.hat(p) @ J[..., 3:, :], J[..., 3:, :]], -2)
 
 
+def _world_rotation_error(R: Tensor, R_target: Tensor) -> Tensor:
+    """log(R*·Rᵀ) ``(..., 3)``: the rotation part of the world pose error (docs/theory.md eq. 55)."""
+    return so3.log(so3.compose(R_target, so3.inverse(R)))
+
+
 def pose_error(T: Tensor, T_target: Tensor, frame: str = "world") -> Tensor:
     """``(..., 4, 4), (..., 4, 4) -> (..., 6)`` twist from ``T`` to ``T_target``, [position part, rotation part].
 
@@ -635,7 +641,7 @@ def pose_error(T: Tensor, T_target: Tensor, frame: str = "world") -> Tensor:
     if frame == "world":
         R, p = T[..., :3, :3], T[..., :3, 3]
         Rt, pt = T_target[..., :3, :3], T_target[..., :3, 3]
-        return torch.cat([pt - p, so3.log(so3.compose(Rt, so3.inverse(R)))], -1)
+        return torch.cat([pt - p, _world_rotation_error(R, Rt)], -1)
     if frame == "body":
         return se3.minus(T_target, T)
     raise ValueError(f"torchlie.kinematics.pose_error: frame must be 'world' or 'body', got {frame!r}")
@@ -748,7 +754,8 @@ def solve_ik(
 
     # the Python path: the errors from the world transforms, then the Jacobians from the same transforms
     frames = fk.frame_indices(list(targets))
-    use_op = not fk.learnable and _backend.cpp_ops(moving) is not None
+    ops = None if fk.learnable else _backend.cpp_ops(moving)
+    use_op = ops is not None
     Tts = [t.to(dtype=dtype, device=device).reshape(N, 1, *t.shape[len(batch):]).expand(N, R, *t.shape[len(batch):])
            for t in targets.values()]
 
@@ -759,7 +766,7 @@ def solve_ik(
         es, pos, rot = [], [], []
         for (wp, wr), Tk, Tt in zip(w, poses, Tts):
             p_err = (Tt if Tt.shape[-1] == 3 else Tt[..., :3, 3]) - Tk[..., :3, 3]
-            r_err = torch.zeros_like(p_err) if wr == 0 else so3.log(so3.compose(Tt[..., :3, :3], so3.inverse(Tk[..., :3, :3])))
+            r_err = torch.zeros_like(p_err) if wr == 0 else _world_rotation_error(Tk[..., :3, :3], Tt[..., :3, :3])
             es += [wp * p_err, wr * r_err]
             pos.append(p_err.norm(dim=-1) if wp > 0 else torch.zeros_like(p_err[..., 0]))
             rot.append(r_err.norm(dim=-1))
@@ -778,14 +785,13 @@ def solve_ik(
     # with the C++ ops, one torchlie::ik_terms call per target frame gives its error and H, g (summed over
     # the frames; through the mimic map and the joint mask); a position target is a pose with w_r = 0
     if use_op:
-        ops = _backend.cpp_ops(moving)
         poses = []
-        for t in Tts:
+        for t in Tts:  # materialised once (the op would copy an expanded target on every call)
             if t.shape[-1] == 3:
                 P = torch.eye(4, dtype=dtype, device=device).expand(*t.shape[:-1], 4, 4).clone()
                 P[..., :3, 3] = t
                 t = P
-            poses.append(t)
+            poses.append(t.contiguous())
         Tts = poses
         wmask = moving[:, None] * moving[None, :]
 
@@ -937,7 +943,7 @@ def _ik_terms(q: Tensor, terms: Tensor, screws: Tensor, tree, T_target: Tensor, 
     Je = −[w_p·J_v; w_r·Jr⁻¹(log(R*·Rᵀ))·J_ω] (docs/theory.md eq. 55; csrc/kinematics.h ik_terms_element)."""
     Ts = list(_fk_forward(q, terms, screws, tree).unbind(-3))
     J, T = _frame_jacobian(Ts, screws, tree, frame, "pk"), Ts[frame]
-    r = so3.log(so3.compose(T_target[..., :3, :3], so3.inverse(T[..., :3, :3])))
+    r = _world_rotation_error(T[..., :3, :3], T_target[..., :3, :3])
     e = torch.cat([w_pos * (T_target[..., :3, 3] - T[..., :3, 3]), w_rot * r], -1)
     Je = -torch.cat([w_pos * J[..., :3, :], w_rot * (so3.jac_right_inv(r) @ J[..., 3:, :])], -2)
     return e, Je.mT @ Je, (Je.mT @ e[..., None])[..., 0]
