@@ -85,7 +85,14 @@ struct Trailing {
 // csrc/rotation.h has the kernels <Name>Op and <Name>BackwardOp
 #define TORCHLIE_ELEMENT_OPS1(X, ...) \
   X(so3_project, So3Project, __VA_ARGS__) \
+  X(so3_jac_right, So3JacRight, __VA_ARGS__) \
+  X(so3_jac_right_inv, So3JacRightInv, __VA_ARGS__) \
+  X(so3_to_quaternion, So3ToQuaternion, __VA_ARGS__) \
   X(so3_from_quaternion, So3FromQuaternion, __VA_ARGS__) \
+  X(se2_jac_right, Se2JacRight, __VA_ARGS__) \
+  X(se2_jac_right_inv, Se2JacRightInv, __VA_ARGS__) \
+  X(se3_jac_right, Se3JacRight, __VA_ARGS__) \
+  X(se3_jac_right_inv, Se3JacRightInv, __VA_ARGS__) \
   X(so3_from_sixd, So3FromSixd, __VA_ARGS__) \
   X(so3_from_symmetric, So3FromSymmetric, __VA_ARGS__) \
   X(so3_angle, So3Angle, __VA_ARGS__)
@@ -101,11 +108,53 @@ struct So3ProjectShapes {
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
   static constexpr Trailing backward_out = {2, {3, 3, 0}};
 };
+struct So3JacRightShapes {
+  static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {3, 0, 0}};
+};
+struct So3JacRightInvShapes {
+  static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {3, 0, 0}};
+};
+struct So3ToQuaternionShapes {
+  static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
+  static constexpr Trailing out = {1, {4, 0, 0}};
+  static constexpr Trailing backward_in[2] = {{1, {4, 0, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing backward_out = {2, {3, 3, 0}};
+};
 struct So3FromQuaternionShapes {
   static constexpr Trailing in[1] = {{1, {4, 0, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {4, 0, 0}}};
   static constexpr Trailing backward_out = {1, {4, 0, 0}};
+};
+struct Se2JacRightShapes {
+  static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {3, 0, 0}};
+};
+struct Se2JacRightInvShapes {
+  static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {3, 0, 0}};
+};
+struct Se3JacRightShapes {
+  static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
+  static constexpr Trailing out = {2, {6, 6, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {6, 6, 0}}, {1, {6, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {6, 0, 0}};
+};
+struct Se3JacRightInvShapes {
+  static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
+  static constexpr Trailing out = {2, {6, 6, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {6, 6, 0}}, {1, {6, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {6, 0, 0}};
 };
 struct So3FromSixdShapes {
   static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
@@ -147,9 +196,30 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_so3_project "(Tensor M) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_project_backward "(Tensor grad, Tensor M) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_project_backward_vjp "(Tensor grad_out, Tensor grad, Tensor M) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_jac_right "(Tensor omega) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_jac_right_backward "(Tensor grad, Tensor omega) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor omega) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_jac_right_inv "(Tensor omega) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_jac_right_inv_backward "(Tensor grad, Tensor omega) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor omega) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_to_quaternion "(Tensor R) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_to_quaternion_backward "(Tensor grad, Tensor R) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_to_quaternion_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_from_quaternion "(Tensor q) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_quaternion_backward "(Tensor grad, Tensor q) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_quaternion_backward_vjp "(Tensor grad_out, Tensor grad, Tensor q) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_jac_right "(Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_jac_right_backward "(Tensor grad, Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_jac_right_inv "(Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_jac_right_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_jac_right "(Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_jac_right_backward "(Tensor grad, Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_jac_right_inv "(Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_jac_right_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_from_sixd "(Tensor x) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_sixd_backward "(Tensor grad, Tensor x) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_sixd_backward_vjp "(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)"

@@ -9,6 +9,7 @@
 #include "kinematics.h"
 #include "launch.h"
 #include "lie.h"
+#include "jacobians.h"
 #include "rotation.h"
 
 namespace torchlie {

@@ -1,6 +1,7 @@
-"""The element ops (torchlie/_elementwise.py, csrc/rotation.h): the rotation angle, the geodesic and chordal
-losses, the 6D and quaternion maps. C++ against the Python reference (values, first and second derivatives),
-opcheck, compile, torch.func, the non-finite rule and the angle's derivative at 0 and π."""
+"""The element ops (torchlie/_elementwise.py, csrc/rotation.h, csrc/jacobians.h): the rotation angle, the
+geodesic and chordal losses, the 6D and quaternion maps, the right Jacobians of SO(3), SE(2), SE(3) and their
+inverses. C++ against the Python reference (values, first and second derivatives), opcheck, compile,
+torch.func, the non-finite rule and the angle's derivative at 0 and π."""
 
 import math
 
@@ -25,7 +26,12 @@ PUBLIC = {
     "so3_from_quaternion": tl.so3.from_quaternion,
     "so3_from_symmetric": tnn.SO3FromSymmetricMatrix(),
     "so3_project": tl.so3.project,
+    "so3_to_quaternion": tl.so3.to_quaternion,
+    # the Jacobians: the public Jr and Jr⁻¹ call the op; Jl and Jl⁻¹ call it at −ξ
+    **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so3", "se2", "se3") for fn in ("jac_right", "jac_right_inv")},
 }
+# the tangent size of each Jacobian op's group
+TANGENT = {"so3": 3, "se2": 3, "se3": 6}
 
 
 def _sweep_rotations(dtype=torch.float64, seed=0):
@@ -41,8 +47,16 @@ def _inputs(name, dtype=torch.float64, seed=0):
     gen = torch.Generator().manual_seed(seed)
     R = _sweep_rotations(dtype, seed)
     n = R.shape[0]
-    if name == "so3_angle":
+    if name in ("so3_angle", "so3_to_quaternion"):
         return (R,)
+    if "_jac_" in name:
+        # every angle of the sweep (rotation part) and at ±2.5, ρ random: the Taylor branch, the closed forms, π
+        dof = TANGENT[name[:3]]
+        x = torch.randn(n, dof, generator=gen, dtype=torch.float64)
+        rot = x[:, {"so3": 0, "se2": 2, "se3": 3}[name[:3]]:]
+        rot *= R.new_tensor(THETAS + [math.pi, 2.5, -2.5]).double()[:, None] / rot.norm(dim=-1, keepdim=True)
+        x[0] = 0.0  # the identity
+        return (x.to(dtype),)
     if name in ("so3_relative_angle", "so3_chordal"):
         R1 = tl.so3.rand(n, dtype=dtype, generator=gen)
         return R1, tl.so3.compose(R1, R)

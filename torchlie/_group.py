@@ -34,6 +34,7 @@ import torch
 from . import _backend
 from . import _common as _c
 from ._common import Tensor, mark_output, mv, nonfinite, poison
+from ._elementwise import ElementOp
 
 # every group's public functions, in this order (a group module's __all__ starts with these)
 FUNCTIONS = (
@@ -80,20 +81,23 @@ class Group:
     * ``read(X)``: the part of an element the maps read (all of a rotation; the top rows of a homogeneous
       matrix, whose last row is constant) — the non-finite rule looks there.
 
-    ``cpp``: whether csrc/ has exp and log kernels for it. ``docs``: the docstrings of its public functions
+    ``cpp``: whether csrc/ has exp and log kernels for it; ``cpp_jacobians``: whether it has kernels of Jr and
+    Jr⁻¹ (csrc/jacobians.h: the element ops ``<name>_jac_right`` and ``<name>_jac_right_inv``, of which the
+    public Jacobians and the Jacobians of minus are made; the exp and log Functions keep the Python ones,
+    their reference). ``docs``: the docstrings of its public functions
     by name; a function without one gets the template of :data:`_DOCS` with the group's shapes.
     """
 
     def __init__(self, name: str, *, dof: int, n: int, point_dim: int, tangent: str, element: str, what: str,
                  exp, log, hat, dual, vee, log_tangent, log_cotangent, jac_right, jac_right_inv, compose,
                  inverse, act, adjoint, act_jacobian, check, project, rand, read=_read_all, cpp: bool = False,
-                 docs: Optional[Dict[str, str]] = None):
+                 cpp_jacobians: bool = False, docs: Optional[Dict[str, str]] = None):
         self.name, self.dof, self.n, self.point_dim = name, dof, n, point_dim
         self.tangent, self.element, self.what = tangent, element, what
         self.hat, self.dual, self.vee, self.jac_right, self.jac_right_inv = hat, dual, vee, jac_right, jac_right_inv
         self.compose, self.inverse, self.act, self.adjoint = compose, inverse, act, adjoint
         self.act_jacobian, self.check, self.project, self.rand, self.read = act_jacobian, check, project, rand, read
-        self.cpp = cpp
+        self.cpp, self.cpp_jacobians = cpp, cpp_jacobians
         self.docs = dict(docs or {})
         # the entries of an element the maps read (the C++ kernels' non-finite rule, csrc/lie.h READ)
         self.read_entries = int(read(torch.empty(n, n, device="meta")).numel())
@@ -130,6 +134,19 @@ class Group:
             return log_(mark_output(compose(inverse(X), Y), 2))
 
         self._exp, self._log, self._plus, self._minus = exp_, log_, plus_, minus_
+        self._jr, self._jr_inv = self._jacobian_op("jac_right", self.jac_right), self._jacobian_op(
+            "jac_right_inv", self.jac_right_inv)
+
+    def _jacobian_op(self, key: str, reference: Callable) -> Callable:
+        """The right Jacobian (or its inverse) the public functions call, on validated tensors: the element op
+        ``<name>_<key>`` with ``reference`` as its Python backend where csrc/ has its kernel, else
+        ``reference``; both apply the non-finite rule."""
+        def poisoned(x):
+            return reference(poison(x, 1))
+
+        if not self.cpp_jacobians:
+            return poisoned
+        return ElementOp(f"{self.name}_{key}", (self.tangent,), ((self.dof,),), (self.dof, self.dof), poisoned)
 
     def _membership(self, X: Tensor) -> Tensor:
         return self.check(_c.upcast(X), _c.default_check_atol(X.dtype, None))
@@ -160,7 +177,7 @@ class Group:
         prep, read, marker = self._prep, self.read, self._marker
         exp_, log_, plus_, minus_ = self._exp, self._log, self._plus, self._minus
         hat, vee, compose, inverse, act = self.hat, self.vee, self.compose, self.inverse, self.act
-        jr, jr_inv, adjoint, act_jacobian = self.jac_right, self.jac_right_inv, self.adjoint, self.act_jacobian
+        jr, jr_inv, adjoint, act_jacobian = self._jr, self._jr_inv, self.adjoint, self.act_jacobian
         f = {k: f"{name}.{k}" for k in FUNCTIONS}  # the names errors give
         # the argument names (strings) errors give; not the parameters' names, which _named sets to the same text
         arg_x, arg_X, arg_X1, arg_X2 = self.tangent, self.element, self.element + "1", self.element + "2"
@@ -200,7 +217,7 @@ class Group:
         def jacobian(fn, negate, J):
             def jac(x):
                 check_shape(fn, x, tangent_shape, arg_x)
-                u = poison(upcast(x), 1)
+                u = upcast(x)
                 return cast(J(-u if negate else u), x.dtype)
             return _named(jac, arg_x)
 

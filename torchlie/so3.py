@@ -206,7 +206,7 @@ def _act_jacobian(R: Tensor, p: Tensor) -> Tensor:
 
 
 _G = _group.rotation_group(
-    "so3", dof=3, n=3, tangent="omega", element="R", what="a rotation matrix", cpp=True,
+    "so3", dof=3, n=3, tangent="omega", element="R", what="a rotation matrix", cpp=True, cpp_jacobians=True,
     exp=_exp_impl, log=_log_impl, hat=skew3, dual=skew3_dual, vee=lambda M: 0.5 * skew3_dual(M),
     log_tangent=_log_tangent, log_cotangent=_log_cotangent, jac_right=_jac_right_fn,
     jac_right_inv=_jac_right_inv_fn, adjoint=lambda R: R, act_jacobian=_act_jacobian,
@@ -245,18 +245,10 @@ _G = _group.rotation_group(
 DOF, MATRIX_SHAPE = _G.dof, (_G.n, _G.n)  # the tangent size and the matrix shape
 
 
-def to_quaternion(R: Tensor, order: str = "wxyz") -> Tensor:
-    """``(..., 3, 3) -> (..., 4)`` with w ≥ 0 (Shepperd's method, branch-free; docs/theory.md eq. 40), in
-    ``order``: ``"wxyz"`` (default) or ``"xyzw"`` (scipy's ``Rotation.as_quat``, ROS, PyPose).
-
-    Of the four expressions 4w², 4x², 4y², 4z² the largest (≥ 1) is used as the pivot, so the square
-    root and the division stay away from zero and gradients are finite at every angle, 180° included.
-    """
-    from ._quaternion import check_order, from_wxyz
-
-    check_order("so3.to_quaternion", order)
-    X = _c.poison(_G._prep("so3.to_quaternion", R, "R"), 2)
-    r = X.flatten(-2)
+def _to_quaternion_forward(R: Tensor) -> Tensor:
+    """The wxyz quaternion of a rotation, w ≥ 0: the reference of the C++ op ``so3_to_quaternion``
+    (csrc/jacobians.h). Of the four expressions 4w², 4x², 4y², 4z² the largest (≥ 1 on the group) is the pivot."""
+    r = _c.poison(R, 2).flatten(-2)
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = r.unbind(-1)
     t = torch.stack([1 + r00 + r11 + r22, 1 + r00 - r11 - r22, 1 - r00 + r11 - r22, 1 - r00 - r11 + r22], -1)
     cands = torch.stack(
@@ -272,8 +264,24 @@ def to_quaternion(R: Tensor, order: str = "wxyz") -> Tensor:
     q = _pick(cands, k[..., None], -2)
     tk = _pick(t, k, -1)[..., None].clamp_min(0.25)  # the pivot is ≥ 1 on the group
     q = q * (0.5 / torch.sqrt(tk))
-    q = torch.where(q[..., :1] < 0, -q, q)
-    return from_wxyz(q, order).to(R.dtype)
+    return torch.where(q[..., :1] < 0, -q, q)
+
+
+_to_quaternion_op = ElementOp("so3_to_quaternion", ("R",), ((3, 3),), (4,), _to_quaternion_forward)
+
+
+def to_quaternion(R: Tensor, order: str = "wxyz") -> Tensor:
+    """``(..., 3, 3) -> (..., 4)`` with w ≥ 0 (Shepperd's method, branch-free; docs/theory.md eq. 40), in
+    ``order``: ``"wxyz"`` (default) or ``"xyzw"`` (scipy's ``Rotation.as_quat``, ROS, PyPose).
+
+    Of the four expressions 4w², 4x², 4y², 4z² the largest (≥ 1) is used as the pivot, so the square
+    root and the division stay away from zero and gradients are finite at every angle, 180° included.
+    """
+    from ._quaternion import check_order, from_wxyz
+
+    check_order("so3.to_quaternion", order)
+    q = _to_quaternion_op(_G._prep("so3.to_quaternion", R, "R"))
+    return _c.cast(from_wxyz(q, order), R.dtype)
 
 
 def _from_quaternion_forward(q: Tensor) -> Tensor:
