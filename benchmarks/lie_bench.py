@@ -1,6 +1,14 @@
 """exp and log of every group: torchlie's C++ and Python backends against the peers and two floors.
 
     python benchmarks/lie_bench.py [--quick] [--no-compile] [--dtypes float32,float64]
+    python benchmarks/lie_bench.py --api [--quick]
+
+``--api``: every public function of every group instead (exp, log, compose, inverse, act, adjoint, the four
+Jacobians, plus, minus; so3's quaternion maps), float32, forward and forward+backward, at batch 1 and 10⁶
+(``--quick``: 10⁵), under both backends, beside the peers' equivalents on SO(3) and SE(3) (RoMa, PyPose,
+kornia, pytorch-kinematics' transforms, and plain torch for the matrix products) and the two floors; then
+the targets: at batch 1 forward ≤ 3× and forward+backward ≤ 1.5× the dispatch floor, at the large batch
+within 3× of the bandwidth floor and at least as fast as the fastest peer.
 
 For each group (so2, so3, se2, se3), map (exp, log), mode (forward; forward+backward = ``y.sum()``
 backward to the input with ``torch.autograd.grad``), batch (1, 100, 10⁴, 10⁶) and dtype: the median
@@ -305,12 +313,174 @@ def plot(results, impls, batches, path):
     print(f"\nPlot: {path}")
 
 
+# --------------------------------------------------------------------------------------------------
+# --api: every public function
+# --------------------------------------------------------------------------------------------------
+API_GROUPS = {"so2": tl.so2, "so3": tl.so3, "se2": tl.se2, "se3": tl.se3, "sim3": tl.sim3}
+# function -> the kinds of its arguments (a tangent, a group element, a point, a wxyz quaternion)
+API = {
+    "exp": ("tangent",), "log": ("element",), "compose": ("element", "element"), "inverse": ("element",),
+    "act": ("element", "point"), "adjoint": ("element",), "jac_right": ("tangent",), "jac_left": ("tangent",),
+    "jac_right_inv": ("tangent",), "jac_left_inv": ("tangent",), "plus": ("element", "tangent"),
+    "minus": ("element", "element"), "to_quaternion": ("element",), "from_quaternion": ("quaternion",),
+}
+
+
+def api_peers():
+    """(group, function) -> {peer: f(*args)} on the same arguments (matrices, wxyz quaternions)."""
+    out = {}
+
+    def add(group, fn, peer, f):
+        out.setdefault((group, fn), {})[peer] = f
+
+    for group in ("so3", "se3"):  # plain torch: the matrix products without validation or the non-finite rule
+        add(group, "compose", "torch", torch.matmul)
+    add("so3", "inverse", "torch", lambda R: R.mT)
+    add("so3", "act", "torch", lambda R, p: (R @ p[..., None])[..., 0])
+    try:
+        import roma
+
+        add("so3", "exp", "RoMa", roma.rotvec_to_rotmat)
+        add("so3", "log", "RoMa", roma.rotmat_to_rotvec)
+        add("so3", "compose", "RoMa", lambda a, b: roma.rotmat_composition((a, b)))
+        add("so3", "inverse", "RoMa", roma.rotmat_inverse)
+        add("so3", "to_quaternion", "RoMa", roma.rotmat_to_unitquat)
+        add("so3", "from_quaternion", "RoMa", roma.unitquat_to_rotmat)
+    except ImportError:
+        pass
+    try:
+        import pypose as pp
+
+        add("so3", "jac_right", "PyPose", lambda w: pp.so3(w).Jr())
+        add("se3", "jac_right", "PyPose", lambda x: pp.se3(x).Jr())
+        add("so3", "exp", "PyPose", lambda w: pp.so3(w).Exp().matrix())
+        add("se3", "exp", "PyPose", lambda x: pp.se3(x).Exp().matrix())
+    except ImportError:
+        pass
+    try:
+        from kornia.geometry import liegroup as K
+
+        for fn, attr in (("jac_right", "right_jacobian"), ("jac_left", "left_jacobian")):
+            if hasattr(K.So3, attr):
+                add("so3", fn, "kornia", getattr(K.So3, attr))
+        add("so3", "exp", "kornia", lambda w: K.So3.exp(w).matrix())
+        add("so3", "log", "kornia", lambda R: K.So3.from_matrix(R).log())
+    except ImportError:
+        pass
+    try:
+        from pytorch_kinematics import transforms as pkt
+
+        add("so3", "to_quaternion", "pk", pkt.matrix_to_quaternion)
+        add("so3", "from_quaternion", "pk", pkt.quaternion_to_matrix)
+        add("so3", "exp", "pk", pkt.so3_exp_map)
+    except ImportError:
+        pass
+    return out
+
+
+def api_args(g, kinds, batch, gen):
+    dof, n = g._G.dof, g._G.n
+    made = {
+        "tangent": lambda: torch.randn(batch, dof, generator=gen),
+        "element": lambda: g.rand(batch, generator=gen),
+        "point": lambda: torch.randn(batch, g._G.point_dim, generator=gen),
+        "quaternion": lambda: torch.randn(batch, 4, generator=gen),
+    }
+    return [made[k]() for k in kinds]
+
+
+def api_call(f, args, mode):
+    if mode == "fwd":
+        return lambda: f(*args)
+    leaves = [a.detach().clone().requires_grad_() for a in args]
+
+    def call():
+        torch.autograd.grad(f(*leaves).sum(), leaves)
+    return call
+
+
+def run_api(args):
+    big = 10 ** 5 if args.quick else 10 ** 6
+    peer_fns = api_peers()
+    bw = bandwidth()
+    results = {}  # (group, fn, mode, batch, impl) -> seconds
+    for group, g in API_GROUPS.items():
+        for fn, kinds in API.items():
+            if not hasattr(g, fn):
+                continue
+            for batch in (1, big):
+                xs = api_args(g, kinds, batch, torch.Generator().manual_seed(0))
+                for mode in ("fwd", "fb"):
+                    key = (group, fn, mode, batch)
+                    budget = 0.3 if batch == 1 else 1.0
+                    impls = [("cpp", getattr(g, fn)), ("python", getattr(g, fn))] if tl.cpp_available() else [
+                        ("python", getattr(g, fn))]
+                    impls += list(peer_fns.get((group, fn), {}).items())
+                    for impl, f in impls:
+                        tl.set_backend("python" if impl == "python" else "cpp" if tl.cpp_available() else "python")
+                        try:
+                            results[key + (impl,)] = timed(api_call(f, xs, mode), budget)
+                        except Exception as e:  # a peer without this derivative
+                            print(f"  ({impl} {group}.{fn} {mode} {batch}: {type(e).__name__})")
+                    tl.set_backend("cpp" if tl.cpp_available() else "python")
+                    results[key + ("dispatch",)] = timed(api_call(torch.sin, xs[:1], mode), budget)
+                    moved = sum(x.numel() for x in xs) + getattr(g, fn)(*xs).numel()
+                    if mode == "fb":  # the sum's read, the saved inputs' reads and the gradients' writes
+                        moved += getattr(g, fn)(*xs).numel() + 2 * sum(x.numel() for x in xs)
+                    results[key + ("bandwidth",)] = moved * 4 / bw
+            print(f"done {group}", flush=True)
+    return results, big, bw
+
+
+def report_api(results, big, bw):
+    print(f"\nMachine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"torch {torch.__version__} ({torch.get_num_threads()} threads); copy bandwidth {bw / 1e9:.1f} GB/s")
+    print(f"torchlie C++ backend: {tl.cpp_status()}\n")
+    print(f"float32. Batch 1: µs per call; {big:,}: ns per element. fb = forward + backward. 'peer': the fastest "
+          "peer with the function (named), 'floor': dispatch (torch.sin) at batch 1, bandwidth at the large batch.\n")
+    misses = []
+    for group in API_GROUPS:
+        print(f"#### {group}\n")
+        print("| function | mode | batch 1: C++ | Python | peer | floor | C++ ÷ floor | "
+              f"{big:,}: C++ | Python | peer | floor | C++ ÷ floor |")
+        print("|---|---|" + "---|" * 10)
+        for fn in API:
+            for mode in ("fwd", "fb"):
+                cells = []
+                for batch in (1, big):
+                    key = (group, fn, mode, batch)
+                    if key + ("python",) not in results:
+                        break
+                    ours = results.get(key + ("cpp",), results[key + ("python",)])
+                    floor = results[key + ("dispatch" if batch == 1 else "bandwidth",)]
+                    peers = [(t, k[-1]) for k, t in results.items() if k[:4] == key and k[-1] not in
+                             ("cpp", "python", "dispatch", "bandwidth")]
+                    peer = min(peers) if peers else None
+                    cells += [fmt(ours, batch), fmt(results[key + ("python",)], batch),
+                              f"{fmt(peer[0], batch)} ({peer[1]})" if peer else "–", fmt(floor, batch),
+                              f"{ours / floor:.2f}×"]
+                    limit = (3.0 if mode == "fwd" else 1.5) if batch == 1 else 3.0
+                    if ours / floor > limit:
+                        misses.append(f"{group}.{fn} {mode} at {batch:,}: {ours / floor:.2f}× the floor (target ≤ {limit:g}×)")
+                    if peer and ours > peer[0]:
+                        misses.append(f"{group}.{fn} {mode} at {batch:,}: {peer[0] / ours:.2f}× {peer[1]}'s speed")
+                if cells:
+                    print(f"| {fn} | {mode} | " + " | ".join(cells) + " |")
+        print()
+    print("### Missed targets\n")
+    print("\n".join(f"- {m}" for m in misses) if misses else "none")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--quick", action="store_true", help="so3 and se3 only, batches up to 10⁵")
+    p.add_argument("--quick", action="store_true", help="so3 and se3 only, batches up to 10⁵ (--api: 10⁵)")
     p.add_argument("--no-compile", action="store_true", help="skip the torch.compile'd Python backend")
     p.add_argument("--dtypes", default="float32,float64")
+    p.add_argument("--api", action="store_true", help="every public function of every group (float32)")
     args = p.parse_args()
+    if args.api:
+        report_api(*run_api(args))
+        return
     results, impls, dtypes, groups, batches, bw = run(args)
     report(results, impls, dtypes, groups, batches, bw)
     targets(results, impls, batches)

@@ -84,13 +84,17 @@ struct Trailing {
 // The element ops (torchlie/_elementwise.py) by their number of inputs: X(name, Name, ...) for each;
 // csrc/rotation.h has the kernels <Name>Op and <Name>BackwardOp
 #define TORCHLIE_ELEMENT_OPS1(X, ...) \
+  X(so2_inverse, So2Inverse, __VA_ARGS__) \
   X(so3_project, So3Project, __VA_ARGS__) \
+  X(so3_inverse, So3Inverse, __VA_ARGS__) \
   X(so3_jac_right, So3JacRight, __VA_ARGS__) \
   X(so3_jac_right_inv, So3JacRightInv, __VA_ARGS__) \
   X(so3_to_quaternion, So3ToQuaternion, __VA_ARGS__) \
   X(so3_from_quaternion, So3FromQuaternion, __VA_ARGS__) \
+  X(se2_inverse, Se2Inverse, __VA_ARGS__) \
   X(se2_jac_right, Se2JacRight, __VA_ARGS__) \
   X(se2_jac_right_inv, Se2JacRightInv, __VA_ARGS__) \
+  X(se3_inverse, Se3Inverse, __VA_ARGS__) \
   X(se3_jac_right, Se3JacRight, __VA_ARGS__) \
   X(se3_jac_right_inv, Se3JacRightInv, __VA_ARGS__) \
   X(so3_from_sixd, So3FromSixd, __VA_ARGS__) \
@@ -98,15 +102,60 @@ struct Trailing {
   X(so3_angle, So3Angle, __VA_ARGS__)
 
 #define TORCHLIE_ELEMENT_OPS2(X, ...) \
+  X(so2_compose, So2Compose, __VA_ARGS__) \
+  X(so2_minus, So2Minus, __VA_ARGS__) \
+  X(so3_compose, So3Compose, __VA_ARGS__) \
+  X(so3_minus, So3Minus, __VA_ARGS__) \
+  X(se2_compose, Se2Compose, __VA_ARGS__) \
+  X(se2_minus, Se2Minus, __VA_ARGS__) \
+  X(se3_compose, Se3Compose, __VA_ARGS__) \
+  X(se3_minus, Se3Minus, __VA_ARGS__) \
+  X(sim3_compose, Sim3Compose, __VA_ARGS__) \
   X(so3_relative_angle, So3RelativeAngle, __VA_ARGS__) \
   X(so3_chordal, So3Chordal, __VA_ARGS__)
 
 // Their trailing shapes: the inputs' and the output's, of the op and of its backward (the gradient first)
+struct So2ComposeShapes {
+  static constexpr Trailing in[2] = {{2, {2, 2, 0}}, {2, {2, 2, 0}}};
+  static constexpr Trailing out = {2, {2, 2, 0}};
+  static constexpr Trailing backward_in[3] = {{2, {2, 2, 0}}, {2, {2, 2, 0}}, {2, {2, 2, 0}}};
+  static constexpr Trailing backward_out = {3, {2, 2, 2}};
+};
+struct So2InverseShapes {
+  static constexpr Trailing in[1] = {{2, {2, 2, 0}}};
+  static constexpr Trailing out = {2, {2, 2, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {2, 2, 0}}, {2, {2, 2, 0}}};
+  static constexpr Trailing backward_out = {2, {2, 2, 0}};
+};
+struct So2MinusShapes {
+  static constexpr Trailing in[2] = {{2, {2, 2, 0}}, {2, {2, 2, 0}}};
+  static constexpr Trailing out = {1, {1, 0, 0}};
+  static constexpr Trailing backward_in[3] = {{1, {1, 0, 0}}, {2, {2, 2, 0}}, {2, {2, 2, 0}}};
+  static constexpr Trailing backward_out = {3, {2, 2, 2}};
+};
 struct So3ProjectShapes {
   static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
   static constexpr Trailing backward_out = {2, {3, 3, 0}};
+};
+struct So3ComposeShapes {
+  static constexpr Trailing in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[3] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing backward_out = {3, {2, 3, 3}};
+};
+struct So3InverseShapes {
+  static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing backward_out = {2, {3, 3, 0}};
+};
+struct So3MinusShapes {
+  static constexpr Trailing in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing out = {1, {3, 0, 0}};
+  static constexpr Trailing backward_in[3] = {{1, {3, 0, 0}}, {2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing backward_out = {3, {2, 3, 3}};
 };
 struct So3JacRightShapes {
   static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
@@ -132,6 +181,24 @@ struct So3FromQuaternionShapes {
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {4, 0, 0}}};
   static constexpr Trailing backward_out = {1, {4, 0, 0}};
 };
+struct Se2ComposeShapes {
+  static constexpr Trailing in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[3] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing backward_out = {3, {2, 3, 3}};
+};
+struct Se2InverseShapes {
+  static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing backward_out = {2, {3, 3, 0}};
+};
+struct Se2MinusShapes {
+  static constexpr Trailing in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing out = {1, {3, 0, 0}};
+  static constexpr Trailing backward_in[3] = {{1, {3, 0, 0}}, {2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing backward_out = {3, {2, 3, 3}};
+};
 struct Se2JacRightShapes {
   static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
@@ -144,6 +211,24 @@ struct Se2JacRightInvShapes {
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing backward_out = {1, {3, 0, 0}};
 };
+struct Se3ComposeShapes {
+  static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
+  static constexpr Trailing out = {2, {4, 4, 0}};
+  static constexpr Trailing backward_in[3] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}, {2, {4, 4, 0}}};
+  static constexpr Trailing backward_out = {3, {2, 4, 4}};
+};
+struct Se3InverseShapes {
+  static constexpr Trailing in[1] = {{2, {4, 4, 0}}};
+  static constexpr Trailing out = {2, {4, 4, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
+  static constexpr Trailing backward_out = {2, {4, 4, 0}};
+};
+struct Se3MinusShapes {
+  static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
+  static constexpr Trailing out = {1, {6, 0, 0}};
+  static constexpr Trailing backward_in[3] = {{1, {6, 0, 0}}, {2, {4, 4, 0}}, {2, {4, 4, 0}}};
+  static constexpr Trailing backward_out = {3, {2, 4, 4}};
+};
 struct Se3JacRightShapes {
   static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
   static constexpr Trailing out = {2, {6, 6, 0}};
@@ -155,6 +240,12 @@ struct Se3JacRightInvShapes {
   static constexpr Trailing out = {2, {6, 6, 0}};
   static constexpr Trailing backward_in[2] = {{2, {6, 6, 0}}, {1, {6, 0, 0}}};
   static constexpr Trailing backward_out = {1, {6, 0, 0}};
+};
+struct Sim3ComposeShapes {
+  static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
+  static constexpr Trailing out = {2, {4, 4, 0}};
+  static constexpr Trailing backward_in[3] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}, {2, {4, 4, 0}}};
+  static constexpr Trailing backward_out = {3, {2, 4, 4}};
 };
 struct So3FromSixdShapes {
   static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
@@ -193,9 +284,27 @@ struct So3ChordalShapes {
   X(so3_chordal, So3Chordal, __VA_ARGS__)
 
 // Their schemas: the op's, its backward's and that one's vjp (and a loss's reduction)
+#define TORCHLIE_SCHEMA_so2_compose "(Tensor R1, Tensor R2) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_compose_backward "(Tensor grad, Tensor R1, Tensor R2) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_compose_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R1, Tensor R2) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_inverse "(Tensor R) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_inverse_backward "(Tensor grad, Tensor R) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_inverse_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_minus "(Tensor R2, Tensor R1) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_minus_backward "(Tensor grad, Tensor R2, Tensor R1) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_minus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R2, Tensor R1) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_project "(Tensor M) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_project_backward "(Tensor grad, Tensor M) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_project_backward_vjp "(Tensor grad_out, Tensor grad, Tensor M) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_compose "(Tensor R1, Tensor R2) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_compose_backward "(Tensor grad, Tensor R1, Tensor R2) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_compose_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R1, Tensor R2) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_inverse "(Tensor R) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_inverse_backward "(Tensor grad, Tensor R) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_inverse_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_minus "(Tensor R2, Tensor R1) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_minus_backward "(Tensor grad, Tensor R2, Tensor R1) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_minus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R2, Tensor R1) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_jac_right "(Tensor omega) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right_backward "(Tensor grad, Tensor omega) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor omega) -> (Tensor, Tensor)"
@@ -208,18 +317,39 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_so3_from_quaternion "(Tensor q) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_quaternion_backward "(Tensor grad, Tensor q) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_quaternion_backward_vjp "(Tensor grad_out, Tensor grad, Tensor q) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_compose "(Tensor T1, Tensor T2) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_compose_backward "(Tensor grad, Tensor T1, Tensor T2) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_compose_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T1, Tensor T2) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_inverse "(Tensor T) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_inverse_backward "(Tensor grad, Tensor T) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_inverse_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_minus "(Tensor T2, Tensor T1) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_minus_backward "(Tensor grad, Tensor T2, Tensor T1) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_minus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T2, Tensor T1) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_se2_jac_right "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_se2_jac_right_inv "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_compose "(Tensor T1, Tensor T2) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_compose_backward "(Tensor grad, Tensor T1, Tensor T2) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_compose_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T1, Tensor T2) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_inverse "(Tensor T) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_inverse_backward "(Tensor grad, Tensor T) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_inverse_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_minus "(Tensor T2, Tensor T1) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_minus_backward "(Tensor grad, Tensor T2, Tensor T1) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_minus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T2, Tensor T1) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_se3_jac_right "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_se3_jac_right_inv "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_sim3_compose "(Tensor X1, Tensor X2) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_compose_backward "(Tensor grad, Tensor X1, Tensor X2) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_compose_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X1, Tensor X2) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_from_sixd "(Tensor x) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_sixd_backward "(Tensor grad, Tensor x) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_sixd_backward_vjp "(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)"

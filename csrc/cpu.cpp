@@ -7,7 +7,7 @@
 
 #include "launch.h"
 #include "lie.h"
-#include "jacobians.h"
+#include "group_ops.h"
 #include "rotation.h"
 #include "simd.h"
 

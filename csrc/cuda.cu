@@ -9,7 +9,7 @@
 #include "kinematics.h"
 #include "launch.h"
 #include "lie.h"
-#include "jacobians.h"
+#include "group_ops.h"
 #include "rotation.h"
 
 namespace torchlie {

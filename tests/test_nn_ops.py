@@ -1,4 +1,4 @@
-"""The element ops (torchlie/_elementwise.py, csrc/rotation.h, csrc/jacobians.h): the rotation angle, the
+"""The element ops (torchlie/_elementwise.py, csrc/rotation.h, csrc/group_ops.h): the rotation angle, the
 geodesic and chordal losses, the 6D and quaternion maps, the right Jacobians of SO(3), SE(2), SE(3) and their
 inverses. C++ against the Python reference (values, first and second derivatives), opcheck, compile,
 torch.func, the non-finite rule and the angle's derivative at 0 and π."""
@@ -29,9 +29,35 @@ PUBLIC = {
     "so3_to_quaternion": tl.so3.to_quaternion,
     # the Jacobians: the public Jr and Jr⁻¹ call the op; Jl and Jl⁻¹ call it at −ξ
     **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so3", "se2", "se3") for fn in ("jac_right", "jac_right_inv")},
+    # the products (plus calls compose, interpolate compose and minus)
+    **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so2", "so3", "se2", "se3") for fn in ("compose", "inverse", "minus")},
+    "sim3_compose": tl.sim3.compose,
 }
-# the tangent size of each Jacobian op's group
-TANGENT = {"so3": 3, "se2": 3, "se3": 6}
+# the tangent entries of each group's rotation angle
+ROTATION_PART = {"so2": slice(0, 1), "so3": slice(0, 3), "se2": slice(2, 3), "se3": slice(3, 6), "sim3": slice(3, 6)}
+RIGID = ("se2", "se3", "sim3")  # homogeneous matrices: the last row is not read (its gradient stays 0)
+
+
+def _group(name):
+    return getattr(tl, name.split("_")[0])
+
+
+def _tangents(name, n, gen, max_angle=math.pi):
+    """n tangents of the op's group: the rotation part at every angle of the sweep, then π and ±2.5 (each
+    clamped to ±max_angle), about random axes; the rest random; the first one 0."""
+    g = name.split("_")[0]
+    x = torch.randn(n, _group(name)._G.dof, generator=gen, dtype=torch.float64)
+    rot = x[:, ROTATION_PART[g]]
+    theta = torch.tensor(THETAS + [math.pi, 2.5, -2.5], dtype=torch.float64).clamp(-max_angle, max_angle)
+    rot *= theta[:, None] / rot.norm(dim=-1, keepdim=True)
+    x[0] = 0.0
+    return x
+
+
+def _read_part(name, t):
+    """The entries of an op's input or output that the rule for non-finite input governs: all but the last row of
+    a homogeneous matrix."""
+    return t[..., :-1, :] if name.split("_")[0] in RIGID and t.dim() == 3 else t
 
 
 def _sweep_rotations(dtype=torch.float64, seed=0):
@@ -49,14 +75,15 @@ def _inputs(name, dtype=torch.float64, seed=0):
     n = R.shape[0]
     if name in ("so3_angle", "so3_to_quaternion"):
         return (R,)
-    if "_jac_" in name:
-        # every angle of the sweep (rotation part) and at ±2.5, ρ random: the Taylor branch, the closed forms, π
-        dof = TANGENT[name[:3]]
-        x = torch.randn(n, dof, generator=gen, dtype=torch.float64)
-        rot = x[:, {"so3": 0, "se2": 2, "se3": 3}[name[:3]]:]
-        rot *= R.new_tensor(THETAS + [math.pi, 2.5, -2.5]).double()[:, None] / rot.norm(dim=-1, keepdim=True)
-        x[0] = 0.0  # the identity
-        return (x.to(dtype),)
+    if "_jac_" in name:  # the Taylor branch, the closed forms, π
+        return (_tangents(name, n, gen).to(dtype),)
+    if name.endswith(("_compose", "_inverse", "_minus")):
+        # X2 = X1·exp(ξ) over the sweep; for minus below 3 rad, away from the log's sign choice at π
+        g = _group(name)
+        X1 = g.rand(n, generator=gen, dtype=torch.float64)
+        X2 = g.plus(X1, _tangents(name, n, gen, 3.0 if name.endswith("_minus") else math.pi))
+        X1, X2 = X1.to(dtype), X2.to(dtype)
+        return {"compose": (X1, X2), "inverse": (X2,), "minus": (X2, X1)}[name.split("_")[1]]
     if name in ("so3_relative_angle", "so3_chordal"):
         R1 = tl.so3.rand(n, dtype=dtype, generator=gen)
         return R1, tl.so3.compose(R1, R)
@@ -128,10 +155,19 @@ def test_cpp_agrees_with_the_python_reference_float32(name):
         # rows 0, 1 of the 6D and quaternion inputs are degenerate; the last three rotations are π about an
         # axis, where the gradient's side is the sign of a rounding error, in float32 different in each backend
         if name == "so3_relative_angle":  # the direction at small θ: see the float64 test
+            # and at the sweep's own angles within float32's resolution of π the gradient's side is a rounding
+            # error of R1ᵀR2 (formed in two ways), as for the last three
             err = (a[2:-3] - b[2:-3]).abs().reshape(len(theta), -1).amax(-1)
-            assert (err <= 2e-5 + 2e-7 / theta).all(), name
+            keep = theta < math.pi - 1e-5
+            assert (err[keep] <= 2e-5 + 2e-7 / theta[keep]).all(), name
             continue
         assert _rel(a[2:-3], b[2:-3]) <= 2e-5, name
+
+
+# the ops whose Python-implemented <op>_backward_vjp opcheck traces (5-17 s each): every op but the SO(2), SE(2),
+# SE(3) and Sim(3) siblings of the SO(3) products and Jacobians, whose vjp ops are registered by the same code
+# (torchlie/_cpp.py) from the same kind of reference; every op's second derivatives are gradgradcheck'ed below
+VJP_OPCHECK = [name for name in OPS if name.startswith("so3_") or name in ("se3_minus",)]
 
 
 def _op_args(e, batch, gen):
@@ -151,7 +187,7 @@ def test_opcheck_every_element_op(name, batch, requires_grad):
     e = OPS[name]
     inputs, grad, grad_out = _op_args(e, batch, torch.Generator().manual_seed(0))
     calls = [("", inputs), ("_backward", (grad, *inputs))]
-    if batch == (4,) and not requires_grad:  # the Python-implemented derivative op, once per op (slow to trace)
+    if batch == (4,) and not requires_grad and name in VJP_OPCHECK:  # the Python-implemented derivative op
         calls.append(("_backward_vjp", (grad_out, grad, *inputs)))
     if e.loss:  # (the mean of an empty batch is NaN, which opcheck does not compare equal)
         calls += [("_reduce", (*inputs, False))] + ([("_reduce", (*inputs, True))] if 0 not in batch else [])
@@ -172,6 +208,13 @@ def test_gradcheck_and_gradgradcheck(name, torchlie_backend):
         z = (0.1 * torch.randn(3, 3, dtype=torch.float64)).requires_grad_()
         fn = (lambda z: PUBLIC[name](tl.so3.plus(R, z))) if name == "so3_angle" else (
             lambda z: PUBLIC[name](tl.so3.plus(R, z), R.flip(0)))
+        assert gradcheck(fn, (z,)) and gradgradcheck(fn, (z,))
+        return
+    if name.endswith("_minus"):
+        # along the group: log's gradient is that of log(project(X)) (its docstring), not the free matrix's
+        g, (Y, X) = _group(name), (x[2:5] for x in inputs)
+        z = (0.1 * torch.randn(2, 3, g._G.dof, dtype=torch.float64)).requires_grad_()
+        fn = lambda z: PUBLIC[name](g.plus(Y, z[0]), g.plus(X, z[1]))  # noqa: E731
         assert gradcheck(fn, (z,)) and gradgradcheck(fn, (z,))
         return
     leaves = tuple(x[2:5].clone().requires_grad_() for x in inputs)
@@ -227,12 +270,12 @@ def test_non_finite_entries_poison_only_their_element(name, bad, torchlie_backen
     inputs = [x[:4] for x in _inputs(name, seed=5)]
     clean = _values_and_grads(PUBLIC[name], inputs)
     for j, x in enumerate(inputs):
-        for k in range(x[0].numel()):
+        for k in range(_read_part(name, x)[0].numel()):  # the entries read come first (row-major)
             dirty = [y.clone() for y in inputs]
             dirty[j][2].view(-1)[k] = bad
             got = _values_and_grads(PUBLIC[name], dirty)
             for a, b in zip(got, clean):
-                assert torch.isnan(a[2]).all(), (j, k)
+                assert torch.isnan(_read_part(name, a)[2]).all(), (j, k)
                 keep = [0, 1, 3]
                 assert torch.allclose(a[keep], b[keep], rtol=0, atol=0, equal_nan=True), (j, k)
 

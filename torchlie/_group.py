@@ -51,6 +51,15 @@ def _read_all(X: Tensor) -> Tensor:
     return X
 
 
+def _transpose(R: Tensor) -> Tensor:  # the inverse of a rotation
+    return R.mT.contiguous()
+
+
+def _one_batch(A: Tensor, B: Tensor) -> Tuple[Tensor, Tensor]:
+    """Two inputs broadcast to one batch shape (the element ops take one; expanded views, no copy)."""
+    return (A, B) if A.shape == B.shape else torch.broadcast_tensors(A, B)
+
+
 def _named(fn: Callable, *names: str) -> Callable:
     """``fn`` with its first parameters renamed to ``names`` (the group's own names: ``so3.exp(omega)``,
     ``se3.compose(T1, T2)``), so that keyword calls and ``inspect.signature`` see them. The parameters must
@@ -82,7 +91,7 @@ class Group:
       matrix, whose last row is constant) — the non-finite rule looks there.
 
     ``cpp``: whether csrc/ has exp and log kernels for it; ``cpp_jacobians``: whether it has kernels of Jr and
-    Jr⁻¹ (csrc/jacobians.h: the element ops ``<name>_jac_right`` and ``<name>_jac_right_inv``, of which the
+    Jr⁻¹ (csrc/group_ops.h: the element ops ``<name>_jac_right`` and ``<name>_jac_right_inv``, of which the
     public Jacobians and the Jacobians of minus are made; the exp and log Functions keep the Python ones,
     their reference). ``docs``: the docstrings of its public functions
     by name; a function without one gets the template of :data:`_DOCS` with the group's shapes.
@@ -127,13 +136,37 @@ class Group:
         else:
             exp_, log_ = exp_fn, log_fn
 
-        def plus_(X, delta):  # X·exp(δ), eq. 33
-            return mark_output(compose(X, exp_(delta)), 2)
+        # the product, the inverse and minus (eq. 33): the element ops <name>_compose, _inverse, _minus where
+        # csrc/group_ops.h has them (the generic products; a group with its own keeps it), else these
+        def compose_ref(A, B):
+            return mark_output(compose(A, B), 2)
 
-        def minus_(Y, X):  # log(X⁻¹·Y), eq. 33; one output marker for the product and the inverse
+        def inverse_ref(A):
+            return mark_output(inverse(A), 2)
+
+        def minus_ref(Y, X):  # one output marker for the product and the inverse
             return log_(mark_output(compose(inverse(X), Y), 2))
 
+        square = (self.n, self.n)
+        X, X1, X2 = self.element, self.element + "1", self.element + "2"  # the ops' argument names
+        compose_op, inverse_op, minus_op = compose_ref, inverse_ref, minus_ref
+        if self.cpp and compose in (torch.matmul, _c.rigid_compose):
+            compose_op = ElementOp(f"{self.name}_compose", (X1, X2), (square,) * 2, square, compose_ref)
+            if inverse in (_transpose, _c.rigid_inverse):
+                inverse_op = ElementOp(f"{self.name}_inverse", (X,), (square,), square, inverse_ref)
+                minus_op = ElementOp(f"{self.name}_minus", (X2, X1), (square,) * 2, (self.dof,), minus_ref)
+
+        def compose_(X, Y):
+            return compose_op(*_one_batch(X, Y))
+
+        def plus_(X, delta):  # X·exp(δ)
+            return compose_(X, exp_(delta))
+
+        def minus_(Y, X):
+            return minus_op(*_one_batch(Y, X))
+
         self._exp, self._log, self._plus, self._minus = exp_, log_, plus_, minus_
+        self._compose, self._inverse = compose_, inverse_op
         self._jr, self._jr_inv = self._jacobian_op("jac_right", self.jac_right), self._jacobian_op(
             "jac_right_inv", self.jac_right_inv)
 
@@ -176,6 +209,7 @@ class Group:
         check_shape, check_pair, upcast, cast = _c.check_shape, _c.check_pair, _c.upcast, _c.cast
         prep, read, marker = self._prep, self.read, self._marker
         exp_, log_, plus_, minus_ = self._exp, self._log, self._plus, self._minus
+        product, inverted = self._compose, self._inverse
         hat, vee, compose, inverse, act = self.hat, self.vee, self.compose, self.inverse, self.act
         jr, jr_inv, adjoint, act_jacobian = self._jr, self._jr_inv, self.adjoint, self.act_jacobian
         f = {k: f"{name}.{k}" for k in FUNCTIONS}  # the names errors give
@@ -200,10 +234,10 @@ class Group:
         def compose_(X, Y):
             A, B = prep(f["compose"], X, arg_X1), prep(f["compose"], Y, arg_X2)
             check_pair(f["compose"], X, Y, 2, 2)
-            return cast(mark_output(compose(A, B), 2), X.dtype)
+            return cast(product(A, B), X.dtype)
 
         def inverse_(X):
-            return cast(mark_output(inverse(prep(f["inverse"], X, arg_X)), 2), X.dtype)
+            return cast(inverted(prep(f["inverse"], X, arg_X)), X.dtype)
 
         def act_(X, p):
             A = prep(f["act"], X, arg_X)
@@ -349,7 +383,7 @@ def rotation_group(name: str, *, n: int, **maths) -> Group:
     """SO(n): compose, inverse and act are the matrix product, the transpose and R·p; check is RᵀR = I and
     det R = 1 (``_common.rotation_check``); the maps read every entry."""
     maths.setdefault("compose", torch.matmul)
-    maths.setdefault("inverse", lambda R: R.mT.contiguous())
+    maths.setdefault("inverse", _transpose)
     maths.setdefault("act", mv)
     maths.setdefault("check", _c.rotation_check)
     return Group(name, n=n, point_dim=n, **maths)

@@ -247,7 +247,7 @@ DOF, MATRIX_SHAPE = _G.dof, (_G.n, _G.n)  # the tangent size and the matrix shap
 
 def _to_quaternion_forward(R: Tensor) -> Tensor:
     """The wxyz quaternion of a rotation, w ≥ 0: the reference of the C++ op ``so3_to_quaternion``
-    (csrc/jacobians.h). Of the four expressions 4w², 4x², 4y², 4z² the largest (≥ 1 on the group) is the pivot."""
+    (csrc/group_ops.h). Of the four expressions 4w², 4x², 4y², 4z² the largest (≥ 1 on the group) is the pivot."""
     r = _c.poison(R, 2).flatten(-2)
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = r.unbind(-1)
     t = torch.stack([1 + r00 + r11 + r22, 1 + r00 - r11 - r22, 1 - r00 + r11 - r22, 1 - r00 - r11 + r22], -1)

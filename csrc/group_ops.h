@@ -1,0 +1,366 @@
+// The group functions beyond exp and log, per element in lie.h's style: the right Jacobians of SO(3), SE(2),
+// SE(3) and their inverses (docs/theory.md eqs. 12, 13, 17, 18, 21a, 23), so3.to_quaternion (eq. 40), and the
+// group product, inverse and minus of every group with the generic product (eq. 33). Each mirrors the Python
+// function it names formula by formula (same coefficients, same thresholds), so the backends agree to
+// rounding (tests/test_nn_ops.py). The backward passes of the Jacobians and of to_quaternion are their forward
+// formulas evaluated on jets (jet.h): the exact derivative of the same branch-free code, with no second
+// formula to keep in step; those of the products are the closed forms below.
+//
+// Layouts: so3 [ωx, ωy, ωz] → 3×3; se2 [ρx, ρy, θ] → 3×3; se3 [ρ, φ] → 6×6; rotations 3×3 → [w, x, y, z];
+// group elements N×N; row-major. The op table (the element ops of torchlie/_elementwise.py) is at the end.
+#pragma once
+
+#include "jet.h"
+#include "lie.h"
+#include "rotation.h"
+
+namespace torchlie {
+
+// ------------------------------------------------------------------------------------------------
+// SO(3) (so3._jacobian_function): J = I + a·ω^ + b·ω^², with (a, b) = (−B, C) for Jr (eq. 12) and (½, D)
+// for Jr⁻¹ (eq. 13)
+// ------------------------------------------------------------------------------------------------
+template <typename T>
+C10_HOST_DEVICE inline void so3_jacobian_form(const T* w, T a, T b, T* J, int rs) {
+  T H[9], H2[9];
+  hat3(w, H);
+  matmul3(H, H, H2);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) J[rs * i + j] = T(i == j ? 1 : 0) + a * H[3 * i + j] + b * H2[3 * i + j];
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void so3_jac_right(const T* w, T* J) {
+  const Coefs<T> k(norm2(w));
+  so3_jacobian_form(w, -k.B(), k.C(), J, 3);
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void so3_jac_right_inv(const T* w, T* J) {
+  so3_jacobian_form(w, T(0.5), Coefs<T>(norm2(w)).D(), J, 3);
+}
+
+// ------------------------------------------------------------------------------------------------
+// SE(2) (se2._jr_form, _jr_inv_form, _assemble): J = [[p, q, ρx·u + ρy·v], [−q, p, −ρx·v + ρy·u], [0, 0, 1]]
+//   Jr:   p = A, q = θB, u = θC, v = −B (eq. 17);   Jr⁻¹: p = 1 − θ²D, q = −θ/2, u = θ(B/2 − p·C), v = p·B + θ²C/2
+// ------------------------------------------------------------------------------------------------
+template <typename T>
+C10_HOST_DEVICE inline void se2_jacobian_form(const T* xi, T p, T q, T u, T v, T* J) {
+  const T x = xi[0], y = xi[1];
+  J[0] = p;    J[1] = q;    J[2] = x * u + y * v;
+  J[3] = -q;   J[4] = p;    J[5] = -x * v + y * u;
+  J[6] = T(0); J[7] = T(0); J[8] = T(1);
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void se2_jac_right(const T* xi, T* J) {
+  const T th = xi[2];
+  const Coefs<T> k(th * th);
+  const T B = k.B();
+  se2_jacobian_form(xi, k.A(), th * B, th * k.C(), -B, J);
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void se2_jac_right_inv(const T* xi, T* J) {
+  const T th = xi[2];
+  const T s = th * th;
+  const Coefs<T> k(s);
+  const T B = k.B(), C = k.C();
+  const T P = T(1) - s * k.D();
+  se2_jacobian_form(xi, P, T(-0.5) * th, th * (T(0.5) * B - P * C), P * B + T(0.5) * s * C, J);
+}
+
+// ------------------------------------------------------------------------------------------------
+// SE(3) (se3._jac_right, _jac_right_inv): Jr(ξ) = [[Jr(φ), Q(−ρ, −φ)], [0, Jr(φ)]] (eq. 21a) and
+// Jr(ξ)⁻¹ = [[Ji, −Ji·Q(−ρ, −φ)·Ji], [0, Ji]] with Ji = Jr(φ)⁻¹ (eq. 23); Q is lie.h's se3_Q (eq. 22)
+// ------------------------------------------------------------------------------------------------
+template <typename T>
+C10_HOST_DEVICE inline void se3_jacobian_blocks(const T* diag, const T* upper, T* J) {
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      J[6 * i + j] = diag[3 * i + j];
+      J[6 * i + 3 + j] = upper[3 * i + j];
+      J[6 * (i + 3) + j] = T(0);
+      J[6 * (i + 3) + 3 + j] = diag[3 * i + j];
+    }
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void se3_q_at_minus(const T* xi, const Coefs<T>& k, T* Q) {
+  const T mrho[3] = {-xi[0], -xi[1], -xi[2]}, mphi[3] = {-xi[3], -xi[4], -xi[5]};
+  se3_Q(mrho, mphi, k.C(), k.E(), k.F(), Q);
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void se3_jac_right(const T* xi, T* J) {
+  const T* phi = xi + 3;
+  const Coefs<T> k(norm2(phi));
+  T Jr[9], Q[9];
+  so3_jacobian_form(phi, -k.B(), k.C(), Jr, 3);
+  se3_q_at_minus(xi, k, Q);
+  se3_jacobian_blocks(Jr, Q, J);
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void se3_jac_right_inv(const T* xi, T* J) {
+  const T* phi = xi + 3;
+  const Coefs<T> k(norm2(phi));
+  T Ji[9], Q[9], JiQ[9], upper[9];
+  so3_jacobian_form(phi, T(0.5), k.D(), Ji, 3);
+  se3_q_at_minus(xi, k, Q);
+  matmul3(Ji, Q, JiQ);
+  matmul3(JiQ, Ji, upper);
+  for (int i = 0; i < 9; ++i) upper[i] = -upper[i];
+  se3_jacobian_blocks(Ji, upper, J);
+}
+
+// ------------------------------------------------------------------------------------------------
+// Rotation → quaternion [w, x, y, z], w ≥ 0 (so3.to_quaternion: Shepperd's method, branch-free, eq. 40): of the
+// four candidates the one whose pivot t_k (4w², 4x², 4y², 4z²) is largest (the first of equals, as argmax),
+// scaled by 0.5/√max(t_k, ¼), then negated if its w < 0
+// ------------------------------------------------------------------------------------------------
+template <typename T>
+C10_HOST_DEVICE inline void so3_to_quaternion(const T* R, T* q) {
+  const T r00 = R[0], r01 = R[1], r02 = R[2], r10 = R[3], r11 = R[4], r12 = R[5], r20 = R[6], r21 = R[7], r22 = R[8];
+  const T t[4] = {T(1) + r00 + r11 + r22, T(1) + r00 - r11 - r22, T(1) - r00 + r11 - r22, T(1) - r00 - r11 + r22};
+  const T cand[4][4] = {{t[0], r21 - r12, r02 - r20, r10 - r01},
+                        {r21 - r12, t[1], r01 + r10, r02 + r20},
+                        {r02 - r20, r01 + r10, t[2], r12 + r21},
+                        {r10 - r01, r02 + r20, r12 + r21, t[3]}};
+  T best = t[0];
+  T c[4] = {cand[0][0], cand[0][1], cand[0][2], cand[0][3]};
+  for (int k = 1; k < 4; ++k) {
+    const auto better = t[k] > best;
+    best = select(better, t[k], best);
+    for (int i = 0; i < 4; ++i) c[i] = select(better, cand[k][i], c[i]);
+  }
+  // clamp_min(¼): the pivot is ≥ 1 on the group; at t = ¼ exactly the gradient passes, as torch.clamp_min's
+  const T pivot = select(best < T(0.25), T(0.25), best);
+  const T scale = T(0.5) / sqrt_(pivot);
+  // the sign as a factor: GCC 12's -O3 (-ftree-loop-distribution) miscompiled select(flip, −q_i, q_i) in this
+  // loop on double jets (every output got the derivative of the last)
+  const T sign = select(c[0] * scale < T(0), T(-1), T(1)) * scale;
+  for (int i = 0; i < 4; ++i) q[i] = c[i] * sign;
+}
+
+// ------------------------------------------------------------------------------------------------
+// The group product, inverse and minus (torchlie/_group.py: rotation_group's matmul and transpose,
+// _common.rigid_compose and rigid_inverse, Group._minus) of N×N matrices. SO(n) (Affine false): every
+// entry. SE(n) and Sim(3)'s product (Affine true): homogeneous [[A, t], [0, 1]], of which they read the top
+// N − 1 rows and write [[A1·A2, A1·t2 + t1], [0, 1]] and [[Aᵀ, −Aᵀt], [0, 1]] (A a rotation; Sim(3)'s inverse
+// is not this one). The backward passes: X̄ = Ḡ·Yᵀ and Ȳ = Xᵀ·Ḡ over the entries read, and the transpose;
+// the gradient of an unread last row stays 0.
+// ------------------------------------------------------------------------------------------------
+template <int N, bool Affine>
+struct MatrixLayout {
+  static constexpr int rows = Affine ? N - 1 : N;  // the rows read and written
+  static constexpr int read = rows * N;           // the entries read: the leading ones, row-major
+};
+
+template <int N, bool Affine, typename T>
+C10_HOST_DEVICE inline void compose_matrices(const T* X, const T* Y, T* Z) {
+  constexpr int rows = MatrixLayout<N, Affine>::rows;
+  for (int i = 0; i < rows; ++i)
+    for (int j = 0; j < N; ++j) {
+      T s = X[N * i] * Y[j];
+      for (int k = 1; k < rows; ++k) s = s + X[N * i + k] * Y[N * k + j];
+      Z[N * i + j] = (Affine && j == N - 1) ? s + X[N * i + N - 1] : s;
+    }
+  if (Affine)
+    for (int j = 0; j < N; ++j) Z[N * (N - 1) + j] = T(j == N - 1 ? 1 : 0);
+}
+
+// out: X̄ (N×N), then Ȳ (N×N)
+template <int N, bool Affine, typename T>
+C10_HOST_DEVICE inline void compose_matrices_backward(const T* G, const T* X, const T* Y, T* out) {
+  constexpr int rows = MatrixLayout<N, Affine>::rows;
+  T* GX = out;
+  T* GY = out + N * N;
+  for (int i = 0; i < N * N; ++i) {
+    GX[i] = T(0);
+    GY[i] = T(0);
+  }
+  for (int i = 0; i < rows; ++i) {
+    for (int k = 0; k < rows; ++k) {  // X̄_ik = Σ_j Ḡ_ij·Y_kj
+      T s = G[N * i] * Y[N * k];
+      for (int j = 1; j < N; ++j) s = s + G[N * i + j] * Y[N * k + j];
+      GX[N * i + k] = s;
+    }
+    if (Affine) GX[N * i + N - 1] = G[N * i + N - 1];
+  }
+  for (int k = 0; k < rows; ++k)
+    for (int j = 0; j < N; ++j) {  // Ȳ_kj = Σ_i X_ik·Ḡ_ij
+      T s = X[k] * G[j];
+      for (int i = 1; i < rows; ++i) s = s + X[N * i + k] * G[N * i + j];
+      GY[N * k + j] = s;
+    }
+}
+
+template <int N, bool Affine, typename T>
+C10_HOST_DEVICE inline void inverse_matrix(const T* X, T* Z) {
+  constexpr int n = MatrixLayout<N, Affine>::rows;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) Z[N * i + j] = X[N * j + i];
+  if (Affine) {
+    for (int i = 0; i < n; ++i) {  // −Aᵀt
+      T s = X[i] * X[N - 1];
+      for (int k = 1; k < n; ++k) s = s + X[N * k + i] * X[N * k + N - 1];
+      Z[N * i + N - 1] = -s;
+    }
+    for (int j = 0; j < N; ++j) Z[N * (N - 1) + j] = T(j == N - 1 ? 1 : 0);
+  }
+}
+
+// [[Aᵀ, −Aᵀt]]: Ā = Ḡ_Aᵀ − t·ḡᵀ, t̄ = −A·ḡ (ḡ the gradient of the last column)
+template <int N, bool Affine, typename T>
+C10_HOST_DEVICE inline void inverse_matrix_backward(const T* G, const T* X, T* GX) {
+  constexpr int n = MatrixLayout<N, Affine>::rows;
+  for (int i = 0; i < N * N; ++i) GX[i] = T(0);
+  for (int k = 0; k < n; ++k)
+    for (int i = 0; i < n; ++i) GX[N * k + i] = Affine ? G[N * i + k] - X[N * k + N - 1] * G[N * i + N - 1] : G[N * i + k];
+  if (Affine)
+    for (int k = 0; k < n; ++k) {
+      T s = X[N * k] * G[N - 1];
+      for (int i = 1; i < n; ++i) s = s + X[N * k + i] * G[N * i + N - 1];
+      GX[N * k + N - 1] = -s;
+    }
+}
+
+// The ops (the non-finite rule: every output entry marked by the entries read of every matrix input; every
+// gradient entry read, by those of the inputs but the incoming gradient)
+template <int N, bool Affine>
+struct ComposeOp {
+  static constexpr int nin = 2, k0 = N * N, k1 = N * N, k2 = 0, kout = N * N;
+  template <typename T>
+  C10_HOST_DEVICE static void apply(const T* a, const T* b, const T*, T* out) {
+    constexpr int read = MatrixLayout<N, Affine>::read;
+    compose_matrices<N, Affine>(a, b, out);
+    mark<kout>(out, nonfinite<read>(a) + nonfinite<read>(b));
+  }
+};
+
+template <int N, bool Affine>
+struct ComposeBackwardOp {
+  static constexpr int nin = 3, k0 = N * N, k1 = N * N, k2 = N * N, kout = 2 * N * N;
+  template <typename T>
+  C10_HOST_DEVICE static void apply(const T* g, const T* a, const T* b, T* out) {
+    constexpr int read = MatrixLayout<N, Affine>::read;
+    compose_matrices_backward<N, Affine>(g, a, b, out);
+    const T p = nonfinite<read>(a) + nonfinite<read>(b);
+    mark<read>(out, p);
+    mark<read>(out + N * N, p);
+  }
+};
+
+template <int N, bool Affine>
+struct InverseOp {
+  static constexpr int nin = 1, k0 = N * N, k1 = 0, k2 = 0, kout = N * N;
+  template <typename T>
+  C10_HOST_DEVICE static void apply(const T* a, const T*, const T*, T* out) {
+    inverse_matrix<N, Affine>(a, out);
+    mark<kout>(out, nonfinite<MatrixLayout<N, Affine>::read>(a));
+  }
+};
+
+template <int N, bool Affine>
+struct InverseBackwardOp {
+  static constexpr int nin = 2, k0 = N * N, k1 = N * N, k2 = 0, kout = N * N;
+  template <typename T>
+  C10_HOST_DEVICE static void apply(const T* g, const T* a, const T*, T* out) {
+    constexpr int read = MatrixLayout<N, Affine>::read;
+    inverse_matrix_backward<N, Affine>(g, a, out);
+    mark<read>(out, nonfinite<read>(a));
+  }
+};
+
+// minus(Y, X) = log(X⁻¹·Y) with the group's log op (lie.h: Grp##Log) and, backward, its log_backward op; out:
+// the tangent, and backward Ȳ then X̄ (N×N each)
+template <int N, bool Affine, int DOF, typename Log>
+struct MinusOp {
+  static constexpr int nin = 2, k0 = N * N, k1 = N * N, k2 = 0, kout = DOF;
+  template <typename T>
+  C10_HOST_DEVICE static void apply(const T* Y, const T* X, const T*, T* out) {
+    constexpr int read = MatrixLayout<N, Affine>::read;
+    T Xi[N * N], M[N * N];
+    inverse_matrix<N, Affine>(X, Xi);
+    compose_matrices<N, Affine>(Xi, Y, M);
+    Log::template apply<T>(M, nullptr, nullptr, out);
+    mark<DOF>(out, nonfinite<read>(Y) + nonfinite<read>(X));
+  }
+};
+
+template <int N, bool Affine, int DOF, typename Log, typename LogBackward>
+struct MinusBackwardOp {
+  static constexpr int nin = 3, k0 = DOF, k1 = N * N, k2 = N * N, kout = 2 * N * N;
+  template <typename T>
+  C10_HOST_DEVICE static void apply(const T* g, const T* Y, const T* X, T* out) {
+    constexpr int read = MatrixLayout<N, Affine>::read;
+    T Xi[N * N], M[N * N], xi[DOF], GM[N * N], both[2 * N * N];
+    inverse_matrix<N, Affine>(X, Xi);
+    compose_matrices<N, Affine>(Xi, Y, M);
+    Log::template apply<T>(M, nullptr, nullptr, xi);
+    LogBackward::template apply<T>(g, M, xi, GM);
+    compose_matrices_backward<N, Affine>(GM, Xi, Y, both);  // the gradients of X⁻¹ and of Y
+    for (int i = 0; i < N * N; ++i) out[i] = both[N * N + i];
+    inverse_matrix_backward<N, Affine>(both, X, out + N * N);
+    const T p = nonfinite<read>(Y) + nonfinite<read>(X);
+    mark<read>(out, p);
+    mark<read>(out + N * N, p);
+  }
+};
+
+// ------------------------------------------------------------------------------------------------
+// Backward passes: the forward formula on jets seeded with the inputs (jet.h)
+// ------------------------------------------------------------------------------------------------
+#define TORCHLIE_JET_BACKWARD(FN, KIN, KOUT)                                        \
+  template <typename T>                                                             \
+  C10_HOST_DEVICE inline void FN##_backward(const T* G, const T* x, T* gx) {        \
+    Jet<T, KIN> xj[KIN], yj[KOUT];                                                   \
+    jet_seed<KIN>(x, xj);                                                            \
+    FN(xj, yj);                                                                      \
+    jet_pullback<KIN, KOUT>(G, yj, gx);                                              \
+  }
+
+TORCHLIE_JET_BACKWARD(so3_jac_right, 3, 9)
+TORCHLIE_JET_BACKWARD(so3_jac_right_inv, 3, 9)
+TORCHLIE_JET_BACKWARD(se2_jac_right, 3, 9)
+TORCHLIE_JET_BACKWARD(se2_jac_right_inv, 3, 9)
+TORCHLIE_JET_BACKWARD(se3_jac_right, 6, 36)
+TORCHLIE_JET_BACKWARD(se3_jac_right_inv, 6, 36)
+TORCHLIE_JET_BACKWARD(so3_to_quaternion, 9, 4)
+
+// ------------------------------------------------------------------------------------------------
+// Op table (torchlie/_elementwise.py; the non-finite rule as for the rotation ops)
+// ------------------------------------------------------------------------------------------------
+TORCHLIE_EOP1(So3JacRightOp, so3_jac_right, 3, 9)
+TORCHLIE_EOP2(So3JacRightBackwardOp, so3_jac_right_backward, 9, 3, 3, nonfinite<3>(b))
+TORCHLIE_EOP1(So3JacRightInvOp, so3_jac_right_inv, 3, 9)
+TORCHLIE_EOP2(So3JacRightInvBackwardOp, so3_jac_right_inv_backward, 9, 3, 3, nonfinite<3>(b))
+TORCHLIE_EOP1(Se2JacRightOp, se2_jac_right, 3, 9)
+TORCHLIE_EOP2(Se2JacRightBackwardOp, se2_jac_right_backward, 9, 3, 3, nonfinite<3>(b))
+TORCHLIE_EOP1(Se2JacRightInvOp, se2_jac_right_inv, 3, 9)
+TORCHLIE_EOP2(Se2JacRightInvBackwardOp, se2_jac_right_inv_backward, 9, 3, 3, nonfinite<3>(b))
+TORCHLIE_EOP1(Se3JacRightOp, se3_jac_right, 6, 36)
+TORCHLIE_EOP2(Se3JacRightBackwardOp, se3_jac_right_backward, 36, 6, 6, nonfinite<6>(b))
+TORCHLIE_EOP1(Se3JacRightInvOp, se3_jac_right_inv, 6, 36)
+TORCHLIE_EOP2(Se3JacRightInvBackwardOp, se3_jac_right_inv_backward, 36, 6, 6, nonfinite<6>(b))
+TORCHLIE_EOP1(So3ToQuaternionOp, so3_to_quaternion, 9, 4)
+TORCHLIE_EOP2(So3ToQuaternionBackwardOp, so3_to_quaternion_backward, 4, 9, 9, nonfinite<9>(b))
+
+// the products of every group: SO(2), SO(3) plain; SE(2), SE(3), Sim(3) homogeneous (Sim(3) has its own inverse
+// and minus, not these)
+#define TORCHLIE_PRODUCT_OPS(Grp, Name, N, Affine, DOF)                                         \
+  using Name##ComposeOp = ComposeOp<N, Affine>;                                                 \
+  using Name##ComposeBackwardOp = ComposeBackwardOp<N, Affine>;                                 \
+  using Name##InverseOp = InverseOp<N, Affine>;                                                 \
+  using Name##InverseBackwardOp = InverseBackwardOp<N, Affine>;                                 \
+  using Name##MinusOp = MinusOp<N, Affine, DOF, Grp##Log>;                                      \
+  using Name##MinusBackwardOp = MinusBackwardOp<N, Affine, DOF, Grp##Log, Grp##LogBackward>;
+TORCHLIE_PRODUCT_OPS(SO2, So2, 2, false, 1)
+TORCHLIE_PRODUCT_OPS(SO3, So3, 3, false, 3)
+TORCHLIE_PRODUCT_OPS(SE2, Se2, 3, true, 3)
+TORCHLIE_PRODUCT_OPS(SE3, Se3, 4, true, 6)
+using Sim3ComposeOp = ComposeOp<4, true>;
+using Sim3ComposeBackwardOp = ComposeBackwardOp<4, true>;
+
+}  // namespace torchlie
