@@ -85,18 +85,24 @@ struct Trailing {
 // csrc/rotation.h has the kernels <Name>Op and <Name>BackwardOp
 #define TORCHLIE_ELEMENT_OPS1(X, ...) \
   X(so2_inverse, So2Inverse, __VA_ARGS__) \
+  X(so2_jac_right, So2JacRight, __VA_ARGS__) \
+  X(so2_jac_right_inv, So2JacRightInv, __VA_ARGS__) \
+  X(so2_adjoint, So2Adjoint, __VA_ARGS__) \
   X(so3_project, So3Project, __VA_ARGS__) \
   X(so3_inverse, So3Inverse, __VA_ARGS__) \
   X(so3_jac_right, So3JacRight, __VA_ARGS__) \
   X(so3_jac_right_inv, So3JacRightInv, __VA_ARGS__) \
+  X(so3_adjoint, So3Adjoint, __VA_ARGS__) \
   X(so3_to_quaternion, So3ToQuaternion, __VA_ARGS__) \
   X(so3_from_quaternion, So3FromQuaternion, __VA_ARGS__) \
   X(se2_inverse, Se2Inverse, __VA_ARGS__) \
   X(se2_jac_right, Se2JacRight, __VA_ARGS__) \
   X(se2_jac_right_inv, Se2JacRightInv, __VA_ARGS__) \
+  X(se2_adjoint, Se2Adjoint, __VA_ARGS__) \
   X(se3_inverse, Se3Inverse, __VA_ARGS__) \
   X(se3_jac_right, Se3JacRight, __VA_ARGS__) \
   X(se3_jac_right_inv, Se3JacRightInv, __VA_ARGS__) \
+  X(se3_adjoint, Se3Adjoint, __VA_ARGS__) \
   X(so3_from_sixd, So3FromSixd, __VA_ARGS__) \
   X(so3_from_symmetric, So3FromSymmetric, __VA_ARGS__) \
   X(so3_angle, So3Angle, __VA_ARGS__)
@@ -133,6 +139,24 @@ struct So2MinusShapes {
   static constexpr Trailing backward_in[3] = {{1, {1, 0, 0}}, {2, {2, 2, 0}}, {2, {2, 2, 0}}};
   static constexpr Trailing backward_out = {3, {2, 2, 2}};
 };
+struct So2JacRightShapes {
+  static constexpr Trailing in[1] = {{1, {1, 0, 0}}};
+  static constexpr Trailing out = {2, {1, 1, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {1, 1, 0}}, {1, {1, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {1, 0, 0}};
+};
+struct So2JacRightInvShapes {
+  static constexpr Trailing in[1] = {{1, {1, 0, 0}}};
+  static constexpr Trailing out = {2, {1, 1, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {1, 1, 0}}, {1, {1, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {1, 0, 0}};
+};
+struct So2AdjointShapes {
+  static constexpr Trailing in[1] = {{2, {2, 2, 0}}};
+  static constexpr Trailing out = {2, {1, 1, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {1, 1, 0}}, {2, {2, 2, 0}}};
+  static constexpr Trailing backward_out = {2, {2, 2, 0}};
+};
 struct So3ProjectShapes {
   static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
@@ -168,6 +192,12 @@ struct So3JacRightInvShapes {
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing backward_out = {1, {3, 0, 0}};
+};
+struct So3AdjointShapes {
+  static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing backward_out = {2, {3, 3, 0}};
 };
 struct So3ToQuaternionShapes {
   static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
@@ -211,6 +241,12 @@ struct Se2JacRightInvShapes {
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing backward_out = {1, {3, 0, 0}};
 };
+struct Se2AdjointShapes {
+  static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
+  static constexpr Trailing backward_out = {2, {3, 3, 0}};
+};
 struct Se3ComposeShapes {
   static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
   static constexpr Trailing out = {2, {4, 4, 0}};
@@ -240,6 +276,12 @@ struct Se3JacRightInvShapes {
   static constexpr Trailing out = {2, {6, 6, 0}};
   static constexpr Trailing backward_in[2] = {{2, {6, 6, 0}}, {1, {6, 0, 0}}};
   static constexpr Trailing backward_out = {1, {6, 0, 0}};
+};
+struct Se3AdjointShapes {
+  static constexpr Trailing in[1] = {{2, {4, 4, 0}}};
+  static constexpr Trailing out = {2, {6, 6, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {6, 6, 0}}, {2, {4, 4, 0}}};
+  static constexpr Trailing backward_out = {2, {4, 4, 0}};
 };
 struct Sim3ComposeShapes {
   static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
@@ -293,6 +335,15 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_so2_minus "(Tensor R2, Tensor R1) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_minus_backward "(Tensor grad, Tensor R2, Tensor R1) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_minus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R2, Tensor R1) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_jac_right "(Tensor theta) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_jac_right_backward "(Tensor grad, Tensor theta) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor theta) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_jac_right_inv "(Tensor theta) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_jac_right_inv_backward "(Tensor grad, Tensor theta) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor theta) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_adjoint "(Tensor R) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_adjoint_backward "(Tensor grad, Tensor R) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_adjoint_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_project "(Tensor M) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_project_backward "(Tensor grad, Tensor M) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_project_backward_vjp "(Tensor grad_out, Tensor grad, Tensor M) -> (Tensor, Tensor)"
@@ -311,6 +362,9 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_so3_jac_right_inv "(Tensor omega) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right_inv_backward "(Tensor grad, Tensor omega) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor omega) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_adjoint "(Tensor R) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_adjoint_backward "(Tensor grad, Tensor R) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_adjoint_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_to_quaternion "(Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_to_quaternion_backward "(Tensor grad, Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_to_quaternion_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
@@ -332,6 +386,9 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_se2_jac_right_inv "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_adjoint "(Tensor T) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_adjoint_backward "(Tensor grad, Tensor T) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_adjoint_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_se3_compose "(Tensor T1, Tensor T2) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_compose_backward "(Tensor grad, Tensor T1, Tensor T2) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_compose_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T1, Tensor T2) -> (Tensor, Tensor, Tensor)"
@@ -347,6 +404,9 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_se3_jac_right_inv "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_adjoint "(Tensor T) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_adjoint_backward "(Tensor grad, Tensor T) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_adjoint_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_sim3_compose "(Tensor X1, Tensor X2) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_compose_backward "(Tensor grad, Tensor X1, Tensor X2) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_compose_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X1, Tensor X2) -> (Tensor, Tensor, Tensor)"

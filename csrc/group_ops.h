@@ -1,9 +1,9 @@
-// The group functions beyond exp and log, per element in lie.h's style: the right Jacobians of SO(3), SE(2),
-// SE(3) and their inverses (docs/theory.md eqs. 12, 13, 17, 18, 21a, 23), so3.to_quaternion (eq. 40), and the
+// The group functions beyond exp and log, per element in lie.h's style: the right Jacobians of SO(2), SO(3),
+// SE(2), SE(3), their inverses and adjoints (docs/theory.md eqs. 12, 13, 17, 18, 21a, 23, 24), so3.to_quaternion (eq. 40), and the
 // group product, inverse and minus of every group with the generic product (eq. 33). Each mirrors the Python
 // function it names formula by formula (same coefficients, same thresholds), so the backends agree to
 // rounding (tests/test_nn_ops.py). The backward passes of the Jacobians and of to_quaternion are their forward
-// formulas evaluated on jets (jet.h): the exact derivative of the same branch-free code, with no second
+// formulas evaluated on jets (jet.h), as are the adjoints': the exact derivative of the same branch-free code, with no second
 // formula to keep in step; those of the products are the closed forms below.
 //
 // Layouts: so3 [ωx, ωy, ωz] → 3×3; se2 [ρx, ρy, θ] → 3×3; se3 [ρ, φ] → 6×6; rotations 3×3 → [w, x, y, z];
@@ -15,6 +15,19 @@
 #include "rotation.h"
 
 namespace torchlie {
+
+// ------------------------------------------------------------------------------------------------
+// SO(2) (so2._ones_jac): Jr = Jr⁻¹ = 1 (abelian); its adjoint below
+// ------------------------------------------------------------------------------------------------
+template <typename T>
+C10_HOST_DEVICE inline void so2_jac_right(const T*, T* J) {
+  J[0] = T(1);
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void so2_jac_right_inv(const T* th, T* J) {
+  so2_jac_right(th, J);
+}
 
 // ------------------------------------------------------------------------------------------------
 // SO(3) (so3._jacobian_function): J = I + a·ω^ + b·ω^², with (a, b) = (−B, C) for Jr (eq. 12) and (½, D)
@@ -113,6 +126,66 @@ C10_HOST_DEVICE inline void se3_jac_right_inv(const T* xi, T* J) {
   for (int i = 0; i < 9; ++i) upper[i] = -upper[i];
   se3_jacobian_blocks(Ji, upper, J);
 }
+
+// ------------------------------------------------------------------------------------------------
+// The adjoint (docs/theory.md eq. 24; so3: Ad(R) = R; se2._adjoint; se3._adjoint) of an element's top rows
+// ------------------------------------------------------------------------------------------------
+template <typename T>
+C10_HOST_DEVICE inline void so2_adjoint(const T*, T* J) {
+  J[0] = T(1);
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void so3_adjoint(const T* R, T* J) {
+  for (int i = 0; i < 9; ++i) J[i] = R[i];
+}
+
+// [[R, (ty, −tx)ᵀ], [0, 1]]
+template <typename T>
+C10_HOST_DEVICE inline void se2_adjoint(const T* X, T* J) {
+  J[0] = X[0]; J[1] = X[1]; J[2] = X[5];
+  J[3] = X[3]; J[4] = X[4]; J[5] = -X[2];
+  J[6] = T(0); J[7] = T(0); J[8] = T(1);
+}
+
+// [[R, t^·R], [0, R]] in the [ρ, φ] order
+template <typename T>
+C10_HOST_DEVICE inline void se3_adjoint(const T* X, T* J) {
+  const T R[9] = {X[0], X[1], X[2], X[4], X[5], X[6], X[8], X[9], X[10]};
+  const T t[3] = {X[3], X[7], X[11]};
+  T H[9], HR[9];
+  hat3(t, H);
+  matmul3(H, R, HR);
+  se3_jacobian_blocks(R, HR, J);
+}
+
+// The adjoint ops: N×N elements of which the first READ entries are read, DOF×DOF out; the backward pass on
+// jets over the entries read (the gradient of an unread last row stays 0)
+#define TORCHLIE_ADJOINT_OPS(Name, FN, N, READ, DOF)                                   \
+  struct Name##AdjointOp {                                                            \
+    static constexpr int nin = 1, k0 = N * N, k1 = 0, k2 = 0, kout = DOF * DOF;       \
+    template <typename T>                                                             \
+    C10_HOST_DEVICE static void apply(const T* a, const T*, const T*, T* out) {       \
+      FN(a, out);                                                                     \
+      mark<kout>(out, nonfinite<READ>(a));                                            \
+    }                                                                                 \
+  };                                                                                  \
+  struct Name##AdjointBackwardOp {                                                    \
+    static constexpr int nin = 2, k0 = DOF * DOF, k1 = N * N, k2 = 0, kout = N * N;   \
+    template <typename T>                                                             \
+    C10_HOST_DEVICE static void apply(const T* g, const T* a, const T*, T* out) {     \
+      Jet<T, READ> xj[READ], yj[DOF * DOF];                                           \
+      jet_seed<READ>(a, xj);                                                          \
+      FN(xj, yj);                                                                     \
+      jet_pullback<READ, DOF * DOF>(g, yj, out);                                      \
+      for (int i = READ; i < N * N; ++i) out[i] = T(0);                               \
+      mark<READ>(out, nonfinite<READ>(a));                                            \
+    }                                                                                 \
+  };
+TORCHLIE_ADJOINT_OPS(So2, so2_adjoint, 2, 4, 1)
+TORCHLIE_ADJOINT_OPS(So3, so3_adjoint, 3, 9, 3)
+TORCHLIE_ADJOINT_OPS(Se2, se2_adjoint, 3, 6, 3)
+TORCHLIE_ADJOINT_OPS(Se3, se3_adjoint, 4, 12, 6)
 
 // ------------------------------------------------------------------------------------------------
 // Rotation → quaternion [w, x, y, z], w ≥ 0 (so3.to_quaternion: Shepperd's method, branch-free, eq. 40): of the
@@ -321,6 +394,8 @@ struct MinusBackwardOp {
     jet_pullback<KIN, KOUT>(G, yj, gx);                                              \
   }
 
+TORCHLIE_JET_BACKWARD(so2_jac_right, 1, 1)
+TORCHLIE_JET_BACKWARD(so2_jac_right_inv, 1, 1)
 TORCHLIE_JET_BACKWARD(so3_jac_right, 3, 9)
 TORCHLIE_JET_BACKWARD(so3_jac_right_inv, 3, 9)
 TORCHLIE_JET_BACKWARD(se2_jac_right, 3, 9)
@@ -332,6 +407,10 @@ TORCHLIE_JET_BACKWARD(so3_to_quaternion, 9, 4)
 // ------------------------------------------------------------------------------------------------
 // Op table (torchlie/_elementwise.py; the non-finite rule as for the rotation ops)
 // ------------------------------------------------------------------------------------------------
+TORCHLIE_EOP1(So2JacRightOp, so2_jac_right, 1, 1)
+TORCHLIE_EOP2(So2JacRightBackwardOp, so2_jac_right_backward, 1, 1, 1, nonfinite<1>(b))
+TORCHLIE_EOP1(So2JacRightInvOp, so2_jac_right_inv, 1, 1)
+TORCHLIE_EOP2(So2JacRightInvBackwardOp, so2_jac_right_inv_backward, 1, 1, 1, nonfinite<1>(b))
 TORCHLIE_EOP1(So3JacRightOp, so3_jac_right, 3, 9)
 TORCHLIE_EOP2(So3JacRightBackwardOp, so3_jac_right_backward, 9, 3, 3, nonfinite<3>(b))
 TORCHLIE_EOP1(So3JacRightInvOp, so3_jac_right_inv, 3, 9)

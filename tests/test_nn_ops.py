@@ -28,7 +28,8 @@ PUBLIC = {
     "so3_project": tl.so3.project,
     "so3_to_quaternion": tl.so3.to_quaternion,
     # the Jacobians: the public Jr and Jr⁻¹ call the op; Jl and Jl⁻¹ call it at −ξ
-    **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so3", "se2", "se3") for fn in ("jac_right", "jac_right_inv")},
+    **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so2", "so3", "se2", "se3")
+       for fn in ("jac_right", "jac_right_inv", "adjoint")},
     # the products (plus calls compose, interpolate compose and minus)
     **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so2", "so3", "se2", "se3") for fn in ("compose", "inverse", "minus")},
     "sim3_compose": tl.sim3.compose,
@@ -77,13 +78,13 @@ def _inputs(name, dtype=torch.float64, seed=0):
         return (R,)
     if "_jac_" in name:  # the Taylor branch, the closed forms, π
         return (_tangents(name, n, gen).to(dtype),)
-    if name.endswith(("_compose", "_inverse", "_minus")):
+    if name.endswith(("_compose", "_inverse", "_minus", "_adjoint")):
         # X2 = X1·exp(ξ) over the sweep; for minus below 3 rad, away from the log's sign choice at π
         g = _group(name)
         X1 = g.rand(n, generator=gen, dtype=torch.float64)
         X2 = g.plus(X1, _tangents(name, n, gen, 3.0 if name.endswith("_minus") else math.pi))
         X1, X2 = X1.to(dtype), X2.to(dtype)
-        return {"compose": (X1, X2), "inverse": (X2,), "minus": (X2, X1)}[name.split("_")[1]]
+        return {"compose": (X1, X2), "inverse": (X2,), "adjoint": (X2,), "minus": (X2, X1)}[name.split("_")[1]]
     if name in ("so3_relative_angle", "so3_chordal"):
         R1 = tl.so3.rand(n, dtype=dtype, generator=gen)
         return R1, tl.so3.compose(R1, R)

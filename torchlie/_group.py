@@ -90,23 +90,24 @@ class Group:
     * ``read(X)``: the part of an element the maps read (all of a rotation; the top rows of a homogeneous
       matrix, whose last row is constant) — the non-finite rule looks there.
 
-    ``cpp``: whether csrc/ has exp and log kernels for it; ``cpp_jacobians``: whether it has kernels of Jr and
-    Jr⁻¹ (csrc/group_ops.h: the element ops ``<name>_jac_right`` and ``<name>_jac_right_inv``, of which the
-    public Jacobians and the Jacobians of minus are made; the exp and log Functions keep the Python ones,
-    their reference). ``docs``: the docstrings of its public functions
+    ``cpp``: whether csrc/ has exp and log kernels for it; ``cpp_tangent_maps``: whether it has kernels of the
+    linear maps of its tangent space, Jr, Jr⁻¹ and Ad (csrc/group_ops.h: the element ops ``<name>_jac_right``,
+    ``<name>_jac_right_inv`` and ``<name>_adjoint``, of which the public Jacobians, the adjoint and the
+    Jacobians of minus and of the inverse are made; the exp and log Functions keep the Python ones, their
+    reference). ``docs``: the docstrings of its public functions
     by name; a function without one gets the template of :data:`_DOCS` with the group's shapes.
     """
 
     def __init__(self, name: str, *, dof: int, n: int, point_dim: int, tangent: str, element: str, what: str,
                  exp, log, hat, dual, vee, log_tangent, log_cotangent, jac_right, jac_right_inv, compose,
                  inverse, act, adjoint, act_jacobian, check, project, rand, read=_read_all, cpp: bool = False,
-                 cpp_jacobians: bool = False, docs: Optional[Dict[str, str]] = None):
+                 cpp_tangent_maps: bool = False, docs: Optional[Dict[str, str]] = None):
         self.name, self.dof, self.n, self.point_dim = name, dof, n, point_dim
         self.tangent, self.element, self.what = tangent, element, what
         self.hat, self.dual, self.vee, self.jac_right, self.jac_right_inv = hat, dual, vee, jac_right, jac_right_inv
         self.compose, self.inverse, self.act, self.adjoint = compose, inverse, act, adjoint
         self.act_jacobian, self.check, self.project, self.rand, self.read = act_jacobian, check, project, rand, read
-        self.cpp, self.cpp_jacobians = cpp, cpp_jacobians
+        self.cpp, self.cpp_tangent_maps = cpp, cpp_tangent_maps
         self.docs = dict(docs or {})
         # the entries of an element the maps read (the C++ kernels' non-finite rule, csrc/lie.h READ)
         self.read_entries = int(read(torch.empty(n, n, device="meta")).numel())
@@ -167,19 +168,20 @@ class Group:
 
         self._exp, self._log, self._plus, self._minus = exp_, log_, plus_, minus_
         self._compose, self._inverse = compose_, inverse_op
-        self._jr, self._jr_inv = self._jacobian_op("jac_right", self.jac_right), self._jacobian_op(
-            "jac_right_inv", self.jac_right_inv)
+        tangent, jac = ((self.dof,),), (self.dof, self.dof)
+        self._jr = self._tangent_map("jac_right", (self.tangent,), tangent, jac, lambda x: self.jac_right(poison(x, 1)))
+        self._jr_inv = self._tangent_map("jac_right_inv", (self.tangent,), tangent, jac,
+                                         lambda x: self.jac_right_inv(poison(x, 1)))
+        self._ad = self._tangent_map("adjoint", (X,), (square,), jac,
+                                     lambda A: self.adjoint(poison(self.read(A), 2)))
 
-    def _jacobian_op(self, key: str, reference: Callable) -> Callable:
-        """The right Jacobian (or its inverse) the public functions call, on validated tensors: the element op
-        ``<name>_<key>`` with ``reference`` as its Python backend where csrc/ has its kernel, else
-        ``reference``; both apply the non-finite rule."""
-        def poisoned(x):
-            return reference(poison(x, 1))
-
-        if not self.cpp_jacobians:
-            return poisoned
-        return ElementOp(f"{self.name}_{key}", (self.tangent,), ((self.dof,),), (self.dof, self.dof), poisoned)
+    def _tangent_map(self, key: str, args, shapes, out_shape, reference: Callable) -> Callable:
+        """Jr, Jr⁻¹ or Ad as the public functions call them, on validated tensors: the element op
+        ``<name>_<key>`` with ``reference`` (which applies the non-finite rule) as its Python backend where
+        csrc/ has its kernel, else ``reference``."""
+        if not self.cpp_tangent_maps:
+            return reference
+        return ElementOp(f"{self.name}_{key}", args, shapes, out_shape, reference)
 
     def _membership(self, X: Tensor) -> Tensor:
         return self.check(_c.upcast(X), _c.default_check_atol(X.dtype, None))
@@ -209,7 +211,7 @@ class Group:
         check_shape, check_pair, upcast, cast = _c.check_shape, _c.check_pair, _c.upcast, _c.cast
         prep, read, marker = self._prep, self.read, self._marker
         exp_, log_, plus_, minus_ = self._exp, self._log, self._plus, self._minus
-        product, inverted = self._compose, self._inverse
+        product, inverted, ad = self._compose, self._inverse, self._ad
         hat, vee, compose, inverse, act = self.hat, self.vee, self.compose, self.inverse, self.act
         jr, jr_inv, adjoint, act_jacobian = self._jr, self._jr_inv, self.adjoint, self.act_jacobian
         f = {k: f"{name}.{k}" for k in FUNCTIONS}  # the names errors give
@@ -246,7 +248,7 @@ class Group:
             return cast(mark_output(act(A, upcast(p)), 1), p.dtype)
 
         def adjoint_(X):
-            return cast(adjoint(poison(read(prep(f["adjoint"], X, arg_X)), 2)), X.dtype)
+            return cast(ad(prep(f["adjoint"], X, arg_X)), X.dtype)
 
         def jacobian(fn, negate, J):
             def jac(x):
@@ -298,8 +300,7 @@ class Group:
             return cast(J_XY_X, X.dtype), cast(J_XY_Y, X.dtype)
 
         def inverse_jacobian(X):
-            A = prep(f["inverse_jacobian"], X, arg_X)
-            return cast(-adjoint(poison(read(A), 2)), X.dtype)  # eq. 36
+            return cast(-ad(prep(f["inverse_jacobian"], X, arg_X)), X.dtype)  # eq. 36
 
         def act_jacobians(X, p):
             A = prep(f["act_jacobians"], X, arg_X)

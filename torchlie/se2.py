@@ -165,7 +165,7 @@ def _act_jacobian(T: Tensor, p: Tensor) -> Tensor:
 
 
 _G = _group.rigid_group(
-    "se2", so2._G, dof=3, tangent="xi", element="T", what="an SE(2) matrix", cpp=True, cpp_jacobians=True,
+    "se2", so2._G, dof=3, tangent="xi", element="T", what="an SE(2) matrix", cpp=True, cpp_tangent_maps=True,
     exp=_exp_impl, log=_log_impl, hat=_hat, dual=_dual, vee=_vee, log_tangent=_log_tangent,
     log_cotangent=_log_cotangent, jac_right=_jac_right_fn, jac_right_inv=_jac_right_inv_fn, adjoint=_adjoint,
     act_jacobian=_act_jacobian,

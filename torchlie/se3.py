@@ -121,7 +121,7 @@ def _act_jacobian(T: Tensor, p: Tensor) -> Tensor:
 
 
 _G = _group.rigid_group(
-    "se3", so3._G, dof=6, tangent="xi", element="T", what="an SE(3) matrix", cpp=True, cpp_jacobians=True,
+    "se3", so3._G, dof=6, tangent="xi", element="T", what="an SE(3) matrix", cpp=True, cpp_tangent_maps=True,
     exp=_exp_impl, log=_log_impl, hat=_hat, dual=_dual, vee=_vee, log_tangent=_log_tangent,
     log_cotangent=_log_cotangent, jac_right=_jac_right, jac_right_inv=_jac_right_inv, adjoint=_adjoint,
     act_jacobian=_act_jacobian,

@@ -80,7 +80,7 @@ def _act_jacobian(R: Tensor, p: Tensor) -> Tensor:
 
 
 _G = _group.rotation_group(
-    "so2", dof=1, n=2, tangent="theta", element="R", what="a rotation matrix", cpp=True,
+    "so2", dof=1, n=2, tangent="theta", element="R", what="a rotation matrix", cpp=True, cpp_tangent_maps=True,
     exp=_exp_impl, log=_log_impl, hat=_skew2, dual=skew2_dual, vee=lambda M: 0.5 * skew2_dual(M),
     log_tangent=_log_tangent, log_cotangent=_log_cotangent, jac_right=_ones_jac, jac_right_inv=_ones_jac,
     adjoint=lambda R: _c.nonfinite(R, 2)[..., :1, :1] + 1.0, act_jacobian=_act_jacobian, project=_project,

@@ -206,7 +206,7 @@ def _act_jacobian(R: Tensor, p: Tensor) -> Tensor:
 
 
 _G = _group.rotation_group(
-    "so3", dof=3, n=3, tangent="omega", element="R", what="a rotation matrix", cpp=True, cpp_jacobians=True,
+    "so3", dof=3, n=3, tangent="omega", element="R", what="a rotation matrix", cpp=True, cpp_tangent_maps=True,
     exp=_exp_impl, log=_log_impl, hat=skew3, dual=skew3_dual, vee=lambda M: 0.5 * skew3_dual(M),
     log_tangent=_log_tangent, log_cotangent=_log_cotangent, jac_right=_jac_right_fn,
     jac_right_inv=_jac_right_inv_fn, adjoint=lambda R: R, act_jacobian=_act_jacobian,
