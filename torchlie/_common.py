@@ -582,6 +582,8 @@ def check_pair(fn: str, x: Tensor, y: Tensor, x_event_dims: int, y_event_dims: i
         raise TypeError(f"torchlie.{fn}: inputs must have one dtype, got {x.dtype} and {y.dtype}")
     if x.device != y.device:
         raise ValueError(f"torchlie.{fn}: inputs must be on one device, got {x.device} and {y.device}")
+    if x_event_dims == y_event_dims and x.shape == y.shape:  # one batch shape (slicing a Size costs ~1 µs)
+        return
     bx, by = x.shape[: x.dim() - x_event_dims], y.shape[: y.dim() - y_event_dims]
     if bx != by:
         broadcast_batch(fn, bx, by)
