@@ -165,10 +165,12 @@ def test_cpp_agrees_with_the_python_reference_float32(name):
         assert _rel(a[2:-3], b[2:-3]) <= 2e-5, name
 
 
-# the ops whose Python-implemented <op>_backward_vjp opcheck traces (5-17 s each): every op but the SO(2), SE(2),
-# SE(3) and Sim(3) siblings of the SO(3) products and Jacobians, whose vjp ops are registered by the same code
-# (torchlie/_cpp.py) from the same kind of reference; every op's second derivatives are gradgradcheck'ed below
-VJP_OPCHECK = [name for name in OPS if name.startswith("so3_") or name in ("se3_minus",)]
+# The SO(2), SE(2), SE(3) and Sim(3) siblings of the SO(3) products, Jacobians and adjoint are opcheck'ed at batch
+# (4,) without gradients only: the autograd kernel, the batch handling (scalar, empty) and the Python-implemented
+# <op>_backward_vjp (5-17 s each to trace) are registered by the same code for every element op (csrc/ops.cpp,
+# csrc/launch.cpp, torchlie/_cpp.py), which the other ops' cases check; every op's derivatives are gradcheck'ed
+# and gradgradcheck'ed below.
+FULL_OPCHECK = [name for name in OPS if name.startswith("so3_") or name in ("se3_minus",)]
 
 
 def _op_args(e, batch, gen):
@@ -182,13 +184,14 @@ def _op_args(e, batch, gen):
 
 
 @needs_cpp
-@pytest.mark.parametrize("name", list(OPS))
-@pytest.mark.parametrize("batch, requires_grad", OPCHECK_CASES)
+@pytest.mark.parametrize("name, batch, requires_grad", [
+    (name, batch, grad) for name in OPS for batch, grad in OPCHECK_CASES
+    if name in FULL_OPCHECK or (batch, grad) == OPCHECK_CASES[0]])
 def test_opcheck_every_element_op(name, batch, requires_grad):
     e = OPS[name]
     inputs, grad, grad_out = _op_args(e, batch, torch.Generator().manual_seed(0))
     calls = [("", inputs), ("_backward", (grad, *inputs))]
-    if batch == (4,) and not requires_grad and name in VJP_OPCHECK:  # the Python-implemented derivative op
+    if (batch, requires_grad) == OPCHECK_CASES[0] and name in FULL_OPCHECK:  # the Python-implemented derivative op
         calls.append(("_backward_vjp", (grad_out, grad, *inputs)))
     if e.loss:  # (the mean of an empty batch is NaN, which opcheck does not compare equal)
         calls += [("_reduce", (*inputs, False))] + ([("_reduce", (*inputs, True))] if 0 not in batch else [])
