@@ -110,13 +110,18 @@ struct Trailing {
 #define TORCHLIE_ELEMENT_OPS2(X, ...) \
   X(so2_compose, So2Compose, __VA_ARGS__) \
   X(so2_minus, So2Minus, __VA_ARGS__) \
+  X(so2_act, So2Act, __VA_ARGS__) \
   X(so3_compose, So3Compose, __VA_ARGS__) \
   X(so3_minus, So3Minus, __VA_ARGS__) \
+  X(so3_act, So3Act, __VA_ARGS__) \
   X(se2_compose, Se2Compose, __VA_ARGS__) \
   X(se2_minus, Se2Minus, __VA_ARGS__) \
+  X(se2_act, Se2Act, __VA_ARGS__) \
   X(se3_compose, Se3Compose, __VA_ARGS__) \
   X(se3_minus, Se3Minus, __VA_ARGS__) \
+  X(se3_act, Se3Act, __VA_ARGS__) \
   X(sim3_compose, Sim3Compose, __VA_ARGS__) \
+  X(sim3_act, Sim3Act, __VA_ARGS__) \
   X(so3_relative_angle, So3RelativeAngle, __VA_ARGS__) \
   X(so3_chordal, So3Chordal, __VA_ARGS__)
 
@@ -138,6 +143,12 @@ struct So2MinusShapes {
   static constexpr Trailing out = {1, {1, 0, 0}};
   static constexpr Trailing backward_in[3] = {{1, {1, 0, 0}}, {2, {2, 2, 0}}, {2, {2, 2, 0}}};
   static constexpr Trailing backward_out = {3, {2, 2, 2}};
+};
+struct So2ActShapes {
+  static constexpr Trailing in[2] = {{2, {2, 2, 0}}, {1, {2, 0, 0}}};
+  static constexpr Trailing out = {1, {2, 0, 0}};
+  static constexpr Trailing backward_in[3] = {{1, {2, 0, 0}}, {2, {2, 2, 0}}, {1, {2, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {6, 0, 0}};
 };
 struct So2JacRightShapes {
   static constexpr Trailing in[1] = {{1, {1, 0, 0}}};
@@ -180,6 +191,12 @@ struct So3MinusShapes {
   static constexpr Trailing out = {1, {3, 0, 0}};
   static constexpr Trailing backward_in[3] = {{1, {3, 0, 0}}, {2, {3, 3, 0}}, {2, {3, 3, 0}}};
   static constexpr Trailing backward_out = {3, {2, 3, 3}};
+};
+struct So3ActShapes {
+  static constexpr Trailing in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing out = {1, {3, 0, 0}};
+  static constexpr Trailing backward_in[3] = {{1, {3, 0, 0}}, {2, {3, 3, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {12, 0, 0}};
 };
 struct So3JacRightShapes {
   static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
@@ -229,6 +246,12 @@ struct Se2MinusShapes {
   static constexpr Trailing backward_in[3] = {{1, {3, 0, 0}}, {2, {3, 3, 0}}, {2, {3, 3, 0}}};
   static constexpr Trailing backward_out = {3, {2, 3, 3}};
 };
+struct Se2ActShapes {
+  static constexpr Trailing in[2] = {{2, {3, 3, 0}}, {1, {2, 0, 0}}};
+  static constexpr Trailing out = {1, {2, 0, 0}};
+  static constexpr Trailing backward_in[3] = {{1, {2, 0, 0}}, {2, {3, 3, 0}}, {1, {2, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {11, 0, 0}};
+};
 struct Se2JacRightShapes {
   static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
@@ -265,6 +288,12 @@ struct Se3MinusShapes {
   static constexpr Trailing backward_in[3] = {{1, {6, 0, 0}}, {2, {4, 4, 0}}, {2, {4, 4, 0}}};
   static constexpr Trailing backward_out = {3, {2, 4, 4}};
 };
+struct Se3ActShapes {
+  static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing out = {1, {3, 0, 0}};
+  static constexpr Trailing backward_in[3] = {{1, {3, 0, 0}}, {2, {4, 4, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {19, 0, 0}};
+};
 struct Se3JacRightShapes {
   static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
   static constexpr Trailing out = {2, {6, 6, 0}};
@@ -288,6 +317,12 @@ struct Sim3ComposeShapes {
   static constexpr Trailing out = {2, {4, 4, 0}};
   static constexpr Trailing backward_in[3] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}, {2, {4, 4, 0}}};
   static constexpr Trailing backward_out = {3, {2, 4, 4}};
+};
+struct Sim3ActShapes {
+  static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing out = {1, {3, 0, 0}};
+  static constexpr Trailing backward_in[3] = {{1, {3, 0, 0}}, {2, {4, 4, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {19, 0, 0}};
 };
 struct So3FromSixdShapes {
   static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
@@ -335,6 +370,9 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_so2_minus "(Tensor R2, Tensor R1) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_minus_backward "(Tensor grad, Tensor R2, Tensor R1) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_minus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R2, Tensor R1) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_act "(Tensor R, Tensor p) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_act_backward "(Tensor grad, Tensor R, Tensor p) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R, Tensor p) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so2_jac_right "(Tensor theta) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_jac_right_backward "(Tensor grad, Tensor theta) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor theta) -> (Tensor, Tensor)"
@@ -356,6 +394,9 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_so3_minus "(Tensor R2, Tensor R1) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_minus_backward "(Tensor grad, Tensor R2, Tensor R1) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_minus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R2, Tensor R1) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_act "(Tensor R, Tensor p) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_act_backward "(Tensor grad, Tensor R, Tensor p) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R, Tensor p) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_jac_right "(Tensor omega) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right_backward "(Tensor grad, Tensor omega) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor omega) -> (Tensor, Tensor)"
@@ -380,6 +421,9 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_se2_minus "(Tensor T2, Tensor T1) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_minus_backward "(Tensor grad, Tensor T2, Tensor T1) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_minus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T2, Tensor T1) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_act "(Tensor T, Tensor p) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_act_backward "(Tensor grad, Tensor T, Tensor p) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T, Tensor p) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_se2_jac_right "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
@@ -398,6 +442,9 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_se3_minus "(Tensor T2, Tensor T1) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_minus_backward "(Tensor grad, Tensor T2, Tensor T1) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_minus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T2, Tensor T1) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_act "(Tensor T, Tensor p) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_act_backward "(Tensor grad, Tensor T, Tensor p) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T, Tensor p) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_se3_jac_right "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
@@ -410,6 +457,9 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_sim3_compose "(Tensor X1, Tensor X2) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_compose_backward "(Tensor grad, Tensor X1, Tensor X2) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_compose_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X1, Tensor X2) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_sim3_act "(Tensor X, Tensor p) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_act_backward "(Tensor grad, Tensor X, Tensor p) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X, Tensor p) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_from_sixd "(Tensor x) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_sixd_backward "(Tensor grad, Tensor x) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_sixd_backward_vjp "(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)"

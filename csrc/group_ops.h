@@ -1,6 +1,6 @@
 // The group functions beyond exp and log, per element in lie.h's style: the right Jacobians of SO(2), SO(3),
 // SE(2), SE(3), their inverses and adjoints (docs/theory.md eqs. 12, 13, 17, 18, 21a, 23, 24), so3.to_quaternion (eq. 40), and the
-// group product, inverse and minus of every group with the generic product (eq. 33). Each mirrors the Python
+// group product, action, inverse and minus of every group with the generic product (eq. 33). Each mirrors the Python
 // function it names formula by formula (same coefficients, same thresholds), so the backends agree to
 // rounding (tests/test_nn_ops.py). The backward passes of the Jacobians and of to_quaternion are their forward
 // formulas evaluated on jets (jet.h), as are the adjoints': the exact derivative of the same branch-free code, with no second
@@ -299,6 +299,35 @@ C10_HOST_DEVICE inline void inverse_matrix_backward(const T* G, const T* X, T* G
     }
 }
 
+// The action on points (rotation_group's mv, _common.rigid_act): y = A·p (+ t), p of the D = rows entries;
+// backward Ā_ik = ḡ_i·p_k, t̄ = ḡ, p̄ = Aᵀ·ḡ (out: X̄ (N×N), then p̄ (D))
+template <int N, bool Affine, typename T>
+C10_HOST_DEVICE inline void act_matrix(const T* X, const T* p, T* y) {
+  constexpr int n = MatrixLayout<N, Affine>::rows;
+  for (int i = 0; i < n; ++i) {
+    T s = X[N * i] * p[0];
+    for (int k = 1; k < n; ++k) s = s + X[N * i + k] * p[k];
+    y[i] = Affine ? s + X[N * i + N - 1] : s;
+  }
+}
+
+template <int N, bool Affine, typename T>
+C10_HOST_DEVICE inline void act_matrix_backward(const T* g, const T* X, const T* p, T* out) {
+  constexpr int n = MatrixLayout<N, Affine>::rows;
+  T* GX = out;
+  T* gp = out + N * N;
+  for (int i = 0; i < N * N; ++i) GX[i] = T(0);
+  for (int i = 0; i < n; ++i) {
+    for (int k = 0; k < n; ++k) GX[N * i + k] = g[i] * p[k];
+    if (Affine) GX[N * i + N - 1] = g[i];
+  }
+  for (int k = 0; k < n; ++k) {
+    T s = X[k] * g[0];
+    for (int i = 1; i < n; ++i) s = s + X[N * i + k] * g[i];
+    gp[k] = s;
+  }
+}
+
 // The ops (the non-finite rule: every output entry marked by the entries read of every matrix input; every
 // gradient entry read, by those of the inputs but the incoming gradient)
 template <int N, bool Affine>
@@ -322,6 +351,31 @@ struct ComposeBackwardOp {
     const T p = nonfinite<read>(a) + nonfinite<read>(b);
     mark<read>(out, p);
     mark<read>(out + N * N, p);
+  }
+};
+
+template <int N, bool Affine>
+struct ActOp {
+  static constexpr int D = MatrixLayout<N, Affine>::rows;
+  static constexpr int nin = 2, k0 = N * N, k1 = D, k2 = 0, kout = D;
+  template <typename T>
+  C10_HOST_DEVICE static void apply(const T* a, const T* p, const T*, T* out) {
+    act_matrix<N, Affine>(a, p, out);
+    mark<kout>(out, nonfinite<MatrixLayout<N, Affine>::read>(a) + nonfinite<D>(p));
+  }
+};
+
+template <int N, bool Affine>
+struct ActBackwardOp {
+  static constexpr int D = MatrixLayout<N, Affine>::rows;
+  static constexpr int nin = 3, k0 = D, k1 = N * N, k2 = D, kout = N * N + D;
+  template <typename T>
+  C10_HOST_DEVICE static void apply(const T* g, const T* a, const T* p, T* out) {
+    constexpr int read = MatrixLayout<N, Affine>::read;
+    act_matrix_backward<N, Affine>(g, a, p, out);
+    const T m = nonfinite<read>(a) + nonfinite<D>(p);
+    mark<read>(out, m);
+    mark<D>(out + N * N, m);
   }
 };
 
@@ -426,11 +480,13 @@ TORCHLIE_EOP2(Se3JacRightInvBackwardOp, se3_jac_right_inv_backward, 36, 6, 6, no
 TORCHLIE_EOP1(So3ToQuaternionOp, so3_to_quaternion, 9, 4)
 TORCHLIE_EOP2(So3ToQuaternionBackwardOp, so3_to_quaternion_backward, 4, 9, 9, nonfinite<9>(b))
 
-// the products of every group: SO(2), SO(3) plain; SE(2), SE(3), Sim(3) homogeneous (Sim(3) has its own inverse
-// and minus, not these)
+// the products and actions of every group: SO(2), SO(3) plain; SE(2), SE(3), Sim(3) homogeneous (Sim(3) has its
+// own inverse and minus, not these)
 #define TORCHLIE_PRODUCT_OPS(Grp, Name, N, Affine, DOF)                                         \
   using Name##ComposeOp = ComposeOp<N, Affine>;                                                 \
   using Name##ComposeBackwardOp = ComposeBackwardOp<N, Affine>;                                 \
+  using Name##ActOp = ActOp<N, Affine>;                                                         \
+  using Name##ActBackwardOp = ActBackwardOp<N, Affine>;                                         \
   using Name##InverseOp = InverseOp<N, Affine>;                                                 \
   using Name##InverseBackwardOp = InverseBackwardOp<N, Affine>;                                 \
   using Name##MinusOp = MinusOp<N, Affine, DOF, Grp##Log>;                                      \
@@ -441,5 +497,7 @@ TORCHLIE_PRODUCT_OPS(SE2, Se2, 3, true, 3)
 TORCHLIE_PRODUCT_OPS(SE3, Se3, 4, true, 6)
 using Sim3ComposeOp = ComposeOp<4, true>;
 using Sim3ComposeBackwardOp = ComposeBackwardOp<4, true>;
+using Sim3ActOp = ActOp<4, true>;
+using Sim3ActBackwardOp = ActBackwardOp<4, true>;
 
 }  // namespace torchlie

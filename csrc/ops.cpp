@@ -116,7 +116,32 @@ at::Tensor autograd_kernel(const char* name, const Args&... args) {
 TORCHLIE_GROUPS(TORCHLIE_NAMES, _)
 
 // The element ops (csrc/rotation.h; torchlie/_elementwise.py), with one or two inputs: the same pattern.
-// The backward op of a two-input op returns both gradients stacked before the trailing dims; split here.
+// The backward op of a two-input op returns both gradients stacked before the trailing dims when the inputs
+// have one trailing shape, else flattened and concatenated along the last dim; split here.
+template <typename Names>
+variable_list split_gradients(const at::Tensor& g) {
+  using S = typename Names::Shapes;
+  if constexpr (S::backward_out.rank == S::in[0].rank + 1) {
+    const int64_t dim = g.dim() - Names::rank - 1;
+    return {g.select(dim, 0), g.select(dim, 1)};
+  } else {
+    variable_list out;
+    int64_t start = 0;
+    for (int j = 0; j < 2; ++j) {
+      const Trailing& t = S::in[j];
+      int64_t k = 1;
+      c10::SmallVector<c10::SymInt, 8> shape(g.sym_sizes().begin(), g.sym_sizes().end() - 1);
+      for (int r = 0; r < t.rank; ++r) {
+        k *= t.d[r];
+        shape.push_back(t.d[r]);
+      }
+      out.push_back(g.narrow(-1, start, k).reshape_symint(shape));
+      start += k;
+    }
+    return out;
+  }
+}
+
 template <typename Names, typename... Args>
 struct ElementFunction : public torch::autograd::Function<ElementFunction<Names, Args...>> {
   static at::Tensor forward(AutogradContext* ctx, const Args&... args) {
@@ -131,9 +156,7 @@ struct ElementFunction : public torch::autograd::Function<ElementFunction<Names,
     if constexpr (sizeof...(Args) == 1) {
       return {op.call(grads[0], saved[0])};
     } else {
-      const at::Tensor g = op.call(grads[0], saved[0], saved[1]);
-      const int64_t dim = g.dim() - Names::rank - 1;
-      return {g.select(dim, 0), g.select(dim, 1)};
+      return split_gradients<Names>(op.call(grads[0], saved[0], saved[1]));
     }
   }
 };
@@ -201,6 +224,7 @@ struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> 
     static constexpr const char* backward_vjp = "torchlie::" #op "_backward_vjp";      \
     static constexpr const char* reduce = "torchlie::" #op "_reduce";                  \
     static constexpr int rank = Name##Shapes::in[0].rank;                                \
+    using Shapes = Name##Shapes;                                                         \
   };
 TORCHLIE_ELEMENT_OPS1(TORCHLIE_ELEMENT_NAMES, _)
 TORCHLIE_ELEMENT_OPS2(TORCHLIE_ELEMENT_NAMES, _)

@@ -32,6 +32,7 @@ PUBLIC = {
        for fn in ("jac_right", "jac_right_inv", "adjoint")},
     # the products (plus calls compose, interpolate compose and minus)
     **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so2", "so3", "se2", "se3") for fn in ("compose", "inverse", "minus")},
+    **{f"{g}_act": getattr(tl, g).act for g in ("so2", "so3", "se2", "se3", "sim3")},
     "sim3_compose": tl.sim3.compose,
 }
 # the tangent entries of each group's rotation angle
@@ -78,13 +79,15 @@ def _inputs(name, dtype=torch.float64, seed=0):
         return (R,)
     if "_jac_" in name:  # the Taylor branch, the closed forms, π
         return (_tangents(name, n, gen).to(dtype),)
-    if name.endswith(("_compose", "_inverse", "_minus", "_adjoint")):
+    if name.endswith(("_compose", "_inverse", "_minus", "_adjoint", "_act")):
         # X2 = X1·exp(ξ) over the sweep; for minus below 3 rad, away from the log's sign choice at π
         g = _group(name)
         X1 = g.rand(n, generator=gen, dtype=torch.float64)
         X2 = g.plus(X1, _tangents(name, n, gen, 3.0 if name.endswith("_minus") else math.pi))
         X1, X2 = X1.to(dtype), X2.to(dtype)
-        return {"compose": (X1, X2), "inverse": (X2,), "adjoint": (X2,), "minus": (X2, X1)}[name.split("_")[1]]
+        points = torch.randn(n, g._G.point_dim, generator=gen, dtype=torch.float64).to(dtype)
+        return {"compose": (X1, X2), "inverse": (X2,), "adjoint": (X2,), "minus": (X2, X1),
+                "act": (X2, points)}[name.split("_")[1]]
     if name in ("so3_relative_angle", "so3_chordal"):
         R1 = tl.so3.rand(n, dtype=dtype, generator=gen)
         return R1, tl.so3.compose(R1, R)
@@ -174,10 +177,8 @@ FULL_OPCHECK = [name for name in OPS if name.startswith("so3_") or name in ("se3
 
 
 def _op_args(e, batch, gen):
-    if e.shapes[0] == (3, 3):
-        inputs = tuple(tl.so3.rand(*batch, dtype=torch.float64, generator=gen) for _ in e.args)
-    else:
-        inputs = tuple(torch.randn(tuple(batch) + s, dtype=torch.float64, generator=gen) for s in e.shapes)
+    inputs = tuple(tl.so3.rand(*batch, dtype=torch.float64, generator=gen) if s == (3, 3) else
+                   torch.randn(tuple(batch) + s, dtype=torch.float64, generator=gen) for s in e.shapes)
     grad = torch.randn(tuple(batch) + e.out_shape, dtype=torch.float64, generator=gen)
     grad_out = torch.randn(tuple(batch) + e.grad_shape, dtype=torch.float64, generator=gen)
     return inputs, grad, grad_out

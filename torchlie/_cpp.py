@@ -914,14 +914,13 @@ def _define_python_ops() -> None:
 def _register_element_autograd(e) -> None:
     ops = torch.ops.torchlie
     bwd, vjp = getattr(ops, f"{e.name}_backward").default, getattr(ops, f"{e.name}_backward_vjp").default
-    dim = -len(e.shapes[0]) - 1
 
     def save_inputs(ctx, inputs, output):
         ctx.save_for_backward(*inputs)
 
     def backward(ctx, grad):
-        g = bwd(grad, *ctx.saved_tensors)
-        return g if len(e.args) == 1 else tuple(g.unbind(dim))
+        g = e.split(bwd(grad, *ctx.saved_tensors))
+        return g[0] if len(g) == 1 else g
 
     def bwd_backward(ctx, grad_out):
         return vjp(grad_out, *ctx.saved_tensors)

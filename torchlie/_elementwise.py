@@ -1,11 +1,13 @@
-"""Element ops: per-batch-element maps outside the group table that have C++ kernels (csrc/rotation.h).
+"""Element ops: per-batch-element maps outside the group table that have C++ kernels (csrc/rotation.h,
+csrc/group_ops.h).
 
 An :class:`ElementOp` is a map of a fixed number of inputs, each with a fixed trailing shape and one batch
 shape, to an output with a fixed trailing shape: the rotation angle, the 6D and quaternion maps, the chordal
-distance. Its Python reference (``forward``, differentiable torch code or a Function with a closed-form
-backward) is what the Python backend runs; the C++ backend runs the op ``torchlie::<name>``, whose backward is
-the op ``<name>_backward`` (the gradients of every input, stacked along a new dim before the trailing ones when
-there are two) and whose double backward is ``<name>_backward_vjp``, taken from the Python reference
+distance, the group products, actions and Jacobians. Its Python reference (``forward``, differentiable torch
+code or a Function with a closed-form backward) is what the Python backend runs; the C++ backend runs the op
+``torchlie::<name>``, whose backward is the op ``<name>_backward`` (the gradients of every input: for two,
+stacked along a new dim before the trailing ones when they have one trailing shape, else flattened and
+concatenated) and whose double backward is ``<name>_backward_vjp``, taken from the Python reference
 (``torchlie/_cpp.py`` registers them, as for exp and log). A loss (two inputs, one value per element) also has
 ``<name>_reduce(X, Y, mean)``, its mean or sum over the batch in one op: at batch 256 ``Tensor.mean`` and its
 backward node cost as much as the loss itself.
@@ -18,6 +20,7 @@ check and broadcast them).
 
 from __future__ import annotations
 
+import math
 from typing import Callable, Dict, Tuple
 
 import torch
@@ -36,9 +39,7 @@ class ElementOp:
                  out_shape: Tuple[int, ...], forward: Callable[..., Tensor], loss: bool = False):
         if len(args) not in (1, 2) or len(shapes) != len(args):
             raise ValueError(f"torchlie: element op {name} must have one or two inputs with a shape each")
-        if len(args) == 2 and shapes[0] != shapes[1]:
-            raise ValueError(f"torchlie: element op {name}: two inputs must have one trailing shape")
-        if loss and (len(args) != 2 or out_shape != ()):
+        if loss and (len(args) != 2 or out_shape != () or shapes[0] != shapes[1]):
             raise ValueError(f"torchlie: element op {name}: a loss has two inputs and one value per element")
         self.name, self.args, self.shapes, self.out_shape, self.forward = name, args, shapes, out_shape, forward
         self.loss = loss
@@ -48,9 +49,36 @@ class ElementOp:
         ELEMENT_OPS[name] = self
 
     @property
+    def stacked(self) -> bool:
+        """Whether the backward op stacks two gradients of one trailing shape (else it concatenates them flat)."""
+        return len(self.args) == 2 and self.shapes[0] == self.shapes[1]
+
+    @property
     def grad_shape(self) -> Tuple[int, ...]:
-        """The trailing shape of the backward op's output: the input's, or (2, *shape) for two inputs."""
-        return self.shapes[0] if len(self.args) == 1 else (2,) + self.shapes[0]
+        """The trailing shape of the backward op's output: the input's; for two inputs (2, *shape) when they have
+        one trailing shape, else (K0 + K1,), both gradients flattened and concatenated."""
+        if len(self.args) == 1:
+            return self.shapes[0]
+        if self.stacked:
+            return (2,) + self.shapes[0]
+        return (sum(math.prod(s) for s in self.shapes),)
+
+    def split(self, grads: Tensor) -> Tuple[Tensor, ...]:
+        """The backward op's output as the gradients of the inputs (the inverse of :meth:`join`)."""
+        if len(self.args) == 1:
+            return (grads,)
+        if self.stacked:
+            return tuple(grads.unbind(-len(self.shapes[0]) - 1))
+        k0 = math.prod(self.shapes[0])
+        return grads[..., :k0].unflatten(-1, self.shapes[0]), grads[..., k0:].unflatten(-1, self.shapes[1])
+
+    def join(self, grads: Tuple[Tensor, ...]) -> Tensor:
+        """The gradients of the inputs in the backward op's layout."""
+        if len(grads) == 1:
+            return grads[0]
+        if self.stacked:
+            return torch.stack(grads, -len(self.shapes[0]) - 1)
+        return torch.cat([g.flatten(g.dim() - len(s)) for g, s in zip(grads, self.shapes)], -1)
 
     def schema(self, kind: str) -> str:
         """The schema of the op (``kind`` ""), of its backward ("_backward") or of that one's vjp."""
@@ -73,10 +101,7 @@ class ElementOp:
     def backward_reference(self, grad: Tensor, *inputs: Tensor) -> Tensor:
         """The backward op from the Python reference: the vector-Jacobian product, stacked for two inputs."""
         _, pullback = torch.func.vjp(self.forward, *inputs)
-        grads = pullback(grad)
-        if len(grads) == 1:
-            return grads[0]
-        return torch.stack(grads, -len(self.shapes[0]) - 1)
+        return self.join(pullback(grad))
 
     def __call__(self, *inputs: Tensor) -> Tensor:
         ops = _cpp_ops(inputs[0])

@@ -137,8 +137,8 @@ class Group:
         else:
             exp_, log_ = exp_fn, log_fn
 
-        # the product, the inverse and minus (eq. 33): the element ops <name>_compose, _inverse, _minus where
-        # csrc/group_ops.h has them (the generic products; a group with its own keeps it), else these
+        # the product, the inverse, minus (eq. 33) and the action: the element ops <name>_compose, _inverse,
+        # _minus, _act where csrc/group_ops.h has them (the generic ones; a group with its own keeps it), else these
         def compose_ref(A, B):
             return mark_output(compose(A, B), 2)
 
@@ -157,6 +157,20 @@ class Group:
                 inverse_op = ElementOp(f"{self.name}_inverse", (X,), (square,), square, inverse_ref)
                 minus_op = ElementOp(f"{self.name}_minus", (X2, X1), (square,) * 2, (self.dof,), minus_ref)
 
+        def act_ref(A, q):
+            return mark_output(self.act(A, q), 1)
+
+        act_op = act_ref
+        if self.cpp and self.act in (mv, _c.rigid_act):
+            act_op = ElementOp(f"{self.name}_act", (X, "p"), (square, (self.point_dim,)), (self.point_dim,), act_ref)
+
+        def act_(A, q):  # one batch shape: expanded views, no copy
+            batch_A, batch_q = A.shape[:-2], q.shape[:-1]
+            if batch_A != batch_q:
+                batch = torch.broadcast_shapes(batch_A, batch_q)
+                A, q = A.expand(batch + A.shape[-2:]), q.expand(batch + q.shape[-1:])
+            return act_op(A, q)
+
         def compose_(X, Y):
             return compose_op(*_one_batch(X, Y))
 
@@ -167,7 +181,7 @@ class Group:
             return minus_op(*_one_batch(Y, X))
 
         self._exp, self._log, self._plus, self._minus = exp_, log_, plus_, minus_
-        self._compose, self._inverse = compose_, inverse_op
+        self._compose, self._inverse, self._act = compose_, inverse_op, act_
         tangent, jac = ((self.dof,),), (self.dof, self.dof)
         self._jr = self._tangent_map("jac_right", (self.tangent,), tangent, jac, lambda x: self.jac_right(poison(x, 1)))
         self._jr_inv = self._tangent_map("jac_right_inv", (self.tangent,), tangent, jac,
@@ -211,7 +225,7 @@ class Group:
         check_shape, check_pair, upcast, cast = _c.check_shape, _c.check_pair, _c.upcast, _c.cast
         prep, read, marker = self._prep, self.read, self._marker
         exp_, log_, plus_, minus_ = self._exp, self._log, self._plus, self._minus
-        product, inverted, ad = self._compose, self._inverse, self._ad
+        product, inverted, ad, acted = self._compose, self._inverse, self._ad, self._act
         hat, vee, compose, inverse, act = self.hat, self.vee, self.compose, self.inverse, self.act
         jr, jr_inv, adjoint, act_jacobian = self._jr, self._jr_inv, self.adjoint, self.act_jacobian
         f = {k: f"{name}.{k}" for k in FUNCTIONS}  # the names errors give
@@ -245,7 +259,7 @@ class Group:
             A = prep(f["act"], X, arg_X)
             check_shape(f["act"], p, point_shape, "p")
             check_pair(f["act"], X, p, 2, 1)
-            return cast(mark_output(act(A, upcast(p)), 1), p.dtype)
+            return cast(acted(A, upcast(p)), p.dtype)
 
         def adjoint_(X):
             return cast(ad(prep(f["adjoint"], X, arg_X)), X.dtype)
