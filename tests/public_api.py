@@ -59,15 +59,17 @@ def _group_fn(g):
 
 
 def _maps_fn(g):
-    """The functions of a group whose code differs by backend: exp and log (the C++ ops under "cpp"), so3's
-    projection and quaternion map (element ops, torchlie/_elementwise.py) and the ones that call them; every
-    other function is the same Python code under both backends."""
+    """The functions of a group whose code differs by backend: exp and log (the C++ ops under "cpp"), the
+    element ops (torchlie/_elementwise.py: the products, the action, the Jacobians, the adjoint, so3's
+    projection and quaternion maps) and the ones that call them; every other function is the same Python code
+    under both backends."""
     gid = name(g)
 
     def maps(xi, X, Y, p, t):
         batch = X.shape[:-2]
         out = [g.exp(xi), g.log(X), g.plus(X, xi), g.minus(Y, X), g.interpolate(X, Y, t), g.project(X + 0.01),
-               g.check(g.rand(batch, dtype=xi.dtype))]
+               g.check(g.rand(batch, dtype=xi.dtype)), g.compose(X, Y), g.inverse(X), g.act(X, p), g.adjoint(X),
+               g.jac_right(xi), g.jac_left(xi), g.jac_right_inv(xi), g.jac_left_inv(xi)]
         if gid == "so3":
             out.append(g.from_quaternion(g.to_quaternion(X)))
         return out
@@ -94,7 +96,7 @@ def _group_make(g, salt):
 
 
 def group_cases(maps_only: bool = False) -> List[Case]:
-    fn, wrt = (_maps_fn, (0, 1, 2, 4)) if maps_only else (_group_fn, (0, 1, 2, 3, 4))  # the maps read no point
+    fn, wrt = (_maps_fn, (0, 1, 2, 3, 4)) if maps_only else (_group_fn, (0, 1, 2, 3, 4))
     return [Case(gid, fn(g), _group_make(g, i), wrt) for i, (g, gid) in enumerate(zip(GROUPS, GROUP_IDS))]
 
 
