@@ -2,6 +2,7 @@
 
     python benchmarks/lie_bench.py [--quick] [--no-compile] [--dtypes float32,float64]
     python benchmarks/lie_bench.py --api [--quick]
+    python benchmarks/lie_bench.py --transforms [--quick]
 
 ``--api``: every public function of every group instead (exp, log, compose, inverse, act, adjoint, the four
 Jacobians, plus, minus; so3's quaternion maps), float32, forward and forward+backward, at batch 1 and 10⁶
@@ -9,6 +10,12 @@ Jacobians, plus, minus; so3's quaternion maps), float32, forward and forward+bac
 kornia, pytorch-kinematics' transforms, and plain torch for the matrix products) and the two floors; then
 the targets: at batch 1 forward ≤ 3× and forward+backward ≤ 1.5× the dispatch floor, at the large batch
 within 3× of the bandwidth floor and at least as fast as the fastest peer.
+
+``--transforms``: exp and log of every group with C++ kernels under torch.func and forward-mode AD (vmap,
+vmap∘jacrev, vmap∘jacfwd, grad of a sum, jvp), float32, batch 10⁵ (``--quick``: 10⁴): the C++ backend (the
+ops wrapped for the transforms, torchlie/_transforms.py), the Python backend (the only path before those
+wrappers) and RoMa under the same transform (so3); min/median/max of interleaved rounds, and the target: the
+C++ backend ≥ 5× faster than the Python backend under vmap and vmap∘jacrev.
 
 For each group (so2, so3, se2, se3), map (exp, log), mode (forward; forward+backward = ``y.sum()``
 backward to the input with ``torch.autograd.grad``), batch (1, 100, 10⁴, 10⁶) and dtype: the median
@@ -471,13 +478,94 @@ def report_api(results, big, bw):
     print("\n".join(f"- {m}" for m in misses) if misses else "none")
 
 
+# --------------------------------------------------------------------------------------------------
+# --transforms: exp and log under torch.func and forward-mode AD
+# --------------------------------------------------------------------------------------------------
+TRANSFORM_GROUPS = {"so2": tl.so2, "so3": tl.so3, "se2": tl.se2, "se3": tl.se3, "sim3": tl.sim3}
+
+
+def transform_cases(f):
+    """(name, call on one input) for a map f: the transforms a user applies."""
+    from torch import func
+    from torch.autograd import forward_ad as fwAD
+
+    def dual(x):
+        with fwAD.dual_level():
+            return fwAD.unpack_dual(f(fwAD.make_dual(x, torch.ones_like(x)))).tangent
+
+    return [
+        ("vmap", lambda x: func.vmap(f)(x)),
+        ("vmap∘jacrev", lambda x: func.vmap(func.jacrev(f))(x)),
+        ("vmap∘jacfwd", lambda x: func.vmap(func.jacfwd(f))(x)),
+        ("grad of sum", lambda x: func.grad(lambda v: f(v).sum())(x)),
+        ("jvp", lambda x: func.jvp(f, (x,), (torch.ones_like(x),))[1]),
+        ("dual level", dual),
+    ]
+
+
+def run_transforms(args, rounds=5):
+    batch = 10 ** 4 if args.quick else 10 ** 5
+    roma = peers().get("RoMa", {})
+    results = {}  # (group, map, transform, impl) -> [seconds of each round]
+    for group, g in TRANSFORM_GROUPS.items():
+        gen = torch.Generator().manual_seed(0)
+        x = torch.randn(batch, g.DOF, generator=gen) * 0.8
+        inputs = {"exp": x, "log": g.exp(x)}
+        for mapname in ("exp", "log"):
+            impls = {"cpp": getattr(g, mapname), "python": getattr(g, mapname)}
+            if (group, mapname) in roma:
+                impls["RoMa"] = roma[(group, mapname)]
+            for tname, _ in transform_cases(impls["cpp"]):
+                calls = {impl: dict(transform_cases(f))[tname] for impl, f in impls.items()}
+                for impl, call in calls.items():  # warm-up
+                    with tl.use_backend("python" if impl == "python" else "cpp"):
+                        call(inputs[mapname])
+                for _ in range(rounds):  # interleaved
+                    for impl, call in calls.items():
+                        with tl.use_backend("python" if impl == "python" else "cpp"):
+                            results.setdefault((group, mapname, tname, impl), []).append(
+                                _once(lambda: call(inputs[mapname])))
+        print(f"done {group}", flush=True)
+    return results, batch
+
+
+def report_transforms(results, batch):
+    print(f"\nMachine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"torch {torch.__version__} ({torch.get_num_threads()} threads)")
+    print(f"torchlie C++ backend: {tl.cpp_status()}\n")
+    print(f"float32, batch {batch:,}; ms per call, min / median / max of 5 interleaved rounds.\n")
+    print("| group | map | transform | C++ | Python | RoMa | Python ÷ C++ (medians) |")
+    print("|---|---|---|---|---|---|---|")
+    misses = []
+
+    def cell(ts):
+        return f"{min(ts) * 1e3:.2f} / {statistics.median(ts) * 1e3:.2f} / {max(ts) * 1e3:.2f}" if ts else "–"
+
+    for (group, mapname, tname, impl), ts in results.items():
+        if impl != "cpp":
+            continue
+        py, rm = results[(group, mapname, tname, "python")], results.get((group, mapname, tname, "RoMa"), [])
+        speedup = statistics.median(py) / statistics.median(ts)
+        print(f"| {group} | {mapname} | {tname} | {cell(ts)} | {cell(py)} | {cell(rm)} | {speedup:.1f}× |")
+        if tname in ("vmap", "vmap∘jacrev") and speedup < 5.0:
+            misses.append(f"{group}.{mapname} under {tname}: {speedup:.1f}× the Python backend (target ≥ 5×)")
+        if rm and statistics.median(rm) < statistics.median(ts):
+            misses.append(f"{group}.{mapname} under {tname}: RoMa {statistics.median(ts) / statistics.median(rm):.2f}× faster")
+    print("\n### Missed targets\n")
+    print("\n".join(f"- {m}" for m in misses) if misses else "none")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="so3 and se3 only, batches up to 10⁵ (--api: 10⁵)")
     p.add_argument("--no-compile", action="store_true", help="skip the torch.compile'd Python backend")
     p.add_argument("--dtypes", default="float32,float64")
     p.add_argument("--api", action="store_true", help="every public function of every group (float32)")
+    p.add_argument("--transforms", action="store_true", help="exp and log under torch.func and forward-mode AD")
     args = p.parse_args()
+    if args.transforms:
+        report_transforms(*run_transforms(args))
+        return
     if args.api:
         report_api(*run_api(args))
         return

@@ -68,6 +68,8 @@ struct Sim3Threshold<double> {
 #define TORCHLIE_SCHEMA_log_backward "(Tensor grad, Tensor X, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_exp_backward_vjp "(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_log_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X, Tensor xi) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_exp_jvp "(Tensor x, Tensor t) -> Tensor"
+#define TORCHLIE_SCHEMA_log_jvp "(Tensor X, Tensor xi, Tensor dX) -> Tensor"
 // The schemas of the kinematics ops (torchlie/_cpp.py KINEMATICS_SCHEMAS)
 #define TORCHLIE_SCHEMA_fk "(Tensor q, Tensor terms, Tensor screws, int[] tree) -> Tensor"
 #define TORCHLIE_SCHEMA_fk_backward "(Tensor grad, Tensor T, Tensor screws, int[] tree) -> Tensor"

@@ -500,4 +500,51 @@ using Sim3ComposeBackwardOp = ComposeBackwardOp<4, true>;
 using Sim3ActOp = ActOp<4, true>;
 using Sim3ActBackwardOp = ActBackwardOp<4, true>;
 
+// ------------------------------------------------------------------------------------------------
+// Forward-mode derivatives of exp and log (the ops <g>_exp_jvp, <g>_log_jvp, which torch.func and forward-mode
+// AD run: torchlie/_transforms.py). Their Python references are the Python backend's exp_jvp and log_jvp
+// (torchlie/_common.py: exp_log_functions, docs/theory.md eqs. 29-32).
+//   exp_jvp(x, t) = dX: exp on the jets x + t·ε, the derivative of the same branch-free formula (one pass).
+//   log_jvp(X, ξ, dX) = dξ = J·dX, where J is the Jacobian whose transpose log_backward applies: row k of J
+//   is log_backward(e_k, X, ξ), so the jvp is the exact adjoint of the backward pass (DOF passes of it). It
+//   reads the READ entries of dX that log reads (not the constant last row of a homogeneous matrix).
+// ------------------------------------------------------------------------------------------------
+template <typename Exp>
+struct ExpJvpOp {
+  static constexpr int nin = 2, k0 = Exp::k0, k1 = Exp::k0, k2 = 0, kout = Exp::kout;
+  template <typename T>
+  C10_HOST_DEVICE static void apply(const T* x, const T* t, const T*, T* dX) {
+    Jet<T, 1> xj[k0], Xj[kout];
+    for (int i = 0; i < k0; ++i) {
+      xj[i].v = x[i];
+      xj[i].d[0] = t[i];
+    }
+    Exp::template apply<Jet<T, 1>>(xj, nullptr, nullptr, Xj);
+    for (int j = 0; j < kout; ++j) dX[j] = Xj[j].d[0];
+  }
+};
+
+template <typename LogBackward, int DOF, int NN, int READ>
+struct LogJvpOp {
+  static constexpr int nin = 3, k0 = NN, k1 = DOF, k2 = NN, kout = DOF;
+  template <typename T>
+  C10_HOST_DEVICE static void apply(const T* X, const T* xi, const T* dX, T* dxi) {
+    T e[DOF], row[NN];
+    for (int k = 0; k < DOF; ++k) e[k] = T(0);
+    for (int k = 0; k < DOF; ++k) {
+      e[k] = T(1);
+      LogBackward::template apply<T>(e, X, xi, row);
+      e[k] = T(0);
+      T s = row[0] * dX[0];
+      for (int j = 1; j < READ; ++j) s = s + row[j] * dX[j];
+      dxi[k] = s;
+    }
+  }
+};
+
+#define TORCHLIE_JVP_OPS(grp, Grp, DOF, N, READ, ...) \
+  using Grp##ExpJvp = ExpJvpOp<Grp##Exp>;             \
+  using Grp##LogJvp = LogJvpOp<Grp##LogBackward, DOF, N * N, READ>;
+TORCHLIE_GROUPS(TORCHLIE_JVP_OPS, _)
+
 }  // namespace torchlie

@@ -14,7 +14,7 @@
 
 #include <type_traits>
 
-#include "lie.h"  // the scalar sin_, cos_, sqrt_, atan2_ and select the jet rules call
+#include "lie.h"  // the scalar sin_, cos_, sqrt_, atan2_, exp_, expm1_, log_ and select the jet rules call
 
 namespace torchlie {
 
@@ -103,6 +103,19 @@ C10_HOST_DEVICE inline Jet<T, K> sqrt_(const Jet<T, K>& a) {
   const T r = sqrt_(a.v);
   return chain(a, r, T(0.5) / r);
 }
+
+// Sim(3)'s scale (csrc/sim3.h): d e^a = e^a·da, d expm1(a) = e^a·da, d log a = da/a
+template <typename T, int K>
+C10_HOST_DEVICE inline Jet<T, K> exp_(const Jet<T, K>& a) {
+  const T e = exp_(a.v);
+  return chain(a, e, e);
+}
+
+template <typename T, int K>
+C10_HOST_DEVICE inline Jet<T, K> expm1_(const Jet<T, K>& a) { return chain(a, expm1_(a.v), exp_(a.v)); }
+
+template <typename T, int K>
+C10_HOST_DEVICE inline Jet<T, K> log_(const Jet<T, K>& a) { return chain(a, log_(a.v), T(1) / a.v); }
 
 // d atan2(y, x) = (x·dy − y·dx)/(x² + y²)
 template <typename T, int K>

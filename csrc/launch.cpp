@@ -13,6 +13,8 @@ at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_
     case Kind::Exp: { const Trailing in[1] = {T}; return launch_shapes(name, inputs, in, M, kernel); }
     case Kind::Log: { const Trailing in[1] = {M}; return launch_shapes(name, inputs, in, T, kernel); }
     case Kind::ExpBackward: { const Trailing in[2] = {M, T}; return launch_shapes(name, inputs, in, T, kernel); }
+    case Kind::ExpJvp: { const Trailing in[2] = {T, T}; return launch_shapes(name, inputs, in, M, kernel); }
+    case Kind::LogJvp: { const Trailing in[3] = {M, T, M}; return launch_shapes(name, inputs, in, T, kernel); }
     case Kind::LogBackward: break;
   }
   const Trailing in[3] = {T, M, T};

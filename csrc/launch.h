@@ -20,12 +20,14 @@ struct Arg {
 // Loops Op::apply over N batch elements of dtype float or double; out is (N, Op::kout) contiguous.
 using Kernel = void (*)(int64_t n, const Arg* args, void* out, at::ScalarType dtype);
 
-enum class Kind { Exp, Log, ExpBackward, LogBackward };
+enum class Kind { Exp, Log, ExpBackward, LogBackward, ExpJvp, LogJvp };
 
 // Runs `kernel` on the inputs of the op `name` of a group with `dof` tangent entries and n×n matrices:
 //   exp(x (..., dof)) -> (..., n, n)                 log(X (..., n, n)) -> (..., dof)
 //   exp_backward(grad (..., n, n), x (..., dof)) -> (..., dof)
 //   log_backward(grad (..., dof), X (..., n, n), xi (..., dof)) -> (..., n, n)
+//   exp_jvp(x (..., dof), t (..., dof)) -> (..., n, n)
+//   log_jvp(X (..., n, n), xi (..., dof), dX (..., n, n)) -> (..., dof)
 // float16/bfloat16 inputs are computed in float32 and the result cast back.
 at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_list<at::Tensor> inputs,
                   Kernel kernel);
@@ -55,7 +57,7 @@ struct IkTermsCall {
 IkTermsCall ik_terms_outputs(const at::Tensor& q, const at::Tensor& terms, const at::Tensor& screws,
                              at::IntArrayRef tree, const at::Tensor& T_target, int64_t frame);
 
-// m.impl of the four ops of a group, for one device; KERNEL is the device's kernel template
+// m.impl of the six ops of a group, for one device; KERNEL is the device's kernel template
 #define TORCHLIE_IMPL_GROUP(grp, Grp, DOF, N, READ, m, KERNEL)                                               \
   m.impl(#grp "_exp", [](const at::Tensor& x) {                                                              \
     return launch(#grp "_exp", DOF, N, Kind::Exp, {x}, &KERNEL<Grp##Exp>);                                   \
@@ -68,6 +70,12 @@ IkTermsCall ik_terms_outputs(const at::Tensor& q, const at::Tensor& terms, const
   });                                                                                                        \
   m.impl(#grp "_log_backward", [](const at::Tensor& g, const at::Tensor& X, const at::Tensor& xi) {          \
     return launch(#grp "_log_backward", DOF, N, Kind::LogBackward, {g, X, xi}, &KERNEL<Grp##LogBackward>);   \
+  });                                                                                                        \
+  m.impl(#grp "_exp_jvp", [](const at::Tensor& x, const at::Tensor& t) {                                     \
+    return launch(#grp "_exp_jvp", DOF, N, Kind::ExpJvp, {x, t}, &KERNEL<Grp##ExpJvp>);                      \
+  });                                                                                                        \
+  m.impl(#grp "_log_jvp", [](const at::Tensor& X, const at::Tensor& xi, const at::Tensor& dX) {             \
+    return launch(#grp "_log_jvp", DOF, N, Kind::LogJvp, {X, xi, dX}, &KERNEL<Grp##LogJvp>);                 \
   });
 
 // element i of an (N, K) input: a pointer into the tensor when contiguous, else gathered into buf

@@ -238,7 +238,9 @@ TORCHLIE_ELEMENT_OPS2(TORCHLIE_ELEMENT_NAMES, _)
   m.def(#grp "_exp_backward" TORCHLIE_SCHEMA_exp_backward);               \
   m.def(#grp "_log_backward" TORCHLIE_SCHEMA_log_backward);               \
   m.def(#grp "_exp_backward_vjp" TORCHLIE_SCHEMA_exp_backward_vjp);       \
-  m.def(#grp "_log_backward_vjp" TORCHLIE_SCHEMA_log_backward_vjp);
+  m.def(#grp "_log_backward_vjp" TORCHLIE_SCHEMA_log_backward_vjp);       \
+  m.def(#grp "_exp_jvp" TORCHLIE_SCHEMA_exp_jvp);                         \
+  m.def(#grp "_log_jvp" TORCHLIE_SCHEMA_log_jvp);
 
 #define TORCHLIE_DEF_ELEMENT(op, Name, m)                      \
   m.def(#op TORCHLIE_SCHEMA_##op);                            \

@@ -77,6 +77,9 @@ def _op_inputs(g, batch, dtype, seed=0):
         # the derivatives of the backward ops (double backward), implemented in Python
         "exp_backward_vjp": (torch.randn(xi.shape, generator=gen, dtype=dtype), gX, xi),
         "log_backward_vjp": (torch.randn(X.shape, generator=gen, dtype=dtype), gxi, X, g.log(X)),
+        # the forward-mode derivatives (torch.func and forward-mode AD)
+        "exp_jvp": (xi, torch.randn(xi.shape, generator=gen, dtype=dtype)),
+        "log_jvp": (X, g.log(X), torch.randn(X.shape, generator=gen, dtype=dtype)),
     }
 
 
@@ -173,7 +176,8 @@ def test_float32_kernels_within_the_float32_bound_of_float64(g):
     L32 = _op(g, "log")(X32)
     got = {"exp": _op(g, "exp")(xi32), "log": L32, "exp_backward": _op(g, "exp_backward")(GX, xi32),
            "log_backward": _op(g, "log_backward")(gxi, X32, L32)}
-    exp_bwd_ref, log_bwd_ref = _cpp._backward_refs(tl._group.GROUPS[name(g)])
+    refs = tl._group.GROUPS[name(g)].maps.references()
+    exp_bwd_ref, log_bwd_ref = refs["exp_backward"], refs["log_backward"]
     with tl.use_backend("python"):
         L64 = g.log(X32.double())
         ref = {"exp": g.exp(xi32.double()), "log": L64, "exp_backward": exp_bwd_ref(GX.double(), xi32.double()),
@@ -318,10 +322,10 @@ def test_ops_follow_the_non_finite_rule(g, dtype):
     n, k = g.MATRIX_SHAPE[0], g.DOF
     inputs = _op_inputs(g, (9,), dtype, seed=7)
     rows = int(tl._group.GROUPS[name(g)].read_entries) // n  # the rows of an element the maps read
-    for kind in ("exp", "log", "exp_backward", "log_backward"):
+    for kind in ("exp", "log", "exp_backward", "log_backward", "exp_jvp", "log_jvp"):
         args = inputs[kind]
         clean = _op(g, kind)(*args)
-        group_arg = {"exp": 0, "log": 0, "exp_backward": 1, "log_backward": 1}[kind]  # x of exp, X of log
+        group_arg = {"exp_backward": 1, "log_backward": 1}.get(kind, 0)  # x of exp, X of log
         for bad in (math.nan, math.inf, -math.inf):
             for entry in (0, k - 1) if args[group_arg].dim() == 2 else ((0, 0), (rows - 1, n - 1)):
                 poisoned = [a.clone() for a in args]
@@ -419,7 +423,7 @@ def test_simd_exp_expm1_log_against_libm(tmp_path):
 
 
 @needs_cpp
-def test_forward_ad_and_functorch_use_the_python_functions():
+def test_forward_ad_and_functorch_match_independent_references():
     gen = torch.Generator().manual_seed(0)
     w = torch.randn(4, 3, dtype=torch.float64, generator=gen)
     w = w * (3.0 / w.norm(dim=-1, keepdim=True)).clamp(max=1.0)  # |ω| ≤ 3 < π: log ∘ exp is the identity

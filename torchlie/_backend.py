@@ -29,16 +29,19 @@ _BACKEND_OVERRIDE: contextvars.ContextVar = contextvars.ContextVar("torchlie_bac
 CPP_OPS: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.default (traced under compile)
 CPP_EAGER: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.default._op (one call less)
 _AVAILABLE = {"cpp": False, "status": "not available: not loaded yet"}
+_TRANSFORMS: Dict[str, Callable] = {"table": lambda: None}  # torchlie/_transforms.py: table
 _override = _BACKEND_OVERRIDE.get
 _is_compiling = torch.compiler.is_compiling
 _peek_functorch = torch._C._functorch.peek_interpreter_stack
 _NAMES = ("cpp", "python")
 
 
-def install(ops: Dict[str, Callable], cuda: bool, status: str) -> None:
+def install(ops: Dict[str, Callable], cuda: bool, status: str, transforms: Callable) -> None:
     """Called by ``torchlie._cpp`` once the library is loaded: the ops by name (``"so3_exp"`` -> its
-    ``OpOverload``), whether they have CUDA kernels, and the line ``cpp_status`` reports."""
+    ``OpOverload``), whether they have CUDA kernels, the line ``cpp_status`` reports, and the function that
+    gives the ops to call under torch.func transforms and forward-mode AD (``torchlie._transforms.table``)."""
     CPP_OPS.update(ops)
+    _TRANSFORMS["table"] = transforms
     CPP_EAGER.update({name: op._op for name, op in ops.items()})
     BACKEND_CPP["cuda"] = bool(cuda)
     _AVAILABLE.update(cpp=True, status=status)
@@ -62,14 +65,14 @@ def _traced_override():
     return None if state is None else state["cpp"]
 
 
-def cpp_ops(x: Tensor) -> Optional[Dict[str, Callable]]:
-    """The table of C++ ops that exp/log of ``x`` call, or None for the Python Functions.
+def cpp_ops(x: Tensor, transforms: bool = True) -> Optional[Dict[str, Callable]]:
+    """The table of C++ ops that the maps of ``x`` call, or None for the Python Functions.
 
-    None unless the effective backend (:func:`backend_state`) is "cpp" and the device has kernels; None
-    also under forward-mode AD and torch.func transforms (the C++ ops have reverse-mode derivatives only;
-    the Python Functions have jvp and vmap rules). Eagerly the table holds the ops' C++ entry points
-    (``OpOverload._op``, one Python call less); under torch.compile the ``OpOverload``s, which Dynamo
-    traces.
+    None unless the effective backend (:func:`backend_state`) is "cpp" and the device has kernels. Eagerly
+    the table holds the ops' C++ entry points (``OpOverload._op``, one Python call less); under
+    torch.compile the ``OpOverload``s, which Dynamo traces. Under torch.func transforms and forward-mode AD,
+    the ops wrapped in autograd Functions that those transforms can run (``torchlie/_transforms.py``; None
+    where they cannot, and with ``transforms=False``: the kinematics ops have no such wrappers).
     """
     if _is_compiling():
         cpp = _traced_override()
@@ -83,7 +86,7 @@ def cpp_ops(x: Tensor) -> Optional[Dict[str, Callable]]:
     if not (x.is_cpu or (x.is_cuda and state["cuda"])):
         return None
     if _forward_ad._current_level >= 0 or _peek_functorch() is not None:
-        return None
+        return _TRANSFORMS["table"]() if transforms else None
     return CPP_EAGER
 
 

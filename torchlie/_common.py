@@ -458,12 +458,14 @@ def exp_log_functions(
         exp=make_function(name + "Exp", exp_forward, save_io, exp_backward, exp_jvp),
         log=make_function(name + "Log", log_forward, save_io, log_backward, log_jvp),
         exp_forward=exp_forward, exp_backward=exp_backward, log_forward=log_forward, log_backward=log_backward,
+        exp_jvp=exp_jvp, log_jvp=log_jvp,
     )
 
 
 class ExpLog(NamedTuple):
     """What :func:`exp_log_functions` makes: the two Functions (``apply``), and the formulas they are made of,
-    which the C++ backend's Python side uses (the ops defined without the library, and double backward)."""
+    which the C++ backend's Python side uses (the ops defined without the library, double backward, and the
+    references of the jvp ops)."""
 
     exp: Callable[[Tensor], Tensor]
     log: Callable[[Tensor], Tensor]
@@ -471,6 +473,24 @@ class ExpLog(NamedTuple):
     exp_backward: Callable  # (ctx with saved_tensors (xi, X), grad X) -> grad xi
     log_forward: Callable[[Tensor], Tensor]  # X -> xi
     log_backward: Callable  # (ctx with saved_tensors (X, xi), grad xi) -> grad X
+    exp_jvp: Callable  # (ctx with saved_tensors (xi, X), tangent xi) -> tangent X
+    log_jvp: Callable  # (ctx with saved_tensors (X, xi), tangent X) -> tangent xi
+
+    def references(self) -> Dict[str, Callable]:
+        """The formulas as functions of the C++ ops' inputs (their Python references), by op kind:
+        ``exp_backward(grad, x)``, ``log_backward(grad, X, xi)``, ``exp_jvp(x, t)``, ``log_jvp(X, xi, dX)``."""
+        return {
+            "exp_backward": lambda grad, x: self.exp_backward(_Saved((x, self.exp_forward(x))), grad),
+            "log_backward": lambda grad, X, xi: self.log_backward(_Saved((X, xi)), grad),
+            "exp_jvp": lambda x, t: self.exp_jvp(_Saved((x, self.exp_forward(x))), t),
+            "log_jvp": lambda X, xi, dX: self.log_jvp(_Saved((X, xi)), dX),
+        }
+
+
+class _Saved(NamedTuple):
+    """A stand-in for a Function's ctx: the saved tensors the formulas read."""
+
+    saved_tensors: Tuple[Tensor, ...]
 
 
 def cast(y: Tensor, dtype: torch.dtype) -> Tensor:

@@ -64,14 +64,13 @@ import sys
 import time
 import warnings
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Callable, Dict, Iterator, Optional, Tuple
 
 import torch
 
 from . import _backend
 from . import _common as _c
-from . import _elementwise, _group, sim3
+from . import _elementwise, _group, _transforms, sim3
 
 try:
     import fcntl
@@ -87,6 +86,8 @@ SCHEMAS = {
     "log_backward": "(Tensor grad, Tensor X, Tensor xi) -> Tensor",
     "exp_backward_vjp": "(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)",
     "log_backward_vjp": "(Tensor grad_out, Tensor grad, Tensor X, Tensor xi) -> (Tensor, Tensor, Tensor)",
+    "exp_jvp": "(Tensor x, Tensor t) -> Tensor",
+    "log_jvp": "(Tensor X, Tensor xi, Tensor dX) -> Tensor",
 }
 # the kinematics ops (csrc/kinematics.cpp; torchlie/kinematics.py): "tree" holds [parent, joint, type] per frame
 KINEMATICS_SCHEMAS = {
@@ -714,19 +715,6 @@ def cpp_groups():
     return [g for g in _group.GROUPS.values() if g.cpp]
 
 
-def _backward_refs(g):
-    """The Python backend's first-order formulas, as functions of the backward ops' inputs."""
-    maps = g.maps
-
-    def exp_bwd_ref(grad, x):
-        return maps.exp_backward(SimpleNamespace(saved_tensors=(x, maps.exp_forward(x))), grad)
-
-    def log_bwd_ref(grad, X, xi):
-        return maps.log_backward(SimpleNamespace(saved_tensors=(X, xi)), grad)
-
-    return exp_bwd_ref, log_bwd_ref
-
-
 def _register() -> Dict[str, Callable]:
     """Fake kernels and the derivatives of the backward ops, for every group; returns the ops by name."""
     ops = {}
@@ -749,10 +737,14 @@ def _register() -> Dict[str, Callable]:
         torch.library.register_fake(f"torchlie::{name}_log", log_fake)
         torch.library.register_fake(f"torchlie::{name}_exp_backward", exp_bwd_fake)
         torch.library.register_fake(f"torchlie::{name}_log_backward", log_bwd_fake)
+        torch.library.register_fake(f"torchlie::{name}_exp_jvp", lambda x, t, n=n: x.new_empty(x.shape[:-1] + (n, n)))
+        torch.library.register_fake(f"torchlie::{name}_log_jvp", lambda X, xi, dX: torch.empty_like(
+            xi, memory_format=torch.contiguous_format))
 
-        exp_bwd_ref, log_bwd_ref = _backward_refs(g)
-        for op, ref in ((f"{name}_exp_backward", exp_bwd_ref), (f"{name}_log_backward", log_bwd_ref)):
-            torch.library.impl(f"torchlie::{op}_vjp", "CompositeImplicitAutograd")(_vjp_of(ref))
+        refs = g.maps.references()
+        for op in ("exp_backward", "log_backward"):
+            torch.library.impl(f"torchlie::{name}_{op}_vjp", "CompositeImplicitAutograd")(
+                _transforms.reference_vjp(refs[op]))
         for op in ("exp", "log", "exp_backward", "log_backward"):
             ops[f"{name}_{op}"] = getattr(torch.ops.torchlie, f"{name}_{op}").default
     for e in _elementwise.ELEMENT_OPS.values():
@@ -770,11 +762,12 @@ def _register() -> Dict[str, Callable]:
             torch.library.register_fake(f"torchlie::{e.name}_reduce", lambda X, Y, mean: X.new_empty(()))
             ops[e.name + "_reduce"] = getattr(torch.ops.torchlie, e.name + "_reduce").default
         torch.library.impl(f"torchlie::{e.name}_backward_vjp", "CompositeImplicitAutograd")(
-            _vjp_of(e.backward_reference))
+            _transforms.reference_vjp(e.backward_reference))
         ops[e.name] = getattr(torch.ops.torchlie, e.name).default
     _register_kinematics()
     for op in ("fk", "fk_backward", "fk_jacobian", "ik_terms"):
         ops[op] = getattr(torch.ops.torchlie, op).default
+    _transforms.register()
     return ops
 
 
@@ -844,21 +837,6 @@ def _define_kinematics_ops(lib) -> None:
     torch.library.register_autograd("torchlie::fk_backward", fk_bwd_backward, setup_context=save_bwd)
 
 
-def _vjp_of(ref: Callable) -> Callable:
-    """``<op>_vjp(grad_out, *inputs)``: the vector-Jacobian product of a backward op, from its Python formula.
-
-    ``torch.func.vjp`` takes the partial derivatives with respect to the op's own inputs only (autograd
-    on the inputs would also run through the graph that made them, counting those paths twice); the
-    result is made of differentiable ops, so every higher order works too.
-    """
-
-    def vjp(grad_out, *inputs):
-        _, pullback = torch.func.vjp(ref, *inputs)
-        return pullback(grad_out)
-
-    return vjp
-
-
 def _in_dtype(fn: Callable) -> Callable:
     """``fn`` on float16/bfloat16 inputs computed in float32 (as the C++ kernels do), a contiguous result
     in the inputs' dtype (as the fake kernels say)."""
@@ -891,9 +869,8 @@ def _define_python_ops() -> None:
     for g in cpp_groups():
         for op, schema in SCHEMAS.items():
             lib.define(f"{g.name}_{op}{schema}")
-        exp_bwd_ref, log_bwd_ref = _backward_refs(g)
-        for op, fn in (("exp", g.maps.exp_forward), ("log", g.maps.log_forward), ("exp_backward", exp_bwd_ref),
-                       ("log_backward", log_bwd_ref)):
+        kernels = dict(g.maps.references(), exp=g.maps.exp_forward, log=g.maps.log_forward)
+        for op, fn in kernels.items():
             lib.impl(f"{g.name}_{op}", _in_dtype(fn), "CompositeExplicitAutograd")
     for e in _elementwise.ELEMENT_OPS.values():
         for kind in e.kinds:
@@ -1039,7 +1016,7 @@ def activate(force: bool = False, clean: bool = False) -> None:
         raise _Unavailable(_STATE["reason"]) from e
     _STATE["loaded"] = True
     status = f"loaded from {_STATE['path']} (CUDA kernels: {'yes' if _STATE['cuda'] else 'no'})"
-    _backend.install(ops, cuda=bool(_STATE["cuda"]), status=status)
+    _backend.install(ops, cuda=bool(_STATE["cuda"]), status=status, transforms=_transforms.table)
 
 
 def _unavailable(reason: str) -> None:

@@ -541,7 +541,7 @@ class ForwardKinematics(nn.Module):
         self._check_q(q)
         q = self._all_q(q.to(self.screws.dtype))
         if not self.learnable:  # the C++ op, else a Function; both differentiate by one pass up the tree
-            ops = _backend.cpp_ops(q)
+            ops = _backend.cpp_ops(q, transforms=False)
             if ops is not None:
                 return ops["fk"](q, self.local_terms, self.screws, self._fk_tree)
             return _fk_fn(q, self.local_terms, self.screws, self._fk_tree)
@@ -583,7 +583,7 @@ class ForwardKinematics(nn.Module):
         # the C++ op computes it in one pass but is not differentiable: with a gradient to record, the frames
         # come from fk (differentiable to every order) and the columns from _frame_jacobian
         if not (self.learnable or (q.requires_grad and torch.is_grad_enabled())):
-            ops = _backend.cpp_ops(q)
+            ops = _backend.cpp_ops(q, transforms=False)
             if ops is not None:
                 J = ops["fk_jacobian"](self._all_q(q), self.local_terms, self.screws, self._fk_tree, f, _KINDS.index(kind))
                 return J @ self.mimic_matrix if self._has_mimic else J
@@ -754,7 +754,7 @@ def solve_ik(
 
     # the Python path: the errors from the world transforms, then the Jacobians from the same transforms
     frames = fk.frame_indices(list(targets))
-    ops = None if fk.learnable else _backend.cpp_ops(moving)
+    ops = None if fk.learnable else _backend.cpp_ops(moving, transforms=False)
     use_op = ops is not None
     Tts = [t.to(dtype=dtype, device=device).reshape(N, 1, *t.shape[len(batch):]).expand(N, R, *t.shape[len(batch):])
            for t in targets.values()]

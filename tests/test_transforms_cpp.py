@@ -1,0 +1,166 @@
+"""The C++ ops under torch.func transforms and forward-mode AD (torchlie/_transforms.py).
+
+Each transform runs the C++ ops (the profiler names them) and gives what the Python backend gives, to 1e-12
+in float64 over the angle sweep: vmap, jacrev, jacfwd (through the jvp ops), hessian (jacfwd over jacrev),
+jacrev over jacfwd, jacrev over jacrev, and a forward-mode dual level. Two forward-mode levels run the
+Python backend. The ops' vmap rules are checked on the ops themselves against a loop.
+"""
+
+import math
+
+import pytest
+import torch
+from torch import func
+from torch.autograd import forward_ad as fwAD
+
+import torchlie as tl
+from torchlie import _cpp
+
+from helpers import THETAS, rotation_part, sample_tangent, tangent_with_angle
+
+pytestmark = pytest.mark.skipif(not tl.cpp_available(), reason=f"C++ backend {tl.cpp_status()}")
+CPP_GROUPS = [getattr(tl, g.name) for g in _cpp.cpp_groups()]
+each_cpp_group = pytest.mark.parametrize("g", CPP_GROUPS, ids=[g.name for g in _cpp.cpp_groups()])
+
+
+def _sweep(g, n=4, dtype=torch.float64):
+    """Every angle of the sweep, n axes each, and random tangents."""
+    gen = torch.Generator().manual_seed(0)
+    return torch.cat([tangent_with_angle(g, (n,), t, gen, dtype) for t in THETAS]
+                     + [sample_tangent(g, (8,), "random", seed=1, dtype=dtype)])
+
+
+def _rel(a, b):
+    return ((a - b).abs() / b.abs().clamp_min(1.0)).max().item()
+
+
+def _run(fn, *args):
+    """fn(*args) under each backend, and the torchlie ops the C++ run called."""
+    with tl.use_backend("cpp"), torch.profiler.profile() as prof:
+        got = fn(*args)
+    with tl.use_backend("python"):
+        ref = fn(*args)
+    ops = {e.name.split("::")[1] for e in prof.events() if e.name.startswith("torchlie::")}
+    return got, ref, ops
+
+
+def _dual_jvp(f):
+    """The jvp of f through a forward-mode dual level (torch.autograd.forward_ad)."""
+    def jvp(x, t):
+        with fwAD.dual_level():
+            return fwAD.unpack_dual(f(fwAD.make_dual(x, t))).tangent
+    return jvp
+
+
+def _transforms(g):
+    """(id, function of (ξ, X), the ops it must run), for exp and log of g."""
+    c = g.exp(torch.linspace(-0.5, 0.7, g.DOF, dtype=torch.float64))
+
+    def scalar(x):  # a scalar through exp, the product and log: its Hessian (hessian = jacfwd over jacrev)
+        return (g.log(g.compose(g.exp(x), c)) ** 2).sum()
+
+    name = g.__name__.split(".")[-1]
+    exp, log, exp_b, log_b = f"{name}_exp", f"{name}_log", f"{name}_exp_backward", f"{name}_log_backward"
+    exp_j, log_j = f"{name}_exp_jvp", f"{name}_log_jvp"
+    return [
+        ("vmap exp", lambda x, X: func.vmap(g.exp)(x), {exp}),
+        ("vmap log", lambda x, X: func.vmap(g.log)(X), {log}),
+        ("vmap jacrev exp", lambda x, X: func.vmap(func.jacrev(g.exp))(x), {exp, exp_b}),
+        ("vmap jacrev log", lambda x, X: func.vmap(func.jacrev(g.log))(X), {log, log_b}),
+        ("vmap jacfwd exp", lambda x, X: func.vmap(func.jacfwd(g.exp))(x), {exp, exp_j}),
+        ("vmap jacfwd log", lambda x, X: func.vmap(func.jacfwd(g.log))(X), {log, log_j}),
+        ("dual level exp", lambda x, X: _dual_jvp(g.exp)(x, torch.ones_like(x)), {exp, exp_j}),
+        ("dual level log", lambda x, X: _dual_jvp(g.log)(X, X.flip(-1)), {log, log_j}),
+        ("vmap hessian", lambda x, X: func.vmap(func.hessian(scalar))(x), {exp, log, exp_j, log_j}),
+        ("vmap jacrev jacrev", lambda x, X: func.vmap(func.jacrev(func.jacrev(scalar)))(x),
+         {exp, log, exp_b, log_b, exp_b + "_vjp", log_b + "_vjp"}),
+        ("vmap jacrev jacfwd exp", lambda x, X: func.vmap(func.jacrev(func.jacfwd(g.exp)))(x), {exp, exp_j}),
+    ]
+
+
+TRANSFORM_IDS = [t[0] for t in _transforms(tl.so3)]
+
+
+@each_cpp_group
+@pytest.mark.parametrize("which", range(len(TRANSFORM_IDS)), ids=TRANSFORM_IDS)
+def test_transforms_run_the_cpp_ops_and_agree_with_the_python_backend(g, which):
+    # measured (this machine): ≤ 4.5e-15 relative for every group and transform (se3 hessian)
+    _, fn, needed = _transforms(g)[which]
+    xi = _sweep(g)
+    if "hessian" in TRANSFORM_IDS[which] or "jacrev jacrev" in TRANSFORM_IDS[which]:
+        xi = sample_tangent(g, (6,), "random", seed=2)  # second derivatives: a small batch
+    with tl.use_backend("python"):
+        X = g.exp(xi)
+    got, ref, ops = _run(fn, xi, X)
+    assert needed <= ops, (needed - ops, ops)
+    assert torch.isfinite(ref).all()
+    assert _rel(got, ref) <= 1e-12, _rel(got, ref)
+
+
+@each_cpp_group
+def test_float32_jvp_agrees_with_float64(g):
+    # per element, relative to its largest entry, within test_cpp.py's float32 bound of the values (2e-6) times
+    # 10 for the derivative; log's leaves out θ within 1e-5 of π, where the side of the cut that float32 rounds
+    # X to decides the log (the Python backend gives the same 2.08 there). Measured: ≤ 5e-7.
+    xi = _sweep(g)
+    t = torch.randn(xi.shape, dtype=torch.float64, generator=torch.Generator().manual_seed(3))
+    away_from_pi = rotation_part(g, xi).norm(dim=-1) < math.pi - 1e-5
+    with tl.use_backend("cpp"):
+        X = g.exp(xi)
+        for f, (a, da), keep in ((g.exp, (xi, t), slice(None)), (g.log, (X, g.hat(t)), away_from_pi)):
+            _, ref = func.jvp(f, (a,), (da,))
+            _, got = func.jvp(f, (a.float(),), (da.float(),))
+            err = (got.double() - ref).abs().flatten(1).amax(1) / ref.abs().flatten(1).amax(1).clamp_min(1.0)
+            assert err[keep].max() <= 2e-5, (f.__name__, err[keep].max())
+
+
+def test_two_forward_mode_levels_run_the_python_backend():
+    x = sample_tangent(tl.so3, (3,), "random", seed=4)
+    got, ref, ops = _run(lambda v: func.vmap(func.jacfwd(func.jacfwd(tl.so3.exp)))(v), x)
+    assert not ops, ops
+    assert torch.equal(got, ref)
+
+
+def test_element_ops_run_in_cpp_under_reverse_transforms_and_python_under_forward():
+    R1, R2 = tl.so3.rand(5, dtype=torch.float64), tl.so3.rand(5, dtype=torch.float64)
+    x = sample_tangent(tl.so3, (5,), "random", seed=5)
+    for fn, args, needed in (
+        (func.vmap(func.jacrev(tl.so3.jac_right)), (x,), {"so3_jac_right", "so3_jac_right_backward"}),
+        (func.vmap(func.jacrev(tl.so3.compose, argnums=(0, 1))), (R1, R2), {"so3_compose", "so3_compose_backward"}),
+        (func.vmap(func.jacrev(tl.so3.to_quaternion)), (R1,), {"so3_to_quaternion", "so3_to_quaternion_backward"}),
+        (func.vmap(func.jacfwd(tl.so3.jac_right)), (x,), set()),
+    ):
+        got, ref, ops = _run(fn, *args)
+        assert needed <= ops and (needed or not ops), (needed, ops)
+        for a, b in zip(got if isinstance(got, tuple) else (got,), ref if isinstance(ref, tuple) else (ref,)):
+            assert _rel(a, b) <= 1e-12
+
+
+def _ops(*names):
+    return [getattr(torch.ops.torchlie, n).default for n in names]
+
+
+@each_cpp_group
+def test_vmap_rules_of_the_ops_against_a_loop(g):
+    # the vmapped dim anywhere in the batch, and an unbatched input beside a batched one
+    name = g.__name__.split(".")[-1]
+    xi = sample_tangent(g, (3, 4), "random", seed=6)
+    X = g.exp(xi)
+    t = torch.randn(xi.shape, dtype=torch.float64)
+    exp, exp_backward, exp_jvp = _ops(f"{name}_exp", f"{name}_exp_backward", f"{name}_exp_jvp")
+    got = func.vmap(exp, in_dims=1)(xi)
+    assert torch.equal(got, torch.stack([exp(xi[:, j]) for j in range(4)]))
+    got = func.vmap(exp_jvp, in_dims=(None, 1))(xi[:, 0], t)
+    assert torch.equal(got, torch.stack([exp_jvp(xi[:, 0], t[:, j]) for j in range(4)]))
+    got = func.vmap(exp_backward, in_dims=(1, None))(X, xi[:, 0])
+    assert torch.equal(got, torch.stack([exp_backward(X[:, j], xi[:, 0]) for j in range(4)]))
+
+
+def test_vmap_rule_of_a_loss_reduction_reduces_each_entry():
+    R1, R2 = tl.so3.rand(4, 6, dtype=torch.float64), tl.so3.rand(4, 6, dtype=torch.float64)
+    (op,) = _ops("so3_relative_angle_reduce")
+    for mean in (True, False):
+        got = func.vmap(op, in_dims=(0, 0, None))(R1, R2, mean)
+        assert torch.allclose(got, torch.stack([op(R1[i], R2[i], mean) for i in range(4)]), rtol=1e-15, atol=0)
+        got = func.vmap(op, in_dims=(1, None, None))(R1, R2[:, 0], mean)
+        assert torch.allclose(got, torch.stack([op(R1[:, j], R2[:, 0], mean) for j in range(6)]), rtol=1e-15, atol=0)
