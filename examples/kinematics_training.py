@@ -6,8 +6,9 @@ The true robot differs from its URDF (pybullet_data's kuka_iiwa/model.urdf) by a
 exp(ξ_base) and an unknown flange offset error exp(ξ_tool)·S_tool. We observe noisy end-effector poses at
 random joint configurations and fit both corrections as parameters of
 ``torchlie.kinematics.ForwardKinematics(chain, learnable=True)``: Gauss–Newton on the se3 log residuals,
-with the Jacobian from torch.func.jacrev through the learnable FK. Prints the recovered corrections
-against the truth and plots the residual per iteration.
+with the Jacobian from torch.func.jacfwd through the learnable FK (12 parameters, 6 residuals per pose:
+forward mode takes 12 passes where reverse mode, jacrev, takes one per residual, ~100× slower here). Prints
+the recovered corrections against the truth and plots the residual per iteration.
 """
 
 import os
@@ -63,7 +64,7 @@ def main(argv=None):
     history = [residual(params).pow(2).mean().sqrt().item()]
     for _ in progress(range(args.iters), desc="Gauss-Newton"):
         r = residual(params)
-        J = func.jacrev(residual)(params)
+        J = func.jacfwd(residual)(params)
         params = params - torch.linalg.lstsq(J, r[:, None]).solution[:, 0]
         history.append(residual(params).pow(2).mean().sqrt().item())
         if history[-2] - history[-1] < 1e-12:

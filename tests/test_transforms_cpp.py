@@ -142,18 +142,29 @@ def _ops(*names):
 
 @each_cpp_group
 def test_vmap_rules_of_the_ops_against_a_loop(g):
-    # the vmapped dim anywhere in the batch, and an unbatched input beside a batched one
+    # the vmapped dim anywhere in the batch, and an unbatched input beside a batched one; 8 vmapped entries, more
+    # than the dof: log_jvp then contracts each entry with the rows of J formed once from log_backward (equal to
+    # the op to rounding, not bit for bit)
     name = g.__name__.split(".")[-1]
-    xi = sample_tangent(g, (3, 4), "random", seed=6)
+    xi = sample_tangent(g, (3, 8), "random", seed=6)
     X = g.exp(xi)
     t = torch.randn(xi.shape, dtype=torch.float64)
-    exp, exp_backward, exp_jvp = _ops(f"{name}_exp", f"{name}_exp_backward", f"{name}_exp_jvp")
+    dX = torch.randn(X.shape, dtype=torch.float64)
+    exp, exp_backward, exp_jvp, log_jvp = _ops(*(f"{name}_{k}" for k in ("exp", "exp_backward", "exp_jvp", "log_jvp")))
     got = func.vmap(exp, in_dims=1)(xi)
-    assert torch.equal(got, torch.stack([exp(xi[:, j]) for j in range(4)]))
+    assert torch.equal(got, torch.stack([exp(xi[:, j]) for j in range(8)]))
     got = func.vmap(exp_jvp, in_dims=(None, 1))(xi[:, 0], t)
-    assert torch.equal(got, torch.stack([exp_jvp(xi[:, 0], t[:, j]) for j in range(4)]))
+    assert torch.equal(got, torch.stack([exp_jvp(xi[:, 0], t[:, j]) for j in range(8)]))
     got = func.vmap(exp_backward, in_dims=(1, None))(X, xi[:, 0])
-    assert torch.equal(got, torch.stack([exp_backward(X[:, j], xi[:, 0]) for j in range(4)]))
+    assert torch.equal(got, torch.stack([exp_backward(X[:, j], xi[:, 0]) for j in range(8)]))
+    for n in (8, 1):  # the rows rule, and the generic one (fewer entries than the dof)
+        got = func.vmap(log_jvp, in_dims=(None, None, 1))(X[:, 0], g.log(X[:, 0]), dX[:, :n])
+        assert _rel(got, torch.stack([log_jvp(X[:, 0], g.log(X[:, 0]), dX[:, j]) for j in range(n)])) <= 1e-14
+    # an unread entry (the last row of a homogeneous matrix) poisoned: no NaN, as the op itself
+    if g.MATRIX_SHAPE[0] * (g.MATRIX_SHAPE[0] - 1) == tl._group.GROUPS[name].read_entries:
+        dX[..., -1, 0] = float("nan")
+        got = func.vmap(log_jvp, in_dims=(None, None, 1))(X[:, 0], g.log(X[:, 0]), dX)
+        assert torch.isfinite(got).all()
 
 
 def test_vmap_rule_of_a_loss_reduction_reduces_each_entry():

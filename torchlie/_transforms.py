@@ -164,6 +164,30 @@ def _batch_rule(op: Callable) -> Callable:
     return rule
 
 
+def _basis(dof: int, like: Tensor) -> Tensor:
+    """``(dof, *like.shape)``: the k-th unit vector along the last dim, for every element of ``like``."""
+    e = torch.eye(dof, dtype=like.dtype, device=like.device)
+    return e.reshape((dof,) + (1,) * (like.dim() - 1) + (dof,)).expand((dof,) + like.shape)
+
+
+# jacfwd of log vmaps log_jvp over the n² tangent directions with X and ξ shared, and the kernel runs log_backward
+# dof times per call (csrc/group_ops.h: LogJvpOp). Where the directions outnumber the dof, the rule forms each
+# element's rows of J once (dof calls of log_backward along the unit cotangents) and contracts every direction with
+# them. (The same for exp_backward under jacrev, through exp_jvp, measured no faster: the batched matrix products of
+# the contraction cost what the saved backward passes did.)
+def _log_jvp_rule(g, op, generic: Callable) -> Callable:
+    rows = g.read_entries // g.n  # the rows of X that log reads (not the constant last row of SE(n), Sim(3))
+
+    def rule(info, in_dims, X, xi, dX):
+        if in_dims[0] is not None or in_dims[1] is not None or info.batch_size <= g.dof:
+            return generic(info, in_dims, X, xi, dX)
+        J = op["log_backward"](_basis(g.dof, xi), X.expand((g.dof,) + X.shape), xi.expand((g.dof,) + xi.shape))
+        dX = dX.movedim(in_dims[2], 0)
+        return torch.einsum("b...ij,k...ij->b...k", dX[..., :rows, :], J[..., :rows, :]), 0
+
+    return rule
+
+
 def _reduce_rule(op: Callable) -> Callable:
     """The vmap rule of a loss's ``<name>_reduce``: the element op, then the mean or sum per vmapped entry."""
 
@@ -212,9 +236,11 @@ def register() -> None:
     for g in _group.GROUPS.values():
         if not g.cpp:
             continue
-        for kind in _GROUP_KINDS:
-            op = getattr(ops, f"{g.name}_{kind}").default
-            torch.library.register_vmap(f"torchlie::{g.name}_{kind}", _batch_rule(op))
+        op = {kind: getattr(ops, f"{g.name}_{kind}").default for kind in _GROUP_KINDS}
+        rules = {kind: _batch_rule(fn) for kind, fn in op.items()}
+        rules["log_jvp"] = _log_jvp_rule(g, op, rules["log_jvp"])
+        for kind, rule in rules.items():
+            torch.library.register_vmap(f"torchlie::{g.name}_{kind}", rule)
         refs = g.maps.references()
         for kind in ("exp_jvp", "log_jvp"):
             _register_jvp_autograd(f"{g.name}_{kind}", refs[kind])
