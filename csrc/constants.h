@@ -133,12 +133,14 @@ struct So2ComposeShapes {
   static constexpr Trailing out = {2, {2, 2, 0}};
   static constexpr Trailing backward_in[3] = {{2, {2, 2, 0}}, {2, {2, 2, 0}}, {2, {2, 2, 0}}};
   static constexpr Trailing backward_out = {3, {2, 2, 2}};
+  static constexpr Trailing jvp_in[3] = {{2, {2, 2, 0}}, {2, {2, 2, 0}}, {3, {2, 2, 2}}};
 };
 struct So2InverseShapes {
   static constexpr Trailing in[1] = {{2, {2, 2, 0}}};
   static constexpr Trailing out = {2, {2, 2, 0}};
   static constexpr Trailing backward_in[2] = {{2, {2, 2, 0}}, {2, {2, 2, 0}}};
   static constexpr Trailing backward_out = {2, {2, 2, 0}};
+  static constexpr Trailing jvp_in[2] = {{2, {2, 2, 0}}, {2, {2, 2, 0}}};
 };
 struct So2MinusShapes {
   static constexpr Trailing in[2] = {{2, {2, 2, 0}}, {2, {2, 2, 0}}};
@@ -151,24 +153,28 @@ struct So2ActShapes {
   static constexpr Trailing out = {1, {2, 0, 0}};
   static constexpr Trailing backward_in[3] = {{1, {2, 0, 0}}, {2, {2, 2, 0}}, {1, {2, 0, 0}}};
   static constexpr Trailing backward_out = {1, {6, 0, 0}};
+  static constexpr Trailing jvp_in[3] = {{2, {2, 2, 0}}, {1, {2, 0, 0}}, {1, {6, 0, 0}}};
 };
 struct So2JacRightShapes {
   static constexpr Trailing in[1] = {{1, {1, 0, 0}}};
   static constexpr Trailing out = {2, {1, 1, 0}};
   static constexpr Trailing backward_in[2] = {{2, {1, 1, 0}}, {1, {1, 0, 0}}};
   static constexpr Trailing backward_out = {1, {1, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {1, 0, 0}}, {1, {1, 0, 0}}};
 };
 struct So2JacRightInvShapes {
   static constexpr Trailing in[1] = {{1, {1, 0, 0}}};
   static constexpr Trailing out = {2, {1, 1, 0}};
   static constexpr Trailing backward_in[2] = {{2, {1, 1, 0}}, {1, {1, 0, 0}}};
   static constexpr Trailing backward_out = {1, {1, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {1, 0, 0}}, {1, {1, 0, 0}}};
 };
 struct So2AdjointShapes {
   static constexpr Trailing in[1] = {{2, {2, 2, 0}}};
   static constexpr Trailing out = {2, {1, 1, 0}};
   static constexpr Trailing backward_in[2] = {{2, {1, 1, 0}}, {2, {2, 2, 0}}};
   static constexpr Trailing backward_out = {2, {2, 2, 0}};
+  static constexpr Trailing jvp_in[2] = {{2, {2, 2, 0}}, {2, {2, 2, 0}}};
 };
 struct So3ProjectShapes {
   static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
@@ -181,12 +187,14 @@ struct So3ComposeShapes {
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[3] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}, {2, {3, 3, 0}}};
   static constexpr Trailing backward_out = {3, {2, 3, 3}};
+  static constexpr Trailing jvp_in[3] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}, {3, {2, 3, 3}}};
 };
 struct So3InverseShapes {
   static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
   static constexpr Trailing backward_out = {2, {3, 3, 0}};
+  static constexpr Trailing jvp_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
 };
 struct So3MinusShapes {
   static constexpr Trailing in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
@@ -199,48 +207,56 @@ struct So3ActShapes {
   static constexpr Trailing out = {1, {3, 0, 0}};
   static constexpr Trailing backward_in[3] = {{1, {3, 0, 0}}, {2, {3, 3, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing backward_out = {1, {12, 0, 0}};
+  static constexpr Trailing jvp_in[3] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}, {1, {12, 0, 0}}};
 };
 struct So3JacRightShapes {
   static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing backward_out = {1, {3, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {3, 0, 0}}, {1, {3, 0, 0}}};
 };
 struct So3JacRightInvShapes {
   static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing backward_out = {1, {3, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {3, 0, 0}}, {1, {3, 0, 0}}};
 };
 struct So3AdjointShapes {
   static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
   static constexpr Trailing backward_out = {2, {3, 3, 0}};
+  static constexpr Trailing jvp_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
 };
 struct So3ToQuaternionShapes {
   static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
   static constexpr Trailing out = {1, {4, 0, 0}};
   static constexpr Trailing backward_in[2] = {{1, {4, 0, 0}}, {2, {3, 3, 0}}};
   static constexpr Trailing backward_out = {2, {3, 3, 0}};
+  static constexpr Trailing jvp_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
 };
 struct So3FromQuaternionShapes {
   static constexpr Trailing in[1] = {{1, {4, 0, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {4, 0, 0}}};
   static constexpr Trailing backward_out = {1, {4, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {4, 0, 0}}, {1, {4, 0, 0}}};
 };
 struct Se2ComposeShapes {
   static constexpr Trailing in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[3] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}, {2, {3, 3, 0}}};
   static constexpr Trailing backward_out = {3, {2, 3, 3}};
+  static constexpr Trailing jvp_in[3] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}, {3, {2, 3, 3}}};
 };
 struct Se2InverseShapes {
   static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
   static constexpr Trailing backward_out = {2, {3, 3, 0}};
+  static constexpr Trailing jvp_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
 };
 struct Se2MinusShapes {
   static constexpr Trailing in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
@@ -253,36 +269,42 @@ struct Se2ActShapes {
   static constexpr Trailing out = {1, {2, 0, 0}};
   static constexpr Trailing backward_in[3] = {{1, {2, 0, 0}}, {2, {3, 3, 0}}, {1, {2, 0, 0}}};
   static constexpr Trailing backward_out = {1, {11, 0, 0}};
+  static constexpr Trailing jvp_in[3] = {{2, {3, 3, 0}}, {1, {2, 0, 0}}, {1, {11, 0, 0}}};
 };
 struct Se2JacRightShapes {
   static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing backward_out = {1, {3, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {3, 0, 0}}, {1, {3, 0, 0}}};
 };
 struct Se2JacRightInvShapes {
   static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing backward_out = {1, {3, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {3, 0, 0}}, {1, {3, 0, 0}}};
 };
 struct Se2AdjointShapes {
   static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
   static constexpr Trailing backward_out = {2, {3, 3, 0}};
+  static constexpr Trailing jvp_in[2] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}};
 };
 struct Se3ComposeShapes {
   static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
   static constexpr Trailing out = {2, {4, 4, 0}};
   static constexpr Trailing backward_in[3] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}, {2, {4, 4, 0}}};
   static constexpr Trailing backward_out = {3, {2, 4, 4}};
+  static constexpr Trailing jvp_in[3] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}, {3, {2, 4, 4}}};
 };
 struct Se3InverseShapes {
   static constexpr Trailing in[1] = {{2, {4, 4, 0}}};
   static constexpr Trailing out = {2, {4, 4, 0}};
   static constexpr Trailing backward_in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
   static constexpr Trailing backward_out = {2, {4, 4, 0}};
+  static constexpr Trailing jvp_in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
 };
 struct Se3MinusShapes {
   static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
@@ -295,42 +317,49 @@ struct Se3ActShapes {
   static constexpr Trailing out = {1, {3, 0, 0}};
   static constexpr Trailing backward_in[3] = {{1, {3, 0, 0}}, {2, {4, 4, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing backward_out = {1, {19, 0, 0}};
+  static constexpr Trailing jvp_in[3] = {{2, {4, 4, 0}}, {1, {3, 0, 0}}, {1, {19, 0, 0}}};
 };
 struct Se3JacRightShapes {
   static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
   static constexpr Trailing out = {2, {6, 6, 0}};
   static constexpr Trailing backward_in[2] = {{2, {6, 6, 0}}, {1, {6, 0, 0}}};
   static constexpr Trailing backward_out = {1, {6, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {6, 0, 0}}, {1, {6, 0, 0}}};
 };
 struct Se3JacRightInvShapes {
   static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
   static constexpr Trailing out = {2, {6, 6, 0}};
   static constexpr Trailing backward_in[2] = {{2, {6, 6, 0}}, {1, {6, 0, 0}}};
   static constexpr Trailing backward_out = {1, {6, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {6, 0, 0}}, {1, {6, 0, 0}}};
 };
 struct Se3AdjointShapes {
   static constexpr Trailing in[1] = {{2, {4, 4, 0}}};
   static constexpr Trailing out = {2, {6, 6, 0}};
   static constexpr Trailing backward_in[2] = {{2, {6, 6, 0}}, {2, {4, 4, 0}}};
   static constexpr Trailing backward_out = {2, {4, 4, 0}};
+  static constexpr Trailing jvp_in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
 };
 struct Sim3ComposeShapes {
   static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
   static constexpr Trailing out = {2, {4, 4, 0}};
   static constexpr Trailing backward_in[3] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}, {2, {4, 4, 0}}};
   static constexpr Trailing backward_out = {3, {2, 4, 4}};
+  static constexpr Trailing jvp_in[3] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}, {3, {2, 4, 4}}};
 };
 struct Sim3ActShapes {
   static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing out = {1, {3, 0, 0}};
   static constexpr Trailing backward_in[3] = {{1, {3, 0, 0}}, {2, {4, 4, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing backward_out = {1, {19, 0, 0}};
+  static constexpr Trailing jvp_in[3] = {{2, {4, 4, 0}}, {1, {3, 0, 0}}, {1, {19, 0, 0}}};
 };
 struct So3FromSixdShapes {
   static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {6, 0, 0}}};
   static constexpr Trailing backward_out = {1, {6, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {6, 0, 0}}, {1, {6, 0, 0}}};
 };
 struct So3FromSymmetricShapes {
   static constexpr Trailing in[1] = {{1, {10, 0, 0}}};
@@ -355,7 +384,42 @@ struct So3ChordalShapes {
   static constexpr Trailing out = {0, {0, 0, 0}};
   static constexpr Trailing backward_in[3] = {{0, {0, 0, 0}}, {2, {3, 3, 0}}, {2, {3, 3, 0}}};
   static constexpr Trailing backward_out = {3, {2, 3, 3}};
+  static constexpr Trailing jvp_in[3] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}, {3, {2, 3, 3}}};
 };
+
+// The ops with a forward-mode kernel (their forward on jets, csrc/jet.h: JvpOp), by number of inputs
+#define TORCHLIE_JVP_OPS1(X, ...) \
+  X(so2_inverse, So2Inverse, __VA_ARGS__) \
+  X(so2_jac_right, So2JacRight, __VA_ARGS__) \
+  X(so2_jac_right_inv, So2JacRightInv, __VA_ARGS__) \
+  X(so2_adjoint, So2Adjoint, __VA_ARGS__) \
+  X(so3_inverse, So3Inverse, __VA_ARGS__) \
+  X(so3_jac_right, So3JacRight, __VA_ARGS__) \
+  X(so3_jac_right_inv, So3JacRightInv, __VA_ARGS__) \
+  X(so3_adjoint, So3Adjoint, __VA_ARGS__) \
+  X(so3_to_quaternion, So3ToQuaternion, __VA_ARGS__) \
+  X(so3_from_quaternion, So3FromQuaternion, __VA_ARGS__) \
+  X(se2_inverse, Se2Inverse, __VA_ARGS__) \
+  X(se2_jac_right, Se2JacRight, __VA_ARGS__) \
+  X(se2_jac_right_inv, Se2JacRightInv, __VA_ARGS__) \
+  X(se2_adjoint, Se2Adjoint, __VA_ARGS__) \
+  X(se3_inverse, Se3Inverse, __VA_ARGS__) \
+  X(se3_jac_right, Se3JacRight, __VA_ARGS__) \
+  X(se3_jac_right_inv, Se3JacRightInv, __VA_ARGS__) \
+  X(se3_adjoint, Se3Adjoint, __VA_ARGS__) \
+  X(so3_from_sixd, So3FromSixd, __VA_ARGS__)
+#define TORCHLIE_JVP_OPS2(X, ...) \
+  X(so2_compose, So2Compose, __VA_ARGS__) \
+  X(so2_act, So2Act, __VA_ARGS__) \
+  X(so3_compose, So3Compose, __VA_ARGS__) \
+  X(so3_act, So3Act, __VA_ARGS__) \
+  X(se2_compose, Se2Compose, __VA_ARGS__) \
+  X(se2_act, Se2Act, __VA_ARGS__) \
+  X(se3_compose, Se3Compose, __VA_ARGS__) \
+  X(se3_act, Se3Act, __VA_ARGS__) \
+  X(sim3_compose, Sim3Compose, __VA_ARGS__) \
+  X(sim3_act, Sim3Act, __VA_ARGS__) \
+  X(so3_chordal, So3Chordal, __VA_ARGS__)
 
 // The losses among them (two inputs, one value per element), which also have <name>_reduce
 #define TORCHLIE_LOSS_OPS(X, ...) \
@@ -366,105 +430,134 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_so2_compose "(Tensor R1, Tensor R2) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_compose_backward "(Tensor grad, Tensor R1, Tensor R2) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_compose_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R1, Tensor R2) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_compose_jvp "(Tensor R1, Tensor R2, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_inverse "(Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_inverse_backward "(Tensor grad, Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_inverse_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_inverse_jvp "(Tensor R, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_minus "(Tensor R2, Tensor R1) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_minus_backward "(Tensor grad, Tensor R2, Tensor R1) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_minus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R2, Tensor R1) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so2_act "(Tensor R, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_act_backward "(Tensor grad, Tensor R, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R, Tensor p) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_act_jvp "(Tensor R, Tensor p, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_jac_right "(Tensor theta) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_jac_right_backward "(Tensor grad, Tensor theta) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor theta) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_jac_right_jvp "(Tensor theta, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_jac_right_inv "(Tensor theta) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_jac_right_inv_backward "(Tensor grad, Tensor theta) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor theta) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_jac_right_inv_jvp "(Tensor theta, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_adjoint "(Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_adjoint_backward "(Tensor grad, Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_adjoint_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_adjoint_jvp "(Tensor R, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_project "(Tensor M) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_project_backward "(Tensor grad, Tensor M) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_project_backward_vjp "(Tensor grad_out, Tensor grad, Tensor M) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_compose "(Tensor R1, Tensor R2) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_compose_backward "(Tensor grad, Tensor R1, Tensor R2) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_compose_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R1, Tensor R2) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_compose_jvp "(Tensor R1, Tensor R2, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_inverse "(Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_inverse_backward "(Tensor grad, Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_inverse_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_inverse_jvp "(Tensor R, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_minus "(Tensor R2, Tensor R1) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_minus_backward "(Tensor grad, Tensor R2, Tensor R1) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_minus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R2, Tensor R1) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_act "(Tensor R, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_act_backward "(Tensor grad, Tensor R, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R, Tensor p) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_act_jvp "(Tensor R, Tensor p, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right "(Tensor omega) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right_backward "(Tensor grad, Tensor omega) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor omega) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_jac_right_jvp "(Tensor omega, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right_inv "(Tensor omega) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right_inv_backward "(Tensor grad, Tensor omega) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor omega) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_jac_right_inv_jvp "(Tensor omega, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_adjoint "(Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_adjoint_backward "(Tensor grad, Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_adjoint_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_adjoint_jvp "(Tensor R, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_to_quaternion "(Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_to_quaternion_backward "(Tensor grad, Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_to_quaternion_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_to_quaternion_jvp "(Tensor R, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_quaternion "(Tensor q) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_quaternion_backward "(Tensor grad, Tensor q) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_quaternion_backward_vjp "(Tensor grad_out, Tensor grad, Tensor q) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_from_quaternion_jvp "(Tensor q, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_compose "(Tensor T1, Tensor T2) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_compose_backward "(Tensor grad, Tensor T1, Tensor T2) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_compose_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T1, Tensor T2) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_compose_jvp "(Tensor T1, Tensor T2, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_inverse "(Tensor T) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_inverse_backward "(Tensor grad, Tensor T) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_inverse_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_inverse_jvp "(Tensor T, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_minus "(Tensor T2, Tensor T1) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_minus_backward "(Tensor grad, Tensor T2, Tensor T1) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_minus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T2, Tensor T1) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_se2_act "(Tensor T, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_act_backward "(Tensor grad, Tensor T, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T, Tensor p) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_act_jvp "(Tensor T, Tensor p, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_jac_right_jvp "(Tensor xi, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_inv "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_jac_right_inv_jvp "(Tensor xi, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_adjoint "(Tensor T) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_adjoint_backward "(Tensor grad, Tensor T) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_adjoint_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_adjoint_jvp "(Tensor T, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_compose "(Tensor T1, Tensor T2) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_compose_backward "(Tensor grad, Tensor T1, Tensor T2) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_compose_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T1, Tensor T2) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_compose_jvp "(Tensor T1, Tensor T2, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_inverse "(Tensor T) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_inverse_backward "(Tensor grad, Tensor T) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_inverse_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_inverse_jvp "(Tensor T, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_minus "(Tensor T2, Tensor T1) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_minus_backward "(Tensor grad, Tensor T2, Tensor T1) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_minus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T2, Tensor T1) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_se3_act "(Tensor T, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_act_backward "(Tensor grad, Tensor T, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T, Tensor p) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_act_jvp "(Tensor T, Tensor p, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_jac_right_jvp "(Tensor xi, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_inv "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_jac_right_inv_jvp "(Tensor xi, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_adjoint "(Tensor T) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_adjoint_backward "(Tensor grad, Tensor T) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_adjoint_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_adjoint_jvp "(Tensor T, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_compose "(Tensor X1, Tensor X2) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_compose_backward "(Tensor grad, Tensor X1, Tensor X2) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_compose_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X1, Tensor X2) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_sim3_compose_jvp "(Tensor X1, Tensor X2, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_act "(Tensor X, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_act_backward "(Tensor grad, Tensor X, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X, Tensor p) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_sim3_act_jvp "(Tensor X, Tensor p, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_sixd "(Tensor x) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_sixd_backward "(Tensor grad, Tensor x) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_sixd_backward_vjp "(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_from_sixd_jvp "(Tensor x, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_symmetric "(Tensor x) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_symmetric_backward "(Tensor grad, Tensor x) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_symmetric_backward_vjp "(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)"
@@ -479,6 +572,7 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_so3_chordal_backward "(Tensor grad, Tensor R1, Tensor R2) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_chordal_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R1, Tensor R2) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_chordal_reduce "(Tensor R1, Tensor R2, bool mean) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_chordal_jvp "(Tensor R1, Tensor R2, Tensor tangent) -> Tensor"
 
 // Horner form of the Taylor series of A(s), in the precision of T
 template <typename T>

@@ -504,26 +504,12 @@ using Sim3ActBackwardOp = ActBackwardOp<4, true>;
 // Forward-mode derivatives of exp and log (the ops <g>_exp_jvp, <g>_log_jvp, which torch.func and forward-mode
 // AD run: torchlie/_transforms.py). Their Python references are the Python backend's exp_jvp and log_jvp
 // (torchlie/_common.py: exp_log_functions, docs/theory.md eqs. 29-32).
-//   exp_jvp(x, t) = dX: exp on the jets x + t·ε, the derivative of the same branch-free formula (one pass).
+//   exp_jvp(x, t) = dX: exp on the jets x + t·ε (csrc/jet.h: JvpOp), the derivative of the same branch-free
+//   formula (one pass).
 //   log_jvp(X, ξ, dX) = dξ = J·dX, where J is the Jacobian whose transpose log_backward applies: row k of J
 //   is log_backward(e_k, X, ξ), so the jvp is the exact adjoint of the backward pass (DOF passes of it). It
 //   reads the READ entries of dX that log reads (not the constant last row of a homogeneous matrix).
 // ------------------------------------------------------------------------------------------------
-template <typename Exp>
-struct ExpJvpOp {
-  static constexpr int nin = 2, k0 = Exp::k0, k1 = Exp::k0, k2 = 0, kout = Exp::kout;
-  template <typename T>
-  C10_HOST_DEVICE static void apply(const T* x, const T* t, const T*, T* dX) {
-    Jet<T, 1> xj[k0], Xj[kout];
-    for (int i = 0; i < k0; ++i) {
-      xj[i].v = x[i];
-      xj[i].d[0] = t[i];
-    }
-    Exp::template apply<Jet<T, 1>>(xj, nullptr, nullptr, Xj);
-    for (int j = 0; j < kout; ++j) dX[j] = Xj[j].d[0];
-  }
-};
-
 template <typename LogBackward, int DOF, int NN, int READ>
 struct LogJvpOp {
   static constexpr int nin = 3, k0 = NN, k1 = DOF, k2 = NN, kout = DOF;
@@ -543,7 +529,7 @@ struct LogJvpOp {
 };
 
 #define TORCHLIE_JVP_OPS(grp, Grp, DOF, N, READ, ...) \
-  using Grp##ExpJvp = ExpJvpOp<Grp##Exp>;             \
+  using Grp##ExpJvp = JvpOp<Grp##Exp>;                \
   using Grp##LogJvp = LogJvpOp<Grp##LogBackward, DOF, N * N, READ>;
 TORCHLIE_GROUPS(TORCHLIE_JVP_OPS, _)
 

@@ -146,4 +146,33 @@ C10_HOST_DEVICE inline void jet_pullback(const T* G, const Jet<T, K>* y, T* gx) 
   }
 }
 
+// The forward-mode derivative of an op (lie.h's and the element ops' Op::apply, one or two inputs): the op on
+// the jets x + t·ε. Inputs: the op's, then the tangents of all of them in one, flat (K0 + K1 entries, the layout
+// of the backward op's gradient); output: the output's tangent. The op's non-finite rule carries over: a
+// non-finite input entry read makes the value NaN, and so its tangent.
+template <typename Op>
+struct JvpOp {
+  static constexpr int kt = Op::k0 + (Op::nin > 1 ? Op::k1 : 0);
+  static constexpr int nin = Op::nin + 1, k0 = Op::k0, k1 = Op::nin > 1 ? Op::k1 : kt, k2 = Op::nin > 1 ? kt : 0;
+  static constexpr int kout = Op::kout;
+  template <typename T>
+  C10_HOST_DEVICE static void apply(const T* a, const T* b, const T* c, T* dy) {
+    static_assert(Op::nin == 1 || Op::nin == 2, "JvpOp: ops of one or two inputs");
+    const T* t = Op::nin > 1 ? c : b;
+    Jet<T, 1> aj[Op::k0], bj[Op::nin > 1 && Op::k1 > 0 ? Op::k1 : 1], yj[Op::kout];
+    for (int i = 0; i < Op::k0; ++i) {
+      aj[i].v = a[i];
+      aj[i].d[0] = t[i];
+    }
+    if (Op::nin > 1) {
+      for (int i = 0; i < Op::k1; ++i) {
+        bj[i].v = b[i];
+        bj[i].d[0] = t[Op::k0 + i];
+      }
+    }
+    Op::template apply<Jet<T, 1>>(aj, bj, nullptr, yj);
+    for (int j = 0; j < Op::kout; ++j) dy[j] = yj[j].d[0];
+  }
+};
+
 }  // namespace torchlie

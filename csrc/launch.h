@@ -105,6 +105,17 @@ C10_HOST_DEVICE inline const T* element(const Arg& a, int64_t i, T* buf) {
                          &KERNEL<Name##BackwardOp>);                                                       \
   });
 
+// m.impl of an element op's forward-mode derivative (csrc/jet.h: JvpOp), one or two inputs and the tangents
+#define TORCHLIE_IMPL_JVP1(op, Name, m, KERNEL)                                                             \
+  m.impl(#op "_jvp", [](const at::Tensor& a, const at::Tensor& t) {                                      \
+    return launch_shapes(#op "_jvp", {a, t}, Name##Shapes::jvp_in, Name##Shapes::out, &KERNEL<JvpOp<Name##Op>>); \
+  });
+#define TORCHLIE_IMPL_JVP2(op, Name, m, KERNEL)                                                             \
+  m.impl(#op "_jvp", [](const at::Tensor& a, const at::Tensor& b, const at::Tensor& t) {                 \
+    return launch_shapes(#op "_jvp", {a, b, t}, Name##Shapes::jvp_in, Name##Shapes::out,                   \
+                         &KERNEL<JvpOp<Name##Op>>);                                                        \
+  });
+
 // m.impl of a loss's reduction: the element op, then its mean or sum
 #define TORCHLIE_IMPL_LOSS(op, Name, m, KERNEL)                                                           \
   m.impl(#op "_reduce", [](const at::Tensor& a, const at::Tensor& b, bool mean) {                        \
@@ -118,6 +129,8 @@ C10_HOST_DEVICE inline const T* element(const Arg& a, int64_t i, T* buf) {
   TORCHLIE_GROUPS(TORCHLIE_IMPL_GROUP, m, KERNEL)        \
   TORCHLIE_ELEMENT_OPS1(TORCHLIE_IMPL_ELEMENT1, m, KERNEL) \
   TORCHLIE_ELEMENT_OPS2(TORCHLIE_IMPL_ELEMENT2, m, KERNEL) \
-  TORCHLIE_LOSS_OPS(TORCHLIE_IMPL_LOSS, m, KERNEL)
+  TORCHLIE_LOSS_OPS(TORCHLIE_IMPL_LOSS, m, KERNEL)        \
+  TORCHLIE_JVP_OPS1(TORCHLIE_IMPL_JVP1, m, KERNEL)        \
+  TORCHLIE_JVP_OPS2(TORCHLIE_IMPL_JVP2, m, KERNEL)
 
 }  // namespace torchlie

@@ -248,12 +248,17 @@ TORCHLIE_ELEMENT_OPS2(TORCHLIE_ELEMENT_NAMES, _)
   m.def(#op "_backward_vjp" TORCHLIE_SCHEMA_##op##_backward_vjp);
 
 #define TORCHLIE_DEF_LOSS(op, Name, m) m.def(#op "_reduce" TORCHLIE_SCHEMA_##op##_reduce);
+// an element op's forward-mode derivative: no C++ autograd kernel (its derivatives are the Python reference's,
+// torchlie/_transforms.py)
+#define TORCHLIE_DEF_JVP(op, Name, m) m.def(#op "_jvp" TORCHLIE_SCHEMA_##op##_jvp);
 
 TORCH_LIBRARY(torchlie, m) {
   TORCHLIE_GROUPS(TORCHLIE_DEF_GROUP, m)
   TORCHLIE_ELEMENT_OPS1(TORCHLIE_DEF_ELEMENT, m)
   TORCHLIE_ELEMENT_OPS2(TORCHLIE_DEF_ELEMENT, m)
   TORCHLIE_LOSS_OPS(TORCHLIE_DEF_LOSS, m)
+  TORCHLIE_JVP_OPS1(TORCHLIE_DEF_JVP, m)
+  TORCHLIE_JVP_OPS2(TORCHLIE_DEF_JVP, m)
 }
 
 #define TORCHLIE_AUTOGRAD_GROUP(grp, Grp, DOF, N, READ, m)                                                 \

@@ -90,6 +90,8 @@ def test_opcheck_every_op(g, batch, requires_grad):
     for kind, args in _op_inputs(g, batch, torch.float64).items():
         if kind.endswith("_vjp") and (requires_grad or batch != (4,)):
             continue  # the Python-implemented derivative ops: once per group (tracing them is slow)
+        if kind.endswith("_jvp") and requires_grad and name(g) != "so3":
+            continue  # the jvp ops' derivatives are the Python references' (for Sim(3) ~30 s to trace): once
         args = tuple(a.detach().clone().requires_grad_(requires_grad) for a in args)
         result = opcheck(_op(g, kind), args)
         assert all(v == "SUCCESS" for v in result.values()), (kind, result)

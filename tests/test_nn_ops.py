@@ -168,6 +168,36 @@ def test_cpp_agrees_with_the_python_reference_float32(name):
         assert _rel(a[2:-3], b[2:-3]) <= 2e-5, name
 
 
+JETS = [name for name, e in OPS.items() if e.jets]  # the ops with a forward-mode kernel (<op>_jvp)
+
+
+def _jvp(fn, inputs, seed=3):
+    tangents = tuple(torch.randn(x.shape, generator=torch.Generator().manual_seed(seed + j), dtype=x.dtype)
+                     for j, x in enumerate(inputs))
+    return torch.func.jvp(fn, tuple(inputs), tangents)
+
+
+@needs_cpp
+@pytest.mark.parametrize("name", JETS)
+def test_cpp_jvp_agrees_with_the_python_reference_float64(name):
+    # torch.func.jvp of the public function: the C++ op <name>_jvp (the forward on jets) against the Python
+    # reference's forward-mode autograd, on the sweep; then a non-finite entry poisons its element only
+    inputs = _inputs(name)
+    with tl.use_backend("python"):
+        ref = _jvp(PUBLIC[name], inputs)
+    with tl.use_backend("cpp"), torch.profiler.profile() as prof:
+        got = _jvp(PUBLIC[name], inputs)
+    assert f"torchlie::{name}_jvp" in {e.name for e in prof.events()}
+    for a, b in zip(got, ref):  # rows 0, 1 of the 6D and quaternion inputs are degenerate (see above)
+        assert torch.isfinite(a[2:]).all() and _rel(a[2:], b[2:]) <= 1e-12, name
+    dirty = [x.clone() for x in inputs]
+    dirty[0][2].view(-1)[0] = float("nan")
+    with tl.use_backend("cpp"):
+        value, tangent = _jvp(PUBLIC[name], dirty)
+    assert torch.isnan(_read_part(name, tangent)[2]).all()
+    assert torch.equal(tangent[3:], got[1][3:])
+
+
 # The SO(2), SE(2), SE(3) and Sim(3) siblings of the SO(3) products, Jacobians and adjoint are opcheck'ed at batch
 # (4,) without gradients only: the autograd kernel, the batch handling (scalar, empty) and the Python-implemented
 # <op>_backward_vjp (5-17 s each to trace) are registered by the same code for every element op (csrc/ops.cpp,
@@ -194,6 +224,11 @@ def test_opcheck_every_element_op(name, batch, requires_grad):
     calls = [("", inputs), ("_backward", (grad, *inputs))]
     if (batch, requires_grad) == OPCHECK_CASES[0] and name in FULL_OPCHECK:  # the Python-implemented derivative op
         calls.append(("_backward_vjp", (grad_out, grad, *inputs)))
+    if e.jets and not requires_grad:
+        # the forward-mode op, the tangents in the backward op's gradient layout; its own derivative, torch.func.vjp
+        # of torch.func.jvp of the reference, does not trace under symbolic shapes (opcheck's aot_dispatch_dynamic:
+        # "Cannot call storage_offset() on tensor with symbolic sizes"): tests/test_transforms_cpp.py runs it eagerly
+        calls.append(("_jvp", (*inputs, grad_out)))
     if e.loss:  # (the mean of an empty batch is NaN, which opcheck does not compare equal)
         calls += [("_reduce", (*inputs, False))] + ([("_reduce", (*inputs, True))] if 0 not in batch else [])
     for kind, args in calls:

@@ -121,17 +121,22 @@ def test_two_forward_mode_levels_run_the_python_backend():
     assert torch.equal(got, ref)
 
 
-def test_element_ops_run_in_cpp_under_reverse_transforms_and_python_under_forward():
+def test_element_ops_run_their_cpp_ops_under_reverse_and_forward_transforms():
     R1, R2 = tl.so3.rand(5, dtype=torch.float64), tl.so3.rand(5, dtype=torch.float64)
     x = sample_tangent(tl.so3, (5,), "random", seed=5)
     for fn, args, needed in (
         (func.vmap(func.jacrev(tl.so3.jac_right)), (x,), {"so3_jac_right", "so3_jac_right_backward"}),
         (func.vmap(func.jacrev(tl.so3.compose, argnums=(0, 1))), (R1, R2), {"so3_compose", "so3_compose_backward"}),
         (func.vmap(func.jacrev(tl.so3.to_quaternion)), (R1,), {"so3_to_quaternion", "so3_to_quaternion_backward"}),
-        (func.vmap(func.jacfwd(tl.so3.jac_right)), (x,), set()),
+        (func.vmap(func.jacfwd(tl.so3.jac_right)), (x,), {"so3_jac_right", "so3_jac_right_jvp"}),
+        (func.vmap(func.jacfwd(tl.so3.compose, argnums=(0, 1))), (R1, R2), {"so3_compose", "so3_compose_jvp"}),
+        # reverse over forward: the jvp op's backward (the Python reference's)
+        (func.vmap(func.jacrev(func.jacfwd(tl.so3.jac_right))), (x,), {"so3_jac_right_jvp"}),
+        # minus has no jvp op (log's derivative is projected): its Python reference, through log's C++ jvp
+        (func.vmap(func.jacfwd(tl.so3.minus, argnums=(0, 1))), (R1, R2), {"so3_log", "so3_log_jvp"}),
     ):
         got, ref, ops = _run(fn, *args)
-        assert needed <= ops and (needed or not ops), (needed, ops)
+        assert needed <= ops and "so3_minus" not in ops, (needed, ops)
         for a, b in zip(got if isinstance(got, tuple) else (got,), ref if isinstance(ref, tuple) else (ref,)):
             assert _rel(a, b) <= 1e-12
 

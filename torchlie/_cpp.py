@@ -98,7 +98,7 @@ KINEMATICS_SCHEMAS = {
     "ik_terms": "(Tensor q, Tensor terms, Tensor screws, int[] tree, Tensor T_target, int frame, float w_pos,"
                 " float w_rot) -> (Tensor, Tensor, Tensor)",
 }
-_CPU_SOURCES = ("ops.cpp", "launch.cpp", "cpu.cpp", "kinematics.cpp")
+_CPU_SOURCES = ("ops.cpp", "launch.cpp", "cpu.cpp", "cpu_element.cpp", "kinematics.cpp")
 _CUDA_SOURCES = ("cuda.cu",)
 _CFLAGS = ("-O3", "-fno-math-errno", "-fopenmp", "-DNDEBUG")  # at::parallel_for is OpenMP, inline in its header
 _CUDA_FLAGS = ("-O3", "--expt-relaxed-constexpr")
@@ -284,8 +284,15 @@ def _element_ops_header():
             f"  static constexpr Trailing out = {_trailing(op.out_shape)};",
             f"  static constexpr Trailing backward_in[{len(bwd_in)}] = {{{', '.join(_trailing(t) for t in bwd_in)}}};",
             f"  static constexpr Trailing backward_out = {_trailing(op.grad_shape)};",
+        ] + ([f"  static constexpr Trailing jvp_in[{len(op.shapes) + 1}] = "
+              f"{{{', '.join(_trailing(t) for t in op.shapes + (op.grad_shape,))}}};"] if op.jets else []) + [
             "};",
         ]
+    out += ["", "// The ops with a forward-mode kernel (their forward on jets, csrc/jet.h: JvpOp), by number of inputs"]
+    for nin in (1, 2):
+        rows = [f"  X({op.name}, {_camel(op.name)}, __VA_ARGS__)" for op in ops if op.jets and len(op.args) == nin]
+        out.append(f"#define TORCHLIE_JVP_OPS{nin}(X, ...)" + (" \\" if rows else ""))
+        out += [row + " \\" for row in rows[:-1]] + rows[-1:]
     rows = [f"  X({op.name}, {_camel(op.name)}, __VA_ARGS__)" for op in ops if op.loss]
     out += ["", "// The losses among them (two inputs, one value per element), which also have <name>_reduce",
             "#define TORCHLIE_LOSS_OPS(X, ...)" + (" \\" if rows else "")]
@@ -758,6 +765,8 @@ def _register() -> Dict[str, Callable]:
 
         torch.library.register_fake(f"torchlie::{e.name}", fake)
         torch.library.register_fake(f"torchlie::{e.name}_backward", bwd_fake)
+        if e.jets:
+            torch.library.register_fake(f"torchlie::{e.name}_jvp", lambda *args, fake=fake: fake(*args[:-1]))
         if e.loss:
             torch.library.register_fake(f"torchlie::{e.name}_reduce", lambda X, Y, mean: X.new_empty(()))
             ops[e.name + "_reduce"] = getattr(torch.ops.torchlie, e.name + "_reduce").default
@@ -879,6 +888,8 @@ def _define_python_ops() -> None:
         lib.impl(f"{e.name}_backward", _in_dtype(e.backward_reference), "CompositeExplicitAutograd")
         if e.loss:
             lib.impl(f"{e.name}_reduce", _in_dtype_reduce(e.reduce_reference), "CompositeExplicitAutograd")
+        if e.jets:
+            lib.impl(f"{e.name}_jvp", _in_dtype(e.jvp_reference), "CompositeExplicitAutograd")
     _define_kinematics_ops(lib)
     _register()
     for g in cpp_groups():

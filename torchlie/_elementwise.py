@@ -10,11 +10,13 @@ stacked along a new dim before the trailing ones when they have one trailing sha
 concatenated) and whose double backward is ``<name>_backward_vjp``, taken from the Python reference
 (``torchlie/_cpp.py`` registers them, as for exp and log). A loss (two inputs, one value per element) also has
 ``<name>_reduce(X, Y, mean)``, its mean or sum over the batch in one op: at batch 256 ``Tensor.mean`` and its
-backward node cost as much as the loss itself.
+backward node cost as much as the loss itself. An op whose forward formula differentiates as its reference
+(``jets``) also has ``<name>_jvp``, its forward-mode derivative (torch.func, forward-mode AD:
+``torchlie/_transforms.py``).
 
 Calling an op dispatches like the group maps (``torchlie/_backend.py``: ``cpp_ops``): the C++ op eagerly and
-under torch.compile with the C++ backend, the Python reference under the Python backend, forward-mode AD and
-torch.func transforms. The inputs must already share one batch shape, dtype and device (the public functions
+under torch.compile with the C++ backend, the Python reference under the Python backend; under torch.func
+transforms and forward-mode AD, ``torchlie/_transforms.py`` says which. The inputs must already share one batch shape, dtype and device (the public functions
 check and broadcast them).
 """
 
@@ -33,17 +35,21 @@ _cpp_ops = _backend.cpp_ops
 
 class ElementOp:
     """``name``: the op's name (``torchlie::<name>``); ``args``: the inputs' names; ``shapes``: their trailing
-    shapes; ``out_shape``: the output's trailing shape; ``forward``: the Python reference."""
+    shapes; ``out_shape``: the output's trailing shape; ``forward``: the Python reference; ``loss``: a loss
+    (``<name>_reduce``); ``jets``: whether the op has a forward-mode kernel ``<name>_jvp(*inputs, tangent)``, its
+    C++ forward evaluated on jets (csrc/jet.h: JvpOp), which is right where the reference's forward derivative is
+    the derivative of the formula itself (not for log, whose derivative is projected onto the group)."""
 
     def __init__(self, name: str, args: Tuple[str, ...], shapes: Tuple[Tuple[int, ...], ...],
-                 out_shape: Tuple[int, ...], forward: Callable[..., Tensor], loss: bool = False):
+                 out_shape: Tuple[int, ...], forward: Callable[..., Tensor], loss: bool = False,
+                 jets: bool = False):
         if len(args) not in (1, 2) or len(shapes) != len(args):
             raise ValueError(f"torchlie: element op {name} must have one or two inputs with a shape each")
         if loss and (len(args) != 2 or out_shape != () or shapes[0] != shapes[1]):
             raise ValueError(f"torchlie: element op {name}: a loss has two inputs and one value per element")
         self.name, self.args, self.shapes, self.out_shape, self.forward = name, args, shapes, out_shape, forward
-        self.loss = loss
-        self.kinds = KINDS + (("_reduce",) if loss else ())
+        self.loss, self.jets = loss, jets
+        self.kinds = KINDS + (("_reduce",) if loss else ()) + (("_jvp",) if jets else ())
         if name in ELEMENT_OPS:
             raise RuntimeError(f"torchlie: element op {name} defined twice")
         ELEMENT_OPS[name] = self
@@ -89,6 +95,8 @@ class ElementOp:
             return f"(Tensor grad, {inputs}) -> Tensor"
         if kind == "_reduce":
             return f"({inputs}, bool mean) -> Tensor"
+        if kind == "_jvp":
+            return f"({inputs}, Tensor tangent) -> Tensor"
         outs = ", ".join(["Tensor"] * (len(self.args) + 1))
         return f"(Tensor grad_out, Tensor grad, {inputs}) -> ({outs})"
 
@@ -102,6 +110,12 @@ class ElementOp:
         """The backward op from the Python reference: the vector-Jacobian product, stacked for two inputs."""
         _, pullback = torch.func.vjp(self.forward, *inputs)
         return self.join(pullback(grad))
+
+    def jvp_reference(self, *args: Tensor) -> Tensor:
+        """The jvp op from the Python reference: the output's tangent, the inputs' tangents in one (the backward
+        op's layout, :meth:`join`) after the inputs."""
+        *inputs, tangent = args
+        return torch.func.jvp(self.forward, tuple(inputs), self.split(tangent))[1]
 
     def __call__(self, *inputs: Tensor) -> Tensor:
         ops = _cpp_ops(inputs[0])

@@ -152,9 +152,9 @@ class Group:
         X, X1, X2 = self.element, self.element + "1", self.element + "2"  # the ops' argument names
         compose_op, inverse_op, minus_op = compose_ref, inverse_ref, minus_ref
         if self.cpp and compose in (torch.matmul, _c.rigid_compose):
-            compose_op = ElementOp(f"{self.name}_compose", (X1, X2), (square,) * 2, square, compose_ref)
+            compose_op = ElementOp(f"{self.name}_compose", (X1, X2), (square,) * 2, square, compose_ref, jets=True)
             if inverse in (_transpose, _c.rigid_inverse):
-                inverse_op = ElementOp(f"{self.name}_inverse", (X,), (square,), square, inverse_ref)
+                inverse_op = ElementOp(f"{self.name}_inverse", (X,), (square,), square, inverse_ref, jets=True)
                 minus_op = ElementOp(f"{self.name}_minus", (X2, X1), (square,) * 2, (self.dof,), minus_ref)
 
         def act_ref(A, q):
@@ -162,7 +162,8 @@ class Group:
 
         act_op = act_ref
         if self.cpp and self.act in (mv, _c.rigid_act):
-            act_op = ElementOp(f"{self.name}_act", (X, "p"), (square, (self.point_dim,)), (self.point_dim,), act_ref)
+            act_op = ElementOp(f"{self.name}_act", (X, "p"), (square, (self.point_dim,)), (self.point_dim,), act_ref,
+                               jets=True)
 
         def act_(A, q):  # one batch shape: expanded views, no copy
             batch_A, batch_q = A.shape[:-2], q.shape[:-1]
@@ -195,7 +196,7 @@ class Group:
         csrc/ has its kernel, else ``reference``."""
         if not self.cpp_tangent_maps:
             return reference
-        return ElementOp(f"{self.name}_{key}", args, shapes, out_shape, reference)
+        return ElementOp(f"{self.name}_{key}", args, shapes, out_shape, reference, jets=True)
 
     def _membership(self, X: Tensor) -> Tensor:
         return self.check(_c.upcast(X), _c.default_check_atol(X.dtype, None))

@@ -11,9 +11,10 @@ each op, a ``torch.autograd.Function`` made here:
   ``<op>_backward_vjp`` op (the Python formulas, differentiable to every order); when the backward runs
   under forward-mode AD (``hessian`` = ``jacfwd(jacrev(f))``), the Python backend's backward formulas, whose
   forward derivatives torch has;
-- exp and log of every group also have a ``jvp``: the ops ``<g>_exp_jvp(x, t)`` and
-  ``<g>_log_jvp(X, ξ, dX)`` (``csrc/group_ops.h``), whose own reverse-mode derivative is the Python
-  reference's (:func:`register`).
+- exp and log of every group, and the element ops with ``jets``, also have a ``jvp``: the ops
+  ``<g>_exp_jvp(x, t)``, ``<g>_log_jvp(X, ξ, dX)`` (``csrc/group_ops.h``) and ``<op>_jvp(*inputs, tangent)``
+  (``csrc/jet.h``: the forward on jets), whose own reverse-mode derivative is the Python reference's
+  (:func:`register`).
 
 Every op gets a vmap rule (:func:`register`): the kernels take any leading batch dims, so the vmapped dim
 moves to the front (an unbatched input is expanded to it), and the Functions' ``generate_vmap_rule``
@@ -24,8 +25,9 @@ Which implementation a call gets (:func:`table`, asked by ``_backend.cpp_ops``):
 - only ``vmap`` and reverse-mode levels (``grad``, ``vjp``, ``jacrev``, and any nesting of them): every op
   through its Function;
 - one forward-mode level (``jvp``, ``jacfwd``, ``hessian``, a dual level), with any vmap and reverse-mode
-  levels: exp and log through their Functions; the element ops (Jacobians, products, rotation maps) through
-  their Python references, which have no C++ forward derivative;
+  levels: exp, log and the element ops with a jvp op (``jets``: the Jacobians, adjoints, products, inverses,
+  actions, the quaternion and 6D maps, the chordal distance) through their Functions; the others (minus, the
+  angles, project, the symmetric-matrix map) through their Python references;
 - two forward-mode levels or more (``jacfwd(jacfwd(f))``, nested dual levels), or a ``functionalize``
   level: None, the Python backend.
 """
@@ -133,14 +135,25 @@ def _element_functions(e, ops) -> None:
         grads = e.split(e.backward_reference(grad, *inputs) if _in_forward_mode() else bwd(grad, *inputs))
         return grads[0] if len(grads) == 1 else grads
 
-    fn = _function(e.name, op, backward)
-    _TABLES["reverse"][e.name], _TABLES["forward"][e.name] = fn, e.forward
+    jvp = None
+    if e.jets:  # the tangents in the jvp op's layout (an input without one: zeros)
+        jvp_op = _function(f"{e.name}_jvp", getattr(ops, f"{e.name}_jvp").default, reference_vjp(e.jvp_reference))
+        n = len(e.args)
+
+        def jvp(*saved_and_tangents):
+            inputs, tangents = saved_and_tangents[:n], saved_and_tangents[n:]
+            tangents = [torch.zeros_like(x) if t is None else t for x, t in zip(inputs, tangents)]
+            return jvp_op(*inputs, e.join(tuple(tangents)))
+
+    fn = _function(e.name, op, backward, jvp)
+    _TABLES["reverse"][e.name], _TABLES["forward"][e.name] = fn, fn if e.jets else e.forward
     if e.loss:
         def reduce(X, Y, mean, fn=fn):
             per = fn(X, Y)
             return per.mean() if mean else per.sum()
 
-        _TABLES["reverse"][e.name + "_reduce"], _TABLES["forward"][e.name + "_reduce"] = reduce, e.reduce_reference
+        _TABLES["reverse"][e.name + "_reduce"] = reduce
+        _TABLES["forward"][e.name + "_reduce"] = reduce if e.jets else e.reduce_reference
 
 
 # --------------------------------------------------------------------------------------------------
@@ -246,9 +259,11 @@ def register() -> None:
             _register_jvp_autograd(f"{g.name}_{kind}", refs[kind])
         _group_functions(g, ops)
     for e in _elementwise.ELEMENT_OPS.values():
-        for kind in ("", "_backward", "_backward_vjp"):
+        for kind in ("", "_backward", "_backward_vjp") + (("_jvp",) if e.jets else ()):
             op = getattr(ops, e.name + kind).default
             torch.library.register_vmap(f"torchlie::{e.name}{kind}", _batch_rule(op))
+        if e.jets:
+            _register_jvp_autograd(f"{e.name}_jvp", e.jvp_reference)
         if e.loss:
             torch.library.register_vmap(f"torchlie::{e.name}_reduce", _reduce_rule(getattr(ops, e.name).default))
         _element_functions(e, ops)

@@ -111,7 +111,7 @@ def _sixd_forward(x: Tensor) -> Tensor:
     return _sixd(x, torch.finfo(x.dtype).tiny)
 
 
-_sixd_op = ElementOp("so3_from_sixd", ("x",), ((6,),), (3, 3), _sixd_forward)
+_sixd_op = ElementOp("so3_from_sixd", ("x",), ((6,),), (3, 3), _sixd_forward, jets=True)
 
 
 def sixd_to_matrix(x: Tensor, eps: Optional[float] = None) -> Tensor:
@@ -288,7 +288,7 @@ def _chordal_forward(R1: Tensor, R2: Tensor) -> Tensor:
 _angle_op = ElementOp("so3_angle", ("R",), ((3, 3),), (), _angle_forward)
 _relative_angle_op = ElementOp("so3_relative_angle", ("R1", "R2"), ((3, 3), (3, 3)), (), _relative_angle_forward,
                                loss=True)
-_chordal_op = ElementOp("so3_chordal", ("R1", "R2"), ((3, 3), (3, 3)), (), _chordal_forward, loss=True)
+_chordal_op = ElementOp("so3_chordal", ("R1", "R2"), ((3, 3), (3, 3)), (), _chordal_forward, loss=True, jets=True)
 
 
 def _loss(fn: str, op: ElementOp, X: Tensor, Y: Tensor, names: Tuple[str, str], reduction: str) -> Tensor:

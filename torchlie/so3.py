@@ -267,7 +267,7 @@ def _to_quaternion_forward(R: Tensor) -> Tensor:
     return torch.where(q[..., :1] < 0, -q, q)
 
 
-_to_quaternion_op = ElementOp("so3_to_quaternion", ("R",), ((3, 3),), (4,), _to_quaternion_forward)
+_to_quaternion_op = ElementOp("so3_to_quaternion", ("R",), ((3, 3),), (4,), _to_quaternion_forward, jets=True)
 
 
 def to_quaternion(R: Tensor, order: str = "wxyz") -> Tensor:
@@ -301,7 +301,7 @@ def _from_quaternion_forward(q: Tensor) -> Tensor:
     ).unflatten(-1, (3, 3))
 
 
-_from_quaternion_op = ElementOp("so3_from_quaternion", ("q",), ((4,),), (3, 3), _from_quaternion_forward)
+_from_quaternion_op = ElementOp("so3_from_quaternion", ("q",), ((4,),), (3, 3), _from_quaternion_forward, jets=True)
 
 
 def from_quaternion(q: Tensor, order: str = "wxyz") -> Tensor:
