@@ -11,7 +11,7 @@ kornia, pytorch-kinematics' transforms, and plain torch for the matrix products)
 the targets: at batch 1 forward ≤ 3× and forward+backward ≤ 1.5× the dispatch floor, at the large batch
 within 3× of the bandwidth floor and at least as fast as the fastest peer.
 
-``--transforms``: exp and log of every group with C++ kernels under torch.func and forward-mode AD (vmap,
+``--transforms``: exp, log and jac_right of every group with C++ kernels under torch.func and forward-mode AD (vmap,
 vmap∘jacrev, vmap∘jacfwd, grad of a sum, jvp), float32, batch 10⁵ (``--quick``: 10⁴): the C++ backend (the
 ops wrapped for the transforms, torchlie/_transforms.py), the Python backend (the only path before those
 wrappers) and RoMa under the same transform (so3); min/median/max of interleaved rounds, and the target: the
@@ -510,8 +510,8 @@ def run_transforms(args, rounds=5):
     for group, g in TRANSFORM_GROUPS.items():
         gen = torch.Generator().manual_seed(0)
         x = torch.randn(batch, g.DOF, generator=gen) * 0.8
-        inputs = {"exp": x, "log": g.exp(x)}
-        for mapname in ("exp", "log"):
+        inputs = {"exp": x, "log": g.exp(x), "jac_right": x}
+        for mapname in inputs:
             impls = {"cpp": getattr(g, mapname), "python": getattr(g, mapname)}
             if (group, mapname) in roma:
                 impls["RoMa"] = roma[(group, mapname)]
@@ -547,7 +547,7 @@ def report_transforms(results, batch):
         py, rm = results[(group, mapname, tname, "python")], results.get((group, mapname, tname, "RoMa"), [])
         speedup = statistics.median(py) / statistics.median(ts)
         print(f"| {group} | {mapname} | {tname} | {cell(ts)} | {cell(py)} | {cell(rm)} | {speedup:.1f}× |")
-        if tname in ("vmap", "vmap∘jacrev") and speedup < 5.0:
+        if mapname in ("exp", "log") and tname in ("vmap", "vmap∘jacrev") and speedup < 5.0:
             misses.append(f"{group}.{mapname} under {tname}: {speedup:.1f}× the Python backend (target ≥ 5×)")
         if rm and statistics.median(rm) < statistics.median(ts):
             misses.append(f"{group}.{mapname} under {tname}: RoMa {statistics.median(ts) / statistics.median(rm):.2f}× faster")

@@ -103,3 +103,23 @@ def test_grad_jacrev_jacfwd_hessian(g, f, args, on_group):
     # vmap of grad: per-sample gradients
     per = func.vmap(func.grad(_scalar(f), argnums=0))(*args)
     assert torch.allclose(per[0], grads[0], atol=1e-10)
+
+
+@pytest.mark.parametrize("g,f,args,on_group", CASES)
+def test_jacfwd_and_jacrev_in_float32(g, f, args, on_group):
+    # float32 inputs give float32 Jacobians that agree with float64's (a float64 tangent leaking into a float32
+    # computation makes forward mode raise: "expected scalar type Float but found Double")
+    one = [a[0] for a in args]
+    argnums = tuple(range(len(one)))
+    ref = func.jacfwd(f, argnums=argnums)(*one)
+    for jac in (func.jacrev, func.jacfwd):
+        if jac is func.jacfwd and g is tl.sim3 and f.__name__ not in _SIM3_FLOAT32_JACFWD_OK:
+            pytest.xfail("Sim(3)'s Python formulas under float32 jacfwd: a float64 tangent appears in the vmapped "
+                         "jvp (not in one dual level), not located yet")
+        got = jac(f, argnums=argnums)(*[a.float() for a in one])
+        for a, b in zip(got, ref):
+            assert a.dtype == torch.float32
+            assert torch.allclose(a.double(), b, rtol=1e-3, atol=1e-3), (jac.__name__, (a.double() - b).abs().max())
+
+
+_SIM3_FLOAT32_JACFWD_OK = {"exp", "log", "hat", "vee", "compose", "act", "plus"}

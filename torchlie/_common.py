@@ -217,9 +217,13 @@ class Coefficients:
 # Small matrix helpers
 # --------------------------------------------------------------------------------------------------
 def skew3(v: Tensor) -> Tensor:
-    """(..., 3) -> (..., 3, 3), the cross-product matrix (its zeros are x·0: NaN where v is not finite)."""
+    """(..., 3) -> (..., 3, 3), the cross-product matrix (its zeros are x·0: NaN where v is not finite).
+
+    Here and elsewhere the zero is written ``x * 0``, not ``x * 0.0``: the same values, but under torch 2.13's
+    forward-mode AD the tangent of ``x * 0.0`` (a float32 x) is a float64 zero, which a later matmul rejects
+    ("expected scalar type Float but found Double"; tests/test_func_transforms.py runs jacfwd in float32)."""
     x, y, z = v.unbind(-1)
-    o = x * 0.0
+    o = x * 0
     return torch.stack([o, -z, y, z, o, -x, -y, x, o], dim=-1).unflatten(-1, (3, 3))
 
 
@@ -248,7 +252,7 @@ def homogeneous(R: Tensor, t: Tensor) -> Tensor:
     """
     n = R.shape[-1]
     top = torch.cat([R, t.unsqueeze(-1)], dim=-1)
-    bottom = top[..., :1, :] * 0.0
+    bottom = top[..., :1, :] * 0
     bottom = torch.cat([bottom[..., :n], bottom[..., n:] + 1.0], dim=-1)
     return torch.cat([top, bottom], dim=-2)
 
@@ -297,7 +301,7 @@ def rigid_check(X: Tensor, tol: float, block_check: Callable[[Tensor, float], Te
 def block_upper(A: Tensor, B: Tensor, D: Tensor) -> Tensor:
     """``[[A, B], [0, D]]`` from square blocks."""
     top = torch.cat([A, B], dim=-1)
-    bottom = torch.cat([D * 0.0, D], dim=-1)  # D·0: NaN where D is
+    bottom = torch.cat([D * 0, D], dim=-1)  # D·0: NaN where D is
     return torch.cat([top, bottom], dim=-2)
 
 
@@ -319,7 +323,7 @@ def nonfinite(x: Tensor, dims: int) -> Tensor:
 
     Shape: x's with the last ``dims`` dims kept as size 1.
     """
-    return (x * 0.0).sum(_TRAILING[dims], keepdim=True)
+    return (x * 0).sum(_TRAILING[dims], keepdim=True)
 
 
 def poison(x: Tensor, dims: int) -> Tensor:
@@ -336,7 +340,7 @@ def mark_output(out: Tensor, dims: int) -> Tensor:
     bit."""
     # Σ out·0 would be exact, Σ out is one pass less: it differs only where the sum overflows, i.e. for
     # entries within a factor (entries per element) of the dtype's largest value, which are NaN here too
-    return out * (1.0 + out.sum(_TRAILING[dims], keepdim=True) * 0.0)
+    return out * (1.0 + out.sum(_TRAILING[dims], keepdim=True) * 0)
 
 
 def rigid_top(T: Tensor) -> Tensor:

@@ -111,7 +111,7 @@ def quaternion_slerp(q1: Tensor, q2: Tensor, t, order: str = "wxyz") -> Tensor:
     _c.check_interpolation_t(fn, t, a, "the quaternions")
     tt = _c.interpolation_t(fn, t, a, batch)
     # the rule for non-finite input: one marker for the three inputs, multiplied into each of them
-    m = 1.0 + _c.nonfinite(a, 1) + _c.nonfinite(b, 1) + (tt * 0.0)[..., None]
+    m = 1.0 + _c.nonfinite(a, 1) + _c.nonfinite(b, 1) + (tt * 0)[..., None]
     a, b, tt = _unit(a * m), _unit(b * m), tt * m[..., 0]
     r = _multiply(_conjugate(a), b)
     r = torch.where(r[..., :1] < 0, -r, r)  # the shorter arc: −q2 is the same rotation

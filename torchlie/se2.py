@@ -84,7 +84,7 @@ def _jr_inv_form(theta: Tensor):
 def _assemble(rho: Tensor, pquv) -> Tensor:
     p, q, u, v = pquv
     x, y = rho.unbind(-1)
-    o = p * 0.0  # NaN where p is (README "Non-finite input")
+    o = p * 0  # NaN where p is (README "Non-finite input")
     rows = [p, q, x * u + y * v, -q, p, -x * v + y * u, o, o, o + 1.0]
     return torch.stack(rows, -1).unflatten(-1, (3, 3))
 
@@ -129,7 +129,7 @@ _jac_right_inv_fn = _jacobian_function("SE2JacRightInv", _jr_inv_form)
 
 def _hat(xi: Tensor) -> Tensor:
     x, y, th = xi.unbind(-1)
-    o = th * 0.0  # NaN where θ is (README "Non-finite input")
+    o = th * 0  # NaN where θ is (README "Non-finite input")
     return torch.stack([o, -th, x, th, o, y, o, o, o], -1).unflatten(-1, (3, 3))
 
 

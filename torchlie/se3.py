@@ -88,7 +88,7 @@ def _dual(M: Tensor) -> Tensor:
 def _hat(xi: Tensor) -> Tensor:
     rho, phi = _split(xi)
     top = torch.cat([skew3(phi), rho[..., :, None]], -1)
-    return torch.cat([top, top[..., :1, :] * 0.0], -2)  # NaN where the first row is
+    return torch.cat([top, top[..., :1, :] * 0], -2)  # NaN where the first row is
 
 
 def _log_tangent(T: Tensor, dT: Tensor) -> Tensor:

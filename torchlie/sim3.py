@@ -228,7 +228,7 @@ def _hat(xi: Tensor) -> Tensor:
     rho, phi, sigma = _split(xi)
     eye = torch.eye(3, dtype=xi.dtype, device=xi.device)
     top = torch.cat([skew3(phi) + sigma[..., None, None] * eye, rho[..., :, None]], -1)
-    return torch.cat([top, top[..., :1, :] * 0.0], -2)  # NaN where the first row is
+    return torch.cat([top, top[..., :1, :] * 0], -2)  # NaN where the first row is
 
 
 def _vee(M: Tensor) -> Tensor:

@@ -40,13 +40,13 @@ def _log_impl(R: Tensor) -> Tensor:
 
 def _skew2(theta: Tensor) -> Tensor:
     th = theta[..., 0]
-    o = th * 0.0  # NaN where θ is (README "Non-finite input")
+    o = th * 0  # NaN where θ is (README "Non-finite input")
     return torch.stack([o, -th, th, o], -1).unflatten(-1, (2, 2))
 
 
 def _ones_jac(theta: Tensor) -> Tensor:
     # constant 1, but still a function of θ for autograd (zero derivative, never disconnected)
-    return (theta * 0.0 + 1.0).unsqueeze(-1)
+    return (theta * 0 + 1.0).unsqueeze(-1)
 
 
 def _log_tangent(R: Tensor, dR: Tensor) -> Tensor:
