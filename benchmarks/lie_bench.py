@@ -517,9 +517,13 @@ def run_transforms(args, rounds=5):
                 impls["RoMa"] = roma[(group, mapname)]
             for tname, _ in transform_cases(impls["cpp"]):
                 calls = {impl: dict(transform_cases(f))[tname] for impl, f in impls.items()}
-                for impl, call in calls.items():  # warm-up
+                for impl, call in list(calls.items()):  # warm-up; a call that raises is reported and left out
                     with tl.use_backend("python" if impl == "python" else "cpp"):
-                        call(inputs[mapname])
+                        try:
+                            call(inputs[mapname])
+                        except RuntimeError as e:
+                            print(f"  ({impl} {group}.{mapname} under {tname}: {str(e).splitlines()[0]})")
+                            del calls[impl]
                 for _ in range(rounds):  # interleaved
                     for impl, call in calls.items():
                         with tl.use_backend("python" if impl == "python" else "cpp"):
@@ -542,7 +546,7 @@ def report_transforms(results, batch):
         return f"{min(ts) * 1e3:.2f} / {statistics.median(ts) * 1e3:.2f} / {max(ts) * 1e3:.2f}" if ts else "–"
 
     for (group, mapname, tname, impl), ts in results.items():
-        if impl != "cpp":
+        if impl != "cpp" or (group, mapname, tname, "python") not in results:
             continue
         py, rm = results[(group, mapname, tname, "python")], results.get((group, mapname, tname, "RoMa"), [])
         speedup = statistics.median(py) / statistics.median(ts)

@@ -114,8 +114,9 @@ def test_jacfwd_and_jacrev_in_float32(g, f, args, on_group):
     ref = func.jacfwd(f, argnums=argnums)(*one)
     for jac in (func.jacrev, func.jacfwd):
         if jac is func.jacfwd and g is tl.sim3 and f.__name__ not in _SIM3_FLOAT32_JACFWD_OK:
-            pytest.xfail("Sim(3)'s Python formulas under float32 jacfwd: a float64 tangent appears in the vmapped "
-                         "jvp (not in one dual level), not located yet")
+            # torch 2.13: under jacfwd a 0-dim float32 tensor times (or plus) a Python float gets a float64 tangent
+            # (jacfwd(lambda v: (v * v).sum() * 2.0) is float64); Sim(3)'s formulas have such per-element scalars
+            pytest.xfail("torch: float64 tangent of a 0-dim float32 tensor and a Python float under jacfwd")
         got = jac(f, argnums=argnums)(*[a.float() for a in one])
         for a, b in zip(got, ref):
             assert a.dtype == torch.float32
