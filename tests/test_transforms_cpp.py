@@ -88,7 +88,12 @@ def test_transforms_run_the_cpp_ops_and_agree_with_the_python_backend(g, which):
     _, fn, needed = _transforms(g)[which]
     xi = _sweep(g)
     if "hessian" in TRANSFORM_IDS[which] or "jacrev jacrev" in TRANSFORM_IDS[which]:
-        xi = sample_tangent(g, (6,), "random", seed=2)  # second derivatives: a small batch
+        # second derivatives: a small batch, for SO(3) and SE(3) only (the wrappers are the same code for every
+        # group; tests/test_func_transforms.py takes every group's hessian under both backends against finite
+        # differences). Sim(3)'s took 9 s.
+        if g not in (tl.so3, tl.se3):
+            pytest.skip("second derivatives: SO(3) and SE(3)")
+        xi = sample_tangent(g, (6,), "random", seed=2)
     with tl.use_backend("python"):
         X = g.exp(xi)
     got, ref, ops = _run(fn, xi, X)
