@@ -42,7 +42,7 @@ from torch._functorch.pyfunctorch import retrieve_all_functorch_interpreters
 from torch.autograd import forward_ad as _forward_ad
 
 from . import _elementwise, _group
-from ._common import Tensor
+from ._common import Tensor, _Saved
 
 _TABLES: Dict[str, Dict[str, Callable]] = {"reverse": {}, "forward": {}}
 _REVERSE_KINDS = (TransformType.Grad, TransformType.Vmap)
@@ -115,8 +115,8 @@ def _group_functions(g, ops) -> None:
     exp_jvp = _function(f"{name}_exp_jvp", op["exp_jvp"], reference_vjp(refs["exp_jvp"]))
     log_jvp = _function(f"{name}_log_jvp", op["log_jvp"], reference_vjp(refs["log_jvp"]))
 
-    def exp_backward(grad, x, X):
-        return refs["exp_backward"](grad, x) if _in_forward_mode() else exp_bwd(grad, x)
+    def exp_backward(grad, x, X):  # under forward mode the formula on the saved X (the reference recomputes it)
+        return maps.exp_backward(_Saved((x, X)), grad) if _in_forward_mode() else exp_bwd(grad, x)
 
     def log_backward(grad, X, xi):
         return refs["log_backward"](grad, X, xi) if _in_forward_mode() else log_bwd(grad, X, xi)
