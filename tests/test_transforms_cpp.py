@@ -79,20 +79,21 @@ def _transforms(g):
 
 
 TRANSFORM_IDS = [t[0] for t in _transforms(tl.so3)]
+_SECOND_ORDER = ("vmap hessian", "vmap jacrev jacrev")
+# second derivatives for SO(3) and SE(3) only: the wrappers are the same code for every group, and
+# tests/test_func_transforms.py takes every group's hessian under both backends against finite differences
+# (Sim(3)'s cases took 9 s)
+TRANSFORM_CASES = [pytest.param(g, which, id=f"{tid}-{g.__name__.split('.')[-1]}")
+                   for g in CPP_GROUPS for which, tid in enumerate(TRANSFORM_IDS)
+                   if tid not in _SECOND_ORDER or g in (tl.so3, tl.se3)]
 
 
-@each_cpp_group
-@pytest.mark.parametrize("which", range(len(TRANSFORM_IDS)), ids=TRANSFORM_IDS)
+@pytest.mark.parametrize("g, which", TRANSFORM_CASES)
 def test_transforms_run_the_cpp_ops_and_agree_with_the_python_backend(g, which):
     # measured (this machine): ≤ 4.5e-15 relative for every group and transform (se3 hessian)
     _, fn, needed = _transforms(g)[which]
     xi = _sweep(g)
-    if "hessian" in TRANSFORM_IDS[which] or "jacrev jacrev" in TRANSFORM_IDS[which]:
-        # second derivatives: a small batch, for SO(3) and SE(3) only (the wrappers are the same code for every
-        # group; tests/test_func_transforms.py takes every group's hessian under both backends against finite
-        # differences). Sim(3)'s took 9 s.
-        if g not in (tl.so3, tl.se3):
-            pytest.skip("second derivatives: SO(3) and SE(3)")
+    if TRANSFORM_IDS[which] in _SECOND_ORDER:  # second derivatives: a small batch
         xi = sample_tangent(g, (6,), "random", seed=2)
     with tl.use_backend("python"):
         X = g.exp(xi)
