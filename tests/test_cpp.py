@@ -404,14 +404,13 @@ int main() {
 """
 
 
-def test_simd_exp_expm1_log_against_libm(tmp_path):
-    # simd.h's float32 exp, expm1 and log (Sim(3)'s kernels run them 8 lanes at a time) against libm in double,
-    # built with the extension's flags: within 2 ulp of the correctly rounded result over their whole range,
-    # and libm's special values. Measured (x86-64, AVX2): 1.0, 1.4 and 0.75 ulp.
+def _simd_check(tmp_path, source):
+    """Compiles ``source`` (a check program on csrc/simd.h) with the extension's flags and runs it: its lines
+    "name worst_ulps at..." as {name: worst_ulps}, and its output."""
     cxx = os.environ.get("CXX", "c++")
     if shutil.which(cxx) is None:
         pytest.skip(f"no C++ compiler ({cxx})")
-    (tmp_path / "check.cpp").write_text(_SIMD_CHECK)
+    (tmp_path / "check.cpp").write_text(source)
     inc = torch.utils.cpp_extension.include_paths()[0]
     flags = [f for f in _cpp._cflags() if f != "-fopenmp"]
     cmd = [cxx, "-std=c++17", *flags, f"-I{inc}", f"-I{REPO / 'csrc'}", str(tmp_path / "check.cpp"), "-o",
@@ -419,9 +418,118 @@ def test_simd_exp_expm1_log_against_libm(tmp_path):
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-4000:]
     out = subprocess.run([str(tmp_path / "check")], capture_output=True, text=True, timeout=120, check=True).stdout
-    worst = {line.split()[0]: float(line.split()[1]) for line in out.splitlines()}
+    return {line.split()[0]: float(line.split()[1]) for line in out.splitlines()}, out
+
+
+def test_simd_exp_expm1_log_against_libm(tmp_path):
+    # simd.h's float32 exp, expm1 and log (Sim(3)'s kernels run them 8 lanes at a time) against libm in double,
+    # built with the extension's flags: within 2 ulp of the correctly rounded result over their whole range,
+    # and libm's special values. Measured (x86-64, AVX2): 1.0, 1.4 and 0.75 ulp.
+    worst, out = _simd_check(tmp_path, _SIMD_CHECK)
     assert set(worst) == {"exp", "expm1", "log"}, out
     assert all(u <= 2.0 for u in worst.values()), out
+
+
+_SIMD_DOUBLE_CHECK = r"""
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+#include <vector>
+#include "simd.h"
+using torchlie::D4;
+
+// |got − exact| in units of the double spacing at exact (the smaller one at a power of 2); a special value
+// (NaN, ±Inf, an overflow) other than the exact one counts as infinitely wrong
+static double ulps(double got, long double exact) {
+  if (isnan(exact)) return isnan(got) ? 0.0 : INFINITY;
+  if (fabsl(exact) > 1.7976931348623157e308L) return isinf(got) && (got > 0) == (exact > 0) ? 0.0 : INFINITY;
+  if (isnan(got) || isinf(got)) return INFINITY;
+  const double e = fabs((double)exact);
+  long double spacing = (long double)nextafter(e, INFINITY) - e;
+  if (e > 0) spacing = fminl(spacing, e - (long double)nextafter(e, 0.0));
+  if (!(spacing > 0)) spacing = ldexpl(1.0L, -1074);
+  return (double)(fabsl((long double)got - exact) / spacing);
+}
+
+template <typename F, typename R>
+static void run(const char* name, const std::vector<double>& xs, const std::vector<double>& ys, F f, R ref) {
+  double worst = 0, at = 0, at2 = 0;
+  for (size_t i = 0; i < xs.size(); i += 4) {
+    D4 p, q;
+    for (int l = 0; l < 4; ++l) {
+      const size_t k = i + l < xs.size() ? i + l : i;
+      p.x[l] = xs[k];
+      q.x[l] = ys.empty() ? 0.0 : ys[k];
+    }
+    const D4 y = f(p, q);
+    for (size_t l = 0; l < 4 && i + l < xs.size(); ++l) {
+      const double u = ulps(y.x[l], ref((long double)xs[i + l], ys.empty() ? 0.0L : (long double)ys[i + l]));
+      if (!(u <= worst)) worst = u, at = xs[i + l], at2 = ys.empty() ? 0.0 : ys[i + l];
+    }
+  }
+  printf("%s %.4f %.17g %.17g\n", name, worst, at, at2);
+}
+
+int main() {
+  std::vector<double> trig, ex, em, lg, ay, ax, none;
+  for (int i = 0; i <= 2000000; ++i) trig.push_back(-20.0 + 40.0 * i / 2000000.0);
+  for (int i = 0; i <= 200000; ++i) trig.push_back(-1.2e5 + 2.4e5 * i / 200000.0);  // to the libm lanes
+  for (int j = -5000; j <= 5000; ++j)  // next to multiples of π/2
+    for (double d : {-1e-9, 0.0, 1e-9}) trig.push_back(j * 1.5707963267948966 + d);
+  for (int i = 0; i <= 2000000; ++i) ex.push_back(-746.0 + 1456.0 * i / 2000000.0);  // to both overflows
+  for (int i = 0; i <= 2000000; ++i) em.push_back(-42.0 + 84.0 * i / 2000000.0);
+  for (int k = -320; k <= 0; ++k)  // small arguments, relative accuracy
+    for (int j = 1; j < 100; ++j) {
+      const double v = j * pow(10.0, k);
+      for (double w : {v, -v}) ex.push_back(w), em.push_back(w), trig.push_back(w);
+    }
+  for (uint64_t b = 1; b < 0x7ff0000000000000ULL; b += 0x7ff0000000000000ULL / 3000000) {  // every binade
+    double v;
+    memcpy(&v, &b, 8);
+    lg.push_back(v);
+  }
+  for (int j = -200000; j <= 200000; ++j) lg.push_back(1.0 + j * 1.1102230246251565e-16 * 1000);  // around 1
+  const double specials[] = {0.0, -0.0, INFINITY, -INFINITY, NAN, -1.0, 1.0, 709.782712893384, 709.79, 710.0,
+                             1000.0, -745.1332191019412, -745.2, -746.0, -1000.0, 5e-324, 1e-310,
+                             1.7976931348623157e308, 40.0, -40.0, 40.5, 1e5, -1e5, 1e300};
+  for (double v : specials) ex.push_back(v), em.push_back(v), lg.push_back(v), trig.push_back(v);
+  // atan2 over magnitudes, signs and zeros
+  const double mags[] = {1.7976931348623157e308, 1.5e308, 9e307, 0.0, 1e-300, 1e-20, 1e-8, 0.001, 0.1, 0.19891236737965800, 0.2, 0.4142135623730950,
+                         0.5, 0.6681786379192989, 0.7, 1.0, 1.5, 3.0, 10.0, 1e8, 1e20, 1e300};
+  for (double a : mags)
+    for (double b : mags)
+      for (double sy : {1.0, -1.0})
+        for (double sx : {1.0, -1.0}) ay.push_back(sy * a), ax.push_back(sx * b);
+  for (int i = 0; i <= 1000000; ++i) {  // around the circle
+    const double t = -3.2 + 6.4 * i / 1000000.0;
+    ay.push_back(sin(t) * 2.5), ax.push_back(cos(t) * 2.5);
+  }
+  for (int i = 0; i <= 1000000; ++i) {  // the ratio over [0, 2]
+    ay.push_back(2.0 * i / 1000000.0), ax.push_back(1.0);
+  }
+  run("sin", trig, none, [](D4 x, D4) { return torchlie::sin_(x); }, [](long double x, long double) { return sinl(x); });
+  run("cos", trig, none, [](D4 x, D4) { return torchlie::cos_(x); }, [](long double x, long double) { return cosl(x); });
+  run("atan2", ay, ax, [](D4 y, D4 x) { return torchlie::atan2_(y, x); },
+      [](long double y, long double x) { return atan2l(y, x); });
+  run("exp", ex, none, [](D4 x, D4) { return torchlie::exp_(x); }, [](long double x, long double) { return expl(x); });
+  run("expm1", em, none, [](D4 x, D4) { return torchlie::expm1_(x); },
+      [](long double x, long double) { return expm1l(x); });
+  run("log", lg, none, [](D4 x, D4) { return torchlie::log_(x); }, [](long double x, long double) { return logl(x); });
+  return 0;
+}
+"""
+
+
+def test_simd_double_against_long_double(tmp_path):
+    # simd.h's float64 pack (every float64 CPU kernel runs on it): sin, cos, atan2, exp, expm1 and log against
+    # the x87 long-double libm (64-bit significands, so the reference is exact to ~1/2000 ulp of a double),
+    # built with the extension's flags: within 2.5 ulp over their whole range (libm's own lanes included for
+    # sin/cos beyond 10⁵), and libm's special values. Measured (x86-64, AVX2): sin 1.33, cos 1.24, atan2 2.04,
+    # exp 0.99, expm1 1.71, log 0.81 ulp.
+    worst, out = _simd_check(tmp_path, _SIMD_DOUBLE_CHECK)
+    assert set(worst) == {"sin", "cos", "atan2", "exp", "expm1", "log"}, out
+    assert all(u <= 2.5 for u in worst.values()), out
 
 
 @needs_cpp
@@ -443,12 +551,16 @@ def test_forward_ad_and_functorch_match_independent_references():
 @pytest.mark.skipif(shutil.which("nvcc") is None, reason="nvcc not installed")
 def test_cuda_source_compiles_with_nvcc(tmp_path):
     # No GPU here: the CUDA kernels (csrc/cuda.cu, on lie.h) are at least compiled, against this torch's
-    # headers. A CPU build of torch lacks one generated CUDA header, stubbed for the check.
+    # headers. A CPU build of torch lacks one generated CUDA header, stubbed for the check. Unoptimised and
+    # to PTX only (no ptxas): every host and device template is still parsed and instantiated, in 61 s
+    # instead of 128 s with the build's -O3 and SASS.
     stub = tmp_path / "c10" / "cuda" / "impl"
     stub.mkdir(parents=True)
     (stub / "cuda_cmake_macros.h").write_text("#pragma once\n")
     inc = Path(torch.utils.cpp_extension.include_paths()[0])
-    cmd = ["nvcc", "-std=c++17", *_cpp._CUDA_FLAGS, f"-I{tmp_path}", f"-I{inc}",
+    flags = [f for f in _cpp._CUDA_FLAGS if not f.startswith("-O")]
+    cmd = ["nvcc", "-std=c++17", *flags, "-O0", "-Xcicc", "-O0", "-arch=compute_75", "-code=compute_75",
+           f"-I{tmp_path}", f"-I{inc}",
            f"-I{inc / 'torch' / 'csrc' / 'api' / 'include'}", f"-I{REPO / 'csrc'}", "-c",
            str(REPO / "csrc" / "cuda.cu"), "-o", str(tmp_path / "cuda.o")]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=900)

@@ -621,7 +621,7 @@ def _compile(d: Path, src: Path, cuda: bool) -> Path:
         versioner.entries.pop(_LIB_NAME, None)
     lib = d / _library_file()
     sys.stderr.write(f"torchlie: compiling the C++ backend for torch {torch.__version__} into {d} "
-                     "(first import only; about a minute)...\n")
+                     "(first import only; a few minutes)...\n")
     sources = [str(src / s) for s in _CPU_SOURCES + (_CUDA_SOURCES if cuda else ())]
     try:
         path = cpp_extension.load(
