@@ -1,7 +1,7 @@
 """exp and log of every group: torchlie's C++ and Python backends against the peers and two floors.
 
     python benchmarks/lie_bench.py [--quick] [--no-compile] [--dtypes float32,float64]
-    python benchmarks/lie_bench.py --api [--quick]
+    python benchmarks/lie_bench.py --api [--quick] [--groups sim3,...]
     python benchmarks/lie_bench.py --transforms [--quick]
 
 ``--api``: every public function of every group instead (exp, log, compose, inverse, act, adjoint, the four
@@ -565,12 +565,18 @@ def main():
     p.add_argument("--no-compile", action="store_true", help="skip the torch.compile'd Python backend")
     p.add_argument("--dtypes", default="float32,float64")
     p.add_argument("--api", action="store_true", help="every public function of every group (float32)")
+    p.add_argument("--groups", default=",".join(API_GROUPS), help="--api: the groups, comma-separated")
     p.add_argument("--transforms", action="store_true", help="exp and log under torch.func and forward-mode AD")
     args = p.parse_args()
     if args.transforms:
         report_transforms(*run_transforms(args))
         return
     if args.api:
+        unknown = set(args.groups.split(",")) - set(API_GROUPS)
+        if unknown:
+            p.error(f"--groups: unknown {sorted(unknown)}; choose from {', '.join(API_GROUPS)}")
+        for name in set(API_GROUPS) - set(args.groups.split(",")):
+            del API_GROUPS[name]
         report_api(*run_api(args))
         return
     results, impls, dtypes, groups, batches, bw = run(args)

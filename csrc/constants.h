@@ -105,6 +105,9 @@ struct Trailing {
   X(se3_jac_right, Se3JacRight, __VA_ARGS__) \
   X(se3_jac_right_inv, Se3JacRightInv, __VA_ARGS__) \
   X(se3_adjoint, Se3Adjoint, __VA_ARGS__) \
+  X(sim3_jac_right, Sim3JacRight, __VA_ARGS__) \
+  X(sim3_jac_right_inv, Sim3JacRightInv, __VA_ARGS__) \
+  X(sim3_adjoint, Sim3Adjoint, __VA_ARGS__) \
   X(so3_from_sixd, So3FromSixd, __VA_ARGS__) \
   X(so3_from_symmetric, So3FromSymmetric, __VA_ARGS__) \
   X(so3_angle, So3Angle, __VA_ARGS__)
@@ -354,6 +357,27 @@ struct Sim3ActShapes {
   static constexpr Trailing backward_out = {1, {19, 0, 0}};
   static constexpr Trailing jvp_in[3] = {{2, {4, 4, 0}}, {1, {3, 0, 0}}, {1, {19, 0, 0}}};
 };
+struct Sim3JacRightShapes {
+  static constexpr Trailing in[1] = {{1, {7, 0, 0}}};
+  static constexpr Trailing out = {2, {7, 7, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {7, 7, 0}}, {1, {7, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {7, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {7, 0, 0}}, {1, {7, 0, 0}}};
+};
+struct Sim3JacRightInvShapes {
+  static constexpr Trailing in[1] = {{1, {7, 0, 0}}};
+  static constexpr Trailing out = {2, {7, 7, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {7, 7, 0}}, {1, {7, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {7, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {7, 0, 0}}, {1, {7, 0, 0}}};
+};
+struct Sim3AdjointShapes {
+  static constexpr Trailing in[1] = {{2, {4, 4, 0}}};
+  static constexpr Trailing out = {2, {7, 7, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {7, 7, 0}}, {2, {4, 4, 0}}};
+  static constexpr Trailing backward_out = {2, {4, 4, 0}};
+  static constexpr Trailing jvp_in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
+};
 struct So3FromSixdShapes {
   static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
@@ -407,6 +431,9 @@ struct So3ChordalShapes {
   X(se3_jac_right, Se3JacRight, __VA_ARGS__) \
   X(se3_jac_right_inv, Se3JacRightInv, __VA_ARGS__) \
   X(se3_adjoint, Se3Adjoint, __VA_ARGS__) \
+  X(sim3_jac_right, Sim3JacRight, __VA_ARGS__) \
+  X(sim3_jac_right_inv, Sim3JacRightInv, __VA_ARGS__) \
+  X(sim3_adjoint, Sim3Adjoint, __VA_ARGS__) \
   X(so3_from_sixd, So3FromSixd, __VA_ARGS__)
 #define TORCHLIE_JVP_OPS2(X, ...) \
   X(so2_compose, So2Compose, __VA_ARGS__) \
@@ -554,6 +581,18 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_sim3_act_backward "(Tensor grad, Tensor X, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X, Tensor p) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_sim3_act_jvp "(Tensor X, Tensor p, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_jac_right "(Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_jac_right_backward "(Tensor grad, Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_sim3_jac_right_jvp "(Tensor xi, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_jac_right_inv "(Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_jac_right_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_sim3_jac_right_inv_jvp "(Tensor xi, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_adjoint "(Tensor X) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_adjoint_backward "(Tensor grad, Tensor X) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_adjoint_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_sim3_adjoint_jvp "(Tensor X, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_sixd "(Tensor x) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_sixd_backward "(Tensor grad, Tensor x) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_from_sixd_backward_vjp "(Tensor grad_out, Tensor grad, Tensor x) -> (Tensor, Tensor)"

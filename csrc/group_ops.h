@@ -1,13 +1,15 @@
 // The group functions beyond exp and log, per element in lie.h's style: the right Jacobians of SO(2), SO(3),
-// SE(2), SE(3), their inverses and adjoints (docs/theory.md eqs. 12, 13, 17, 18, 21a, 23, 24), so3.to_quaternion (eq. 40), and the
-// group product, action, inverse and minus of every group with the generic product (eq. 33). Each mirrors the Python
-// function it names formula by formula (same coefficients, same thresholds), so the backends agree to
-// rounding (tests/test_nn_ops.py). The backward passes of the Jacobians and of to_quaternion are their forward
-// formulas evaluated on jets (jet.h), as are the adjoints': the exact derivative of the same branch-free code, with no second
-// formula to keep in step; those of the products are the closed forms below.
+// SE(2), SE(3) and Sim(3), their inverses and adjoints (docs/theory.md eqs. 12, 13, 17, 18, 21a, 23, 24, 27, 28),
+// so3.to_quaternion (eq. 40), and the group product, action, inverse and minus of every group with the generic
+// product (eq. 33). Each mirrors the Python function it names formula by formula (same coefficients, same
+// thresholds), so the backends agree to rounding (tests/test_nn_ops.py). The backward passes of the Jacobians and
+// of to_quaternion are their forward formulas evaluated on jets (jet.h), as are the adjoints': the exact
+// derivative of the same branch-free code, with no second formula to keep in step; those of the products are the
+// closed forms below.
 //
-// Layouts: so3 [ωx, ωy, ωz] → 3×3; se2 [ρx, ρy, θ] → 3×3; se3 [ρ, φ] → 6×6; rotations 3×3 → [w, x, y, z];
-// group elements N×N; row-major. The op table (the element ops of torchlie/_elementwise.py) is at the end.
+// Layouts: so3 [ωx, ωy, ωz] → 3×3; se2 [ρx, ρy, θ] → 3×3; se3 [ρ, φ] → 6×6; sim3 [ρ, φ, σ] → 7×7; rotations
+// 3×3 → [w, x, y, z]; group elements N×N; row-major. The op table (the element ops of torchlie/_elementwise.py)
+// is at the end.
 #pragma once
 
 #include "jet.h"
@@ -128,6 +130,101 @@ C10_HOST_DEVICE inline void se3_jac_right_inv(const T* xi, T* J) {
 }
 
 // ------------------------------------------------------------------------------------------------
+// Sim(3) (sim3._jac_parts, _jac_right, _jac_right_inv; docs/theory.md eq. 27), with sim3.h's W and its
+// derivatives: Jr(ξ) = [[e^{−σ}Rᵀ·[W, ∂(Wρ)/∂φ, (∂W/∂σ)·ρ]], [0, Jr(φ), 0], [0, 0, 1]] and
+// Jr(ξ)⁻¹ = [[e^σ·W⁻¹R, −W⁻¹·∂(Wρ)/∂φ·Jr(φ)⁻¹, −W⁻¹·(∂W/∂σ)·ρ], [0, Jr(φ)⁻¹, 0], [0, 0, 1]]
+// ------------------------------------------------------------------------------------------------
+// a·I + b·φ^ + c·φ^² (sim3._w_matrix)
+template <typename T>
+C10_HOST_DEVICE inline void sim3_w_matrix(T a, T b, T c, const T* phi, T* W) {
+  T H[9], H2[9];
+  hat3(phi, H);
+  matmul3(H, H, H2);
+  for (int i = 0; i < 9; ++i) W[i] = b * H[i] + c * H2[i];
+  W[0] = W[0] + a;
+  W[4] = W[4] + a;
+  W[8] = W[8] + a;
+}
+
+// ∂(Wρ)/∂φ = −b·ρ^ + c·((φ·ρ)I + φρᵀ − 2ρφᵀ) + 2·(b_s·φ×ρ + c_s·φ×(φ×ρ))·φᵀ (3×3) and
+// (∂W/∂σ)·ρ = a'·ρ + b_σ·φ×ρ + c_σ·φ×(φ×ρ) (sim3._jac_parts: d_phi, d_sigma)
+template <typename T>
+C10_HOST_DEVICE inline void sim3_w_derivatives(const T* rho, const T* phi, const Sim3W<T>& w, T* d_phi, T* d_sigma) {
+  T pr[3], ppr[3], H[9];
+  cross(phi, rho, pr);
+  cross(phi, pr, ppr);
+  hat3(rho, H);
+  const T phi_rho = dot3(phi, rho);
+  for (int i = 0; i < 3; ++i) {
+    const T radial = T(2) * (w.b_s * pr[i] + w.c_s * ppr[i]);
+    for (int j = 0; j < 3; ++j)
+      d_phi[3 * i + j] = -w.b * H[3 * i + j] +
+                         w.c * ((i == j ? phi_rho : T(0)) + phi[i] * rho[j] - T(2) * rho[i] * phi[j]) + radial * phi[j];
+    d_sigma[i] = w.da * rho[i] + w.b_sigma * pr[i] + w.c_sigma * ppr[i];
+  }
+}
+
+// [[top (3×7)], [0, J_phi, 0], [0, 0, 1]] (sim3._assemble; the op applies the non-finite rule)
+template <typename T>
+C10_HOST_DEVICE inline void sim3_jacobian_assemble(const T* top, const T* J_phi, T* J) {
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 7; ++j) {
+      J[7 * i + j] = top[7 * i + j];
+      J[7 * (3 + i) + j] = j >= 3 && j < 6 ? J_phi[3 * i + j - 3] : T(0);
+    }
+  for (int j = 0; j < 7; ++j) J[42 + j] = T(j == 6 ? 1 : 0);
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void sim3_jac_right(const T* xi, T* J) {
+  const T* rho = xi;
+  const T* phi = xi + 3;
+  const Coefs<T> k(norm2(phi));
+  const Sim3W<T> w(xi[6], k, true);
+  T R[9], W[9], d_phi[9], d_sigma[3], top[21], J_phi[9];
+  so3_exp_rs(phi, k, R, 3);
+  sim3_w_matrix(w.a, w.b, w.c, phi, W);
+  sim3_w_derivatives(rho, phi, w, d_phi, d_sigma);
+  const T inv = exp_(-xi[6]);
+  for (int i = 0; i < 3; ++i) {  // e^{−σ}Rᵀ·[W, ∂(Wρ)/∂φ, (∂W/∂σ)·ρ]
+    const T r[3] = {inv * R[i], inv * R[3 + i], inv * R[6 + i]};  // row i of e^{−σ}Rᵀ
+    for (int j = 0; j < 3; ++j) {
+      top[7 * i + j] = r[0] * W[j] + r[1] * W[3 + j] + r[2] * W[6 + j];
+      top[7 * i + 3 + j] = r[0] * d_phi[j] + r[1] * d_phi[3 + j] + r[2] * d_phi[6 + j];
+    }
+    top[7 * i + 6] = dot3(r, d_sigma);
+  }
+  so3_jacobian_form(phi, -k.B(), k.C(), J_phi, 3);
+  sim3_jacobian_assemble(top, J_phi, J);
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void sim3_jac_right_inv(const T* xi, T* J) {
+  const T* rho = xi;
+  const T* phi = xi + 3;
+  const T s = norm2(phi);
+  const Coefs<T> k(s);
+  const Sim3W<T> w(xi[6], k, true);
+  const Sim3WInv<T> wi(w, s);
+  T R[9], Wi[9], d_phi[9], d_sigma[3], Ji[9], WiR[9], WiD[9], WiDJi[9], top[21];
+  so3_exp_rs(phi, k, R, 3);
+  sim3_w_matrix(wi.alpha, wi.beta, wi.gamma, phi, Wi);
+  sim3_w_derivatives(rho, phi, w, d_phi, d_sigma);
+  so3_jacobian_form(phi, T(0.5), k.D(), Ji, 3);
+  matmul3(Wi, R, WiR);
+  matmul3(Wi, d_phi, WiD);
+  matmul3(WiD, Ji, WiDJi);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      top[7 * i + j] = w.E * WiR[3 * i + j];
+      top[7 * i + 3 + j] = -WiDJi[3 * i + j];
+    }
+    top[7 * i + 6] = -dot3(Wi + 3 * i, d_sigma);
+  }
+  sim3_jacobian_assemble(top, Ji, J);
+}
+
+// ------------------------------------------------------------------------------------------------
 // The adjoint (docs/theory.md eq. 24; so3: Ad(R) = R; se2._adjoint; se3._adjoint) of an element's top rows
 // ------------------------------------------------------------------------------------------------
 template <typename T>
@@ -159,6 +256,29 @@ C10_HOST_DEVICE inline void se3_adjoint(const T* X, T* J) {
   se3_jacobian_blocks(R, HR, J);
 }
 
+// [[s·R, t^·R, −t], [0, R, 0], [0, 0, 1]] in the [ρ, φ, σ] order, R = M/s for the block M = s·R, s² = ‖M‖²_F/3
+// (sim3._adjoint)
+template <typename T>
+C10_HOST_DEVICE inline void sim3_adjoint(const T* X, T* J) {
+  const T M[9] = {X[0], X[1], X[2], X[4], X[5], X[6], X[8], X[9], X[10]};
+  const T t[3] = {X[3], X[7], X[11]};
+  T s2 = T(0);
+  for (int i = 0; i < 9; ++i) s2 = s2 + M[i] * M[i];
+  const T scale = sqrt_(s2 / T(3));
+  T R[9], H[9], HR[9], top[21];
+  for (int i = 0; i < 9; ++i) R[i] = M[i] / scale;
+  hat3(t, H);
+  matmul3(H, R, HR);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      top[7 * i + j] = M[3 * i + j];
+      top[7 * i + 3 + j] = HR[3 * i + j];
+    }
+    top[7 * i + 6] = -t[i];
+  }
+  sim3_jacobian_assemble(top, R, J);
+}
+
 // The adjoint ops: N×N elements of which the first READ entries are read, DOF×DOF out; the backward pass on
 // jets over the entries read (the gradient of an unread last row stays 0)
 #define TORCHLIE_ADJOINT_OPS(Name, FN, N, READ, DOF)                                   \
@@ -186,6 +306,7 @@ TORCHLIE_ADJOINT_OPS(So2, so2_adjoint, 2, 4, 1)
 TORCHLIE_ADJOINT_OPS(So3, so3_adjoint, 3, 9, 3)
 TORCHLIE_ADJOINT_OPS(Se2, se2_adjoint, 3, 6, 3)
 TORCHLIE_ADJOINT_OPS(Se3, se3_adjoint, 4, 12, 6)
+TORCHLIE_ADJOINT_OPS(Sim3, sim3_adjoint, 4, 12, 7)
 
 // ------------------------------------------------------------------------------------------------
 // Rotation → quaternion [w, x, y, z], w ≥ 0 (so3.to_quaternion: Shepperd's method, branch-free, eq. 40): of the
@@ -456,6 +577,8 @@ TORCHLIE_JET_BACKWARD(se2_jac_right, 3, 9)
 TORCHLIE_JET_BACKWARD(se2_jac_right_inv, 3, 9)
 TORCHLIE_JET_BACKWARD(se3_jac_right, 6, 36)
 TORCHLIE_JET_BACKWARD(se3_jac_right_inv, 6, 36)
+TORCHLIE_JET_BACKWARD(sim3_jac_right, 7, 49)
+TORCHLIE_JET_BACKWARD(sim3_jac_right_inv, 7, 49)
 TORCHLIE_JET_BACKWARD(so3_to_quaternion, 9, 4)
 
 // ------------------------------------------------------------------------------------------------
@@ -477,6 +600,10 @@ TORCHLIE_EOP1(Se3JacRightOp, se3_jac_right, 6, 36)
 TORCHLIE_EOP2(Se3JacRightBackwardOp, se3_jac_right_backward, 36, 6, 6, nonfinite<6>(b))
 TORCHLIE_EOP1(Se3JacRightInvOp, se3_jac_right_inv, 6, 36)
 TORCHLIE_EOP2(Se3JacRightInvBackwardOp, se3_jac_right_inv_backward, 36, 6, 6, nonfinite<6>(b))
+TORCHLIE_EOP1(Sim3JacRightOp, sim3_jac_right, 7, 49)
+TORCHLIE_EOP2(Sim3JacRightBackwardOp, sim3_jac_right_backward, 49, 7, 7, nonfinite<7>(b))
+TORCHLIE_EOP1(Sim3JacRightInvOp, sim3_jac_right_inv, 7, 49)
+TORCHLIE_EOP2(Sim3JacRightInvBackwardOp, sim3_jac_right_inv_backward, 49, 7, 7, nonfinite<7>(b))
 TORCHLIE_EOP1(So3ToQuaternionOp, so3_to_quaternion, 9, 4)
 TORCHLIE_EOP2(So3ToQuaternionBackwardOp, so3_to_quaternion_backward, 4, 9, 9, nonfinite<9>(b))
 

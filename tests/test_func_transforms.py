@@ -113,7 +113,8 @@ def test_jacfwd_and_jacrev_in_float32(g, f, args, on_group):
     argnums = tuple(range(len(one)))
     ref = func.jacfwd(f, argnums=argnums)(*one)
     for jac in (func.jacrev, func.jacfwd):
-        if jac is func.jacfwd and g is tl.sim3 and f.__name__ not in _SIM3_FLOAT32_JACFWD_OK:
+        ok = _SIM3_FLOAT32_JACFWD_OK | (_SIM3_FLOAT32_JACFWD_OK_CPP if tl.get_backend() == "cpp" else set())
+        if jac is func.jacfwd and g is tl.sim3 and f.__name__ not in ok:
             # torch 2.13: under jacfwd a 0-dim float32 tensor times (or plus) a Python float gets a float64 tangent
             # (jacfwd(lambda v: (v * v).sum() * 2.0) is float64); Sim(3)'s formulas have such per-element scalars
             pytest.xfail("torch: float64 tangent of a 0-dim float32 tensor and a Python float under jacfwd")
@@ -124,3 +125,4 @@ def test_jacfwd_and_jacrev_in_float32(g, f, args, on_group):
 
 
 _SIM3_FLOAT32_JACFWD_OK = {"exp", "log", "hat", "vee", "compose", "act", "plus"}
+_SIM3_FLOAT32_JACFWD_OK_CPP = {"jac_right", "jac_left", "jac_right_inv", "jac_left_inv", "adjoint"}  # C++ jvp ops

@@ -28,7 +28,7 @@ PUBLIC = {
     "so3_project": tl.so3.project,
     "so3_to_quaternion": tl.so3.to_quaternion,
     # the Jacobians: the public Jr and Jr⁻¹ call the op; Jl and Jl⁻¹ call it at −ξ
-    **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so2", "so3", "se2", "se3")
+    **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so2", "so3", "se2", "se3", "sim3")
        for fn in ("jac_right", "jac_right_inv", "adjoint")},
     # the products (plus calls compose, interpolate compose and minus)
     **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so2", "so3", "se2", "se3") for fn in ("compose", "inverse", "minus")},
