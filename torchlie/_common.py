@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
-from typing import Callable, Dict, NamedTuple, Sequence, Tuple
+from typing import Callable, Dict, NamedTuple, Optional, Sequence, Tuple
 
 import torch
 
@@ -418,6 +418,8 @@ def exp_log_functions(
     jac_right: Callable[[Tensor], Tensor],
     jac_right_inv: Callable[[Tensor], Tensor],
     read: Callable[[Tensor], Tensor] = lambda X: X,
+    jac_right_transpose_mv: Optional[Callable[[Tensor, Tensor], Tensor]] = None,
+    jac_right_inv_transpose_mv: Optional[Callable[[Tensor, Tensor], Tensor]] = None,
 ):
     """The closed-form derivatives of exp and log, written once for every group (docs/theory.md eqs. 29-32).
 
@@ -433,18 +435,30 @@ def exp_log_functions(
           ``log_cotangent(X, u)`` is its adjoint, so the gradient returned lies in the tangent space of
           the group at X (for X on the group it is the gradient of log(project(X))), and the chain rule is
           exact along every differentiable path on the group.
+
+    ``jac_right_transpose_mv(xi, v)`` and ``jac_right_inv_transpose_mv(xi, v)``, where a group gives them, are
+    Jr(ξ)ᵀ·v and Jr(ξ)⁻ᵀ·v without forming the matrix (a few products of the tangent's size per element
+    instead of a dof × dof matrix); by default the matrix is formed and multiplied.
     """
+    if jac_right_transpose_mv is None:
+        def jac_right_transpose_mv(xi, v):
+            return mv(jac_right(xi).mT, v)
+    if jac_right_inv_transpose_mv is None:
+        def jac_right_inv_transpose_mv(xi, v):
+            return mv(jac_right_inv(xi).mT, v)
 
     # the marker multiplies (x·1 keeps a −0, which x + 0 would turn into +0: atan2 tells them apart at π)
     def exp_forward(xi):
         return exp_impl(xi * (1.0 + nonfinite(xi, 1)))
 
+    # log marks its output, not its input: a pass over the tangent instead of one over the matrix, and the
+    # same values (an element with a non-finite entry read is all NaN either way; the others are untouched)
     def log_forward(X):
-        return log_impl(X * (1.0 + nonfinite(read(X), 2)))
+        return log_impl(X) * (1.0 + nonfinite(read(X), 2)[..., 0])
 
     def exp_backward(ctx, grad):
         xi, X = ctx.saved_tensors
-        return mv(jac_right(xi).mT, dual(X.mT @ grad)) * (1.0 + nonfinite(xi, 1))
+        return jac_right_transpose_mv(xi, dual(X.mT @ grad)) * (1.0 + nonfinite(xi, 1))
 
     def exp_jvp(ctx, dxi):
         xi, X = ctx.saved_tensors
@@ -452,7 +466,8 @@ def exp_log_functions(
 
     def log_backward(ctx, grad):
         X, xi = ctx.saved_tensors
-        return log_cotangent(X, mv(jac_right_inv(xi).mT, grad) * (1.0 + nonfinite(read(X), 2)[..., 0]))
+        # ξ is all NaN exactly where X had a non-finite entry read (log's rule): its marker is X's, and cheaper
+        return log_cotangent(X, jac_right_inv_transpose_mv(xi, grad) * (1.0 + nonfinite(xi, 1)))
 
     def log_jvp(ctx, dX):
         X, xi = ctx.saved_tensors

@@ -32,13 +32,23 @@ __all__ = list(_group.FUNCTIONS) + [
 # ------------------------------------------------------------------------------------------------
 # Forward formulas (shared with SE(3))
 # ------------------------------------------------------------------------------------------------
+# ω^ flattened row by row is ω·_HAT[:3] (docs/theory.md eq. 7), and the identity is _HAT[3]
+_HAT = ((0, 0, 0, 0, 0, -1, 0, 1, 0), (0, 0, 1, 0, 0, 0, -1, 0, 0), (0, -1, 0, 1, 0, 0, 0, 0, 0),
+        (1, 0, 0, 0, 1, 0, 0, 0, 1))
+
+
 def _rodrigues(omega: Tensor, s: Tensor, k: Coefficients) -> Tensor:
     """R = cos θ·I + A·ω^ + B·ωωᵀ (docs/theory.md eq. 8) from ω, s = θ² and its coefficients (SE(3) and Sim(3)
-    pass theirs, so the trigonometry is computed once). cos θ is computed as 1 − B·θ², exact at θ = 0."""
-    A, B = k.A, k.B
-    cos = (1.0 - B * s)[..., None, None]
-    eye = torch.eye(3, dtype=omega.dtype, device=omega.device)
-    return cos * eye + A[..., None, None] * skew3(omega) + B[..., None, None] * (omega[..., :, None] * omega[..., None, :])
+    pass theirs, so the trigonometry is computed once). cos θ is computed as 1 − B·θ², exact at θ = 0.
+
+    Assembled in two passes over the output: [A·ω, cos θ] times the constant (4, 9) map to the entries of
+    A·ω^ + cos θ·I (one matrix product), then B·ωωᵀ added in place. Each (..., 3, 3) temporary would cost a
+    pass over fresh memory (at 10⁶ elements, most of the time of a term-by-term assembly)."""
+    A, B = k.A[..., None], k.B[..., None]
+    cos = 1.0 - B * s[..., None]
+    layout = torch.tensor(_HAT, dtype=omega.dtype, device=omega.device)
+    R = (torch.cat([A * omega, cos], -1) @ layout).unflatten(-1, (3, 3))
+    return R.add_((B * omega)[..., :, None] * omega[..., None, :])  # add_ has a vmap rule, addcmul_ not
 
 
 def _exp_impl(omega: Tensor) -> Tensor:
@@ -66,23 +76,34 @@ def _log_impl(R: Tensor) -> Tensor:
 
     θ = atan2(|v|/2, (tr R − 1)/2) with v = vee(R − Rᵀ) = 2 sin θ·n (docs/theory.md eq. 9; atan2 rather than
     arccos, which loses half the digits near 0 and π). Away from π, ω = v·θ/(2 sin θ) (eq. 10). Near π,
-    where eq. 10 divides by sin θ → 0, the axis comes from the symmetric part, (R + Rᵀ)/2 − cos θ·I =
-    (1 − cos θ)·nnᵀ (eq. 11): its largest column gives ±n, and the sign is the one that makes n·v ≥ 0. At
-    θ = π exactly either sign is a valid logarithm; n·v = 0 picks +. log(I) is the zero matrix.
+    where eq. 10 divides by sin θ → 0, the axis comes from the symmetric part, S = (R + Rᵀ)/2 − cos θ·I =
+    (1 − cos θ)·nnᵀ (eq. 11): its column k of the largest diagonal entry gives ±n, and the sign is the one
+    that makes n·v ≥ 0. At θ = π exactly either sign is a valid logarithm; n·v = 0 picks +. log(I) is the
+    zero matrix. Every step is on the entries (one pass each over (...,) tensors, no (..., 3, 3) temporary).
     """
-    v = skew3_dual(R)
-    cos = 0.5 * (R.diagonal(dim1=-2, dim2=-1).sum(-1) - 1.0)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = R.flatten(-2).unbind(-1)
+    v = torch.stack([r21 - r12, r02 - r20, r10 - r01], -1)
+    cos = 0.5 * (r00 + r11 + r22 - 1.0)
     sin = 0.5 * torch.linalg.vector_norm(v, dim=-1)
     theta = torch.atan2(sin, cos)
-    # generic branch: ω = v / (2A(θ²)), A = sin θ/θ ≥ 3√3/(4π) ≈ 0.41 on the branch's domain θ ≤ 2π/3
+    # generic branch (θ ≤ 2π/3): ω = v·θ/(2 sin θ), the ratio of the two numbers θ was computed from (both to
+    # rounding, so to a few ulp at every θ > 0), and its limit ½ at θ = 0 (safe where: no 0/0 in a gradient)
     near_pi = cos < _c.threshold(R.dtype, "pi_cos")
-    theta_g = torch.where(near_pi, torch.zeros_like(theta), theta)  # safe where: keep A away from 0
-    A = Coefficients(theta_g * theta_g).A
-    omega_generic = v / (2.0 * A[..., None])
-    # near-π branch: column k of S − cos·I with the largest diagonal entry is (1 − cos)·n_k·n
-    S = 0.5 * (R + R.mT) - cos[..., None, None] * torch.eye(3, dtype=R.dtype, device=R.device)
-    k = S.diagonal(dim1=-2, dim2=-1).argmax(-1)
-    col = _pick(S, k[..., None], -1)
+    positive = sin > 0
+    ratio = torch.where(positive, theta / torch.where(positive, 2.0 * sin, torch.ones_like(sin)), 0.5)
+    omega_generic = v * ratio[..., None]
+    # near-π branch: S's diagonal d and its off-diagonal entries p; column k (the first largest d_k) is
+    # (1 − cos)·n_k·n. The column is picked by where chains (a gather guards on the batch size under
+    # torch.compile(dynamic=True)); an unpicked entry, even NaN, never reaches the result or its gradient.
+    d0, d1, d2 = r00 - cos, r11 - cos, r22 - cos
+    p01, p02, p12 = 0.5 * (r01 + r10), 0.5 * (r02 + r20), 0.5 * (r12 + r21)
+    k0 = (d0 >= d1) & (d0 >= d2)
+    k1 = d1 >= d2
+    col = torch.stack([
+        torch.where(k0, d0, torch.where(k1, p01, p02)),
+        torch.where(k0, p01, torch.where(k1, d1, p12)),
+        torch.where(k0, p02, torch.where(k1, p12, d2)),
+    ], -1)
     norm = torch.linalg.vector_norm(col, dim=-1, keepdim=True)
     norm = torch.where(near_pi[..., None], norm, torch.ones_like(norm))  # safe where
     n = col / norm
@@ -141,12 +162,30 @@ _jac_right_fn = _jacobian_function("SO3JacRight", _jr_form)
 _jac_right_inv_fn = _jacobian_function("SO3JacRightInv", _jr_inv_form)
 
 
+def _form_transpose_mv(a: Tensor, b: Tensor, omega: Tensor, v: Tensor) -> Tensor:
+    """(I + a·ω^ + b·ω^²)ᵀ·v = v − a·ω×v + b·ω×(ω×v) (ω^ᵀ = −ω^), a and b shaped (..., 1)."""
+    w_x_v = torch.linalg.cross(omega, v, dim=-1)
+    return v - a * w_x_v + b * torch.linalg.cross(omega, w_x_v, dim=-1)
+
+
+def _jac_right_transpose_mv(omega: Tensor, v: Tensor) -> Tensor:
+    """Jr(ω)ᵀ·v = v + B·ω×v + C·ω×(ω×v) (docs/theory.md eq. 12), without forming Jr."""
+    k = Coefficients((omega * omega).sum(-1, keepdim=True))
+    return _form_transpose_mv(-k.B, k.C, omega, v)
+
+
+def _jac_right_inv_transpose_mv(omega: Tensor, v: Tensor) -> Tensor:
+    """Jr(ω)⁻ᵀ·v = v − ½·ω×v + D·ω×(ω×v) (docs/theory.md eq. 13), without forming Jr⁻¹."""
+    return _form_transpose_mv(0.5, Coefficients((omega * omega).sum(-1, keepdim=True)).D, omega, v)
+
+
 def _log_tangent(R: Tensor, dR: Tensor) -> Tensor:
     return 0.5 * skew3_dual(R.mT @ dR)
 
 
 def _log_cotangent(R: Tensor, u: Tensor) -> Tensor:
-    return R @ skew3(0.5 * u)
+    """R·hat(u/2), row by row: row i of R·û is r_iᵀ·û = (r_i × u)ᵀ (one pass, no (..., 3, 3) temporary)."""
+    return torch.linalg.cross(R, (0.5 * u)[..., None, :].expand_as(R), dim=-1)
 
 
 def _project_forward(M: Tensor) -> Tensor:
@@ -210,6 +249,7 @@ _G = _group.rotation_group(
     exp=_exp_impl, log=_log_impl, hat=skew3, dual=skew3_dual, vee=lambda M: 0.5 * skew3_dual(M),
     log_tangent=_log_tangent, log_cotangent=_log_cotangent, jac_right=_jac_right_fn,
     jac_right_inv=_jac_right_inv_fn, adjoint=lambda R: R, act_jacobian=_act_jacobian,
+    jac_right_transpose_mv=_jac_right_transpose_mv, jac_right_inv_transpose_mv=_jac_right_inv_transpose_mv,
     project=_project_op, rand=_rand,
     docs=dict(
         exp="""``(..., 3) -> (..., 3, 3)``: exponential map (Rodrigues, docs/theory.md eq. 8); any |ω|, exact at 0.
