@@ -1,6 +1,7 @@
 """exp and log of every group: torchlie's C++ and Python backends against the peers and two floors.
 
-    python benchmarks/lie_bench.py [--quick] [--no-compile] [--dtypes float32,float64]
+    python benchmarks/lie_bench.py [--quick] [--no-compile] [--dtypes float32,float64] [--groups so3,...]
+                                   [--batches 1,1000000]
     python benchmarks/lie_bench.py --api [--quick] [--groups sim3,...]
     python benchmarks/lie_bench.py --transforms [--quick]
 
@@ -176,7 +177,11 @@ def run(args):
     batches = [1, 100, 10 ** 4] + ([] if args.quick else [10 ** 6])
     if args.quick:
         batches.append(10 ** 5)
+    if args.batches:
+        batches = [int(b) for b in args.batches.split(",")]
     groups = ["so3", "se3"] if args.quick else list(GROUPS)
+    if args.groups:
+        groups = args.groups.split(",")
     peer_fns = peers()
     impls = ["cpp", "python"] + ([] if args.no_compile else ["compiled"]) + list(peer_fns)
     results = {}  # (dtype, group, map, mode, batch, impl) -> seconds
@@ -277,6 +282,21 @@ def targets(results, impls, batches):
           f"C++ ÷ bandwidth floor (≤ 4×) | Python backend speed-up over the fastest peer (≥ 2×) |")
     print("|---|---|---|---|---|")
     print("\n".join(lines))
+    print("\n### The Python backend against the fastest peer (not slower)\n")
+    print(f"| dtype | op at {big:,} | Python | fastest peer | peer ÷ Python |")
+    print("|---|---|---|---|---|")
+    for dtype in sorted({k[0] for k in results}, key=str):
+        for group in ("so2", "so3", "se2", "se3"):
+            for mapname in ("exp", "log"):
+                for mode in ("fwd", "fb"):
+                    key = (dtype, group, mapname, mode, big)
+                    py = results.get(key + ("python",))
+                    peer, who = best_peer(key)
+                    if py is None or peer is None:
+                        continue
+                    mark = "" if peer >= py else " (missed)"
+                    print(f"| {str(dtype).replace('torch.', '')} | {group}.{mapname} {mode} | {py / big * 1e9:.1f} ns | "
+                          f"{who} {peer / big * 1e9:.1f} ns | {peer / py:.2f}×{mark} |")
     print("\n| op at batch 1 | C++ | dispatch floor | ratio (fwd ≤ 3×, fb ≤ 1.5×) | fastest peer | speed-up (≥ 5×) |")
     print("|---|---|---|---|---|---|")
     for group in ("so2", "so3", "se2", "se3"):
@@ -565,17 +585,19 @@ def main():
     p.add_argument("--no-compile", action="store_true", help="skip the torch.compile'd Python backend")
     p.add_argument("--dtypes", default="float32,float64")
     p.add_argument("--api", action="store_true", help="every public function of every group (float32)")
-    p.add_argument("--groups", default=",".join(API_GROUPS), help="--api: the groups, comma-separated")
+    p.add_argument("--groups", help="the groups, comma-separated (default: every group; --api: also sim3)")
+    p.add_argument("--batches", help="exp/log: the batch sizes, comma-separated (default 1,100,10000,1000000)")
     p.add_argument("--transforms", action="store_true", help="exp and log under torch.func and forward-mode AD")
     args = p.parse_args()
     if args.transforms:
         report_transforms(*run_transforms(args))
         return
+    known = API_GROUPS if args.api else GROUPS
+    unknown = set(args.groups.split(",")) - set(known) if args.groups else set()
+    if unknown:
+        p.error(f"--groups: unknown {sorted(unknown)}; choose from {', '.join(known)}")
     if args.api:
-        unknown = set(args.groups.split(",")) - set(API_GROUPS)
-        if unknown:
-            p.error(f"--groups: unknown {sorted(unknown)}; choose from {', '.join(API_GROUPS)}")
-        for name in set(API_GROUPS) - set(args.groups.split(",")):
+        for name in set(API_GROUPS) - set(args.groups.split(",") if args.groups else API_GROUPS):
             del API_GROUPS[name]
         report_api(*run_api(args))
         return

@@ -89,6 +89,14 @@ def _assemble(rho: Tensor, pquv) -> Tensor:
     return torch.stack(rows, -1).unflatten(-1, (3, 3))
 
 
+def _form_transpose_mv(form, xi: Tensor, w: Tensor) -> Tensor:
+    """Jᵀ·w for J of the form above: [p·w0 − q·w1, q·w0 + p·w1, (x·u + y·v)·w0 + (−x·v + y·u)·w1 + w2]."""
+    x, y, theta = xi.unbind(-1)
+    (p, q, u, v), _ = form(theta)
+    w0, w1, w2 = w.unbind(-1)
+    return torch.stack([p * w0 - q * w1, q * w0 + p * w1, (x * u + y * v) * w0 + (y * u - x * v) * w1 + w2], -1)
+
+
 def _jacobian_function(name: str, form):
     def forward(xi: Tensor) -> Tensor:
         values, _ = form(xi[..., 2])
@@ -143,9 +151,10 @@ def _log_tangent(T: Tensor, dT: Tensor) -> Tensor:
 
 
 def _log_cotangent(T: Tensor, u: Tensor) -> Tensor:
+    """[[R·hat(u_θ/2), R·u_ρ], [0, 0]]."""
     R = T[..., :2, :2]
-    top = torch.cat([R @ so2._skew2(0.5 * u[..., 2:]), mv(R, u[..., :2])[..., :, None]], -1)
-    return torch.cat([top, torch.zeros_like(top[..., :1, :])], -2)
+    top = torch.cat([so2._rotate_quarter(R, 0.5 * u[..., 2]), mv(R, u[..., :2])[..., :, None]], -1)
+    return torch.nn.functional.pad(top, (0, 0, 0, 1))  # the zero row: one op (a concatenation with zeros is two)
 
 
 def _vee(top: Tensor) -> Tensor:
@@ -168,6 +177,8 @@ _G = _group.rigid_group(
     "se2", so2._G, dof=3, tangent="xi", element="T", what="an SE(2) matrix", cpp=True, cpp_tangent_maps=True,
     exp=_exp_impl, log=_log_impl, hat=_hat, dual=_dual, vee=_vee, log_tangent=_log_tangent,
     log_cotangent=_log_cotangent, jac_right=_jac_right_fn, jac_right_inv=_jac_right_inv_fn, adjoint=_adjoint,
+    jac_right_transpose_mv=lambda xi, w: _form_transpose_mv(_jr_form, xi, w),
+    jac_right_inv_transpose_mv=lambda xi, w: _form_transpose_mv(_jr_inv_form, xi, w),
     act_jacobian=_act_jacobian,
     docs=dict(
         exp="""``(..., 3) -> (..., 3, 3)``: exponential map; any θ, exact at 0.

@@ -34,15 +34,34 @@ def _rt(T: Tensor):
     return T[..., :3, :3], T[..., :3, 3]
 
 
+# [A·φ, cos θ, t, z, 1 + z] times _EXP_LAYOUT are the entries, row by row, of [[A·φ^ + cos θ·I, t], [z, 1 + z]],
+# z = 0·cos θ (0, or NaN where ξ is not finite: the bottom row follows the rule for non-finite input)
+_EXP_LAYOUT = tuple(
+    tuple(cells.get((i, j), 0) for i in range(4) for j in range(4))
+    for cells in (
+        {(2, 1): 1, (1, 2): -1}, {(0, 2): 1, (2, 0): -1}, {(1, 0): 1, (0, 1): -1},  # the hat of A·φ (eq. 7)
+        {(0, 0): 1, (1, 1): 1, (2, 2): 1}, {(0, 3): 1}, {(1, 3): 1}, {(2, 3): 1},
+        {(3, 0): 1, (3, 1): 1, (3, 2): 1}, {(3, 3): 1},
+    )
+)
+
+
 def _exp_impl(xi: Tensor) -> Tensor:
+    """exp(ξ) = [[exp(φ), Jl(φ)·ρ], [0, 1]] (docs/theory.md eq. 19), assembled like so3's Rodrigues: one matrix
+    product of the entries' factors with a constant layout, then B·φφᵀ added in place to the rotation block."""
     rho, phi = _split(xi)
     s = (phi * phi).sum(-1)
     k = Coefficients(s)  # one set of coefficients (and trigonometry) for both blocks
+    A, B, C = k.A[..., None], k.B[..., None], k.C[..., None]
+    cos = 1.0 - B * s[..., None]
     # t = Jl(φ)·ρ = ρ + B·φ×ρ + C·φ×(φ×ρ) (docs/theory.md eqs. 12, 19)
-    B, C = k.B[..., None], k.C[..., None]
-    phi_x_rho = torch.linalg.cross(phi, rho)
-    t = rho + B * phi_x_rho + C * torch.linalg.cross(phi, phi_x_rho)
-    return _c.homogeneous(so3._rodrigues(phi, s, k), t)
+    phi_x_rho = torch.linalg.cross(phi, rho, dim=-1)
+    t = rho + B * phi_x_rho + C * torch.linalg.cross(phi, phi_x_rho, dim=-1)
+    z = cos * 0
+    layout = torch.tensor(_EXP_LAYOUT, dtype=xi.dtype, device=xi.device)
+    T = (torch.cat([A * phi, cos, t, z, z + 1.0], -1) @ layout).unflatten(-1, (4, 4))
+    T[..., :3, :3].add_((B * phi)[..., :, None] * phi[..., None, :])
+    return T
 
 
 def _log_impl(T: Tensor) -> Tensor:
@@ -81,6 +100,37 @@ def _jac_right_inv(xi: Tensor) -> Tensor:
     return _c.block_upper(Ji, -Ji @ _q_block(-rho, -phi) @ Ji, Ji)
 
 
+def _q_mv(rho: Tensor, phi: Tensor, k: Coefficients, u: Tensor) -> Tensor:
+    """Q(ρ, φ)·u (eq. 22) as cross products, without forming Q; ``k`` the coefficients of |φ|², shaped (..., 1)."""
+    def x(a, b):
+        return torch.linalg.cross(a, b, dim=-1)
+
+    r_u, p_u = x(rho, u), x(phi, u)
+    pr, rp = x(phi, r_u), x(rho, p_u)  # φ^ρ^u, ρ^φ^u
+    prp, rpp = x(phi, rp), x(rho, x(phi, p_u))
+    return (0.5 * r_u + k.C * (pr + rp + prp) + k.E * (x(phi, pr) + rpp - 3.0 * prp)
+            + k.F * (x(phi, rpp) + x(phi, prp)))
+
+
+def _jac_right_transpose_mv(xi: Tensor, v: Tensor) -> Tensor:
+    """Jr(ξ)ᵀ·v = [Jr(φ)ᵀ·v_ρ, Q(ρ, φ)·v_ρ + Jr(φ)ᵀ·v_φ], since Q(−ρ, −φ)ᵀ = Q(ρ, φ) (each term of eq. 22 is a
+    product of skew matrices: transposed, it is reversed and signed by its length), without forming Jr."""
+    rho, phi = _split(xi)
+    v_rho, v_phi = _split(v)
+    k = Coefficients((phi * phi).sum(-1, keepdim=True))
+    return torch.cat([so3._form_transpose_mv(-k.B, k.C, phi, v_rho),
+                      _q_mv(rho, phi, k, v_rho) + so3._form_transpose_mv(-k.B, k.C, phi, v_phi)], -1)
+
+
+def _jac_right_inv_transpose_mv(xi: Tensor, v: Tensor) -> Tensor:
+    """Jr(ξ)⁻ᵀ·v = [w, Jr(φ)⁻ᵀ·(v_φ − Q(ρ, φ)·w)] with w = Jr(φ)⁻ᵀ·v_ρ (the transpose of eq. 23 at −ξ)."""
+    rho, phi = _split(xi)
+    v_rho, v_phi = _split(v)
+    k = Coefficients((phi * phi).sum(-1, keepdim=True))
+    w = so3._form_transpose_mv(0.5, k.D, phi, v_rho)
+    return torch.cat([w, so3._form_transpose_mv(0.5, k.D, phi, v_phi - _q_mv(rho, phi, k, w))], -1)
+
+
 def _dual(M: Tensor) -> Tensor:
     return torch.cat([M[..., :3, 3], skew3_dual(M[..., :3, :3])], -1)
 
@@ -98,10 +148,11 @@ def _log_tangent(T: Tensor, dT: Tensor) -> Tensor:
 
 
 def _log_cotangent(T: Tensor, u: Tensor) -> Tensor:
+    """[[R·hat(u_φ/2), R·u_ρ], [0, 0]]."""
     R = T[..., :3, :3]
     u_rho, u_phi = _split(u)
-    top = torch.cat([R @ skew3(0.5 * u_phi), mv(R, u_rho)[..., :, None]], -1)
-    return torch.cat([top, torch.zeros_like(top[..., :1, :])], -2)
+    top = torch.cat([so3._log_cotangent(R, u_phi), mv(R, u_rho)[..., :, None]], -1)
+    return torch.nn.functional.pad(top, (0, 0, 0, 1))  # the zero row: one op (a concatenation with zeros is two)
 
 
 def _vee(top: Tensor) -> Tensor:
@@ -124,6 +175,7 @@ _G = _group.rigid_group(
     "se3", so3._G, dof=6, tangent="xi", element="T", what="an SE(3) matrix", cpp=True, cpp_tangent_maps=True,
     exp=_exp_impl, log=_log_impl, hat=_hat, dual=_dual, vee=_vee, log_tangent=_log_tangent,
     log_cotangent=_log_cotangent, jac_right=_jac_right, jac_right_inv=_jac_right_inv, adjoint=_adjoint,
+    jac_right_transpose_mv=_jac_right_transpose_mv, jac_right_inv_transpose_mv=_jac_right_inv_transpose_mv,
     act_jacobian=_act_jacobian,
     docs=dict(
         exp="""``(..., 6) -> (..., 4, 4)``: exponential map [[exp(φ), Jl(φ)ρ], [0, 1]]; any |φ|, exact at 0.

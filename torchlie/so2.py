@@ -53,8 +53,18 @@ def _log_tangent(R: Tensor, dR: Tensor) -> Tensor:
     return 0.5 * skew2_dual(R.mT @ dR)
 
 
+def _rotate_quarter(R: Tensor, h: Tensor) -> Tensor:
+    """R·[[0, −h], [h, 0]] = h·[[R01, −R00], [R11, −R10]], entry by entry, ``h`` shaped (...)."""
+    r00, r01, r10, r11 = R.flatten(-2).unbind(-1)
+    return torch.stack([h * r01, -h * r00, h * r11, -h * r10], -1).unflatten(-1, (2, 2))
+
+
 def _log_cotangent(R: Tensor, u: Tensor) -> Tensor:
-    return R @ _skew2(0.5 * u)
+    return _rotate_quarter(R, 0.5 * u[..., 0])
+
+
+def _identity_transpose_mv(theta: Tensor, v: Tensor) -> Tensor:  # Jr = Jr⁻¹ = 1
+    return v
 
 
 def _rand(shape, dtype, device, generator) -> Tensor:
@@ -83,6 +93,7 @@ _G = _group.rotation_group(
     "so2", dof=1, n=2, tangent="theta", element="R", what="a rotation matrix", cpp=True, cpp_tangent_maps=True,
     exp=_exp_impl, log=_log_impl, hat=_skew2, dual=skew2_dual, vee=lambda M: 0.5 * skew2_dual(M),
     log_tangent=_log_tangent, log_cotangent=_log_cotangent, jac_right=_ones_jac, jac_right_inv=_ones_jac,
+    jac_right_transpose_mv=_identity_transpose_mv, jac_right_inv_transpose_mv=_identity_transpose_mv,
     adjoint=lambda R: _c.nonfinite(R, 2)[..., :1, :1] + 1.0, act_jacobian=_act_jacobian, project=_project,
     rand=_rand,
     docs=dict(
