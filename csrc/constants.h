@@ -105,6 +105,7 @@ struct Trailing {
   X(se3_jac_right, Se3JacRight, __VA_ARGS__) \
   X(se3_jac_right_inv, Se3JacRightInv, __VA_ARGS__) \
   X(se3_adjoint, Se3Adjoint, __VA_ARGS__) \
+  X(sim3_inverse, Sim3Inverse, __VA_ARGS__) \
   X(sim3_jac_right, Sim3JacRight, __VA_ARGS__) \
   X(sim3_jac_right_inv, Sim3JacRightInv, __VA_ARGS__) \
   X(sim3_adjoint, Sim3Adjoint, __VA_ARGS__) \
@@ -126,6 +127,7 @@ struct Trailing {
   X(se3_minus, Se3Minus, __VA_ARGS__) \
   X(se3_act, Se3Act, __VA_ARGS__) \
   X(sim3_compose, Sim3Compose, __VA_ARGS__) \
+  X(sim3_minus, Sim3Minus, __VA_ARGS__) \
   X(sim3_act, Sim3Act, __VA_ARGS__) \
   X(so3_relative_angle, So3RelativeAngle, __VA_ARGS__) \
   X(so3_chordal, So3Chordal, __VA_ARGS__)
@@ -350,6 +352,19 @@ struct Sim3ComposeShapes {
   static constexpr Trailing backward_out = {3, {2, 4, 4}};
   static constexpr Trailing jvp_in[3] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}, {3, {2, 4, 4}}};
 };
+struct Sim3InverseShapes {
+  static constexpr Trailing in[1] = {{2, {4, 4, 0}}};
+  static constexpr Trailing out = {2, {4, 4, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
+  static constexpr Trailing backward_out = {2, {4, 4, 0}};
+  static constexpr Trailing jvp_in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
+};
+struct Sim3MinusShapes {
+  static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}};
+  static constexpr Trailing out = {1, {7, 0, 0}};
+  static constexpr Trailing backward_in[3] = {{1, {7, 0, 0}}, {2, {4, 4, 0}}, {2, {4, 4, 0}}};
+  static constexpr Trailing backward_out = {3, {2, 4, 4}};
+};
 struct Sim3ActShapes {
   static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing out = {1, {3, 0, 0}};
@@ -431,6 +446,7 @@ struct So3ChordalShapes {
   X(se3_jac_right, Se3JacRight, __VA_ARGS__) \
   X(se3_jac_right_inv, Se3JacRightInv, __VA_ARGS__) \
   X(se3_adjoint, Se3Adjoint, __VA_ARGS__) \
+  X(sim3_inverse, Sim3Inverse, __VA_ARGS__) \
   X(sim3_jac_right, Sim3JacRight, __VA_ARGS__) \
   X(sim3_jac_right_inv, Sim3JacRightInv, __VA_ARGS__) \
   X(sim3_adjoint, Sim3Adjoint, __VA_ARGS__) \
@@ -577,6 +593,13 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_sim3_compose_backward "(Tensor grad, Tensor X1, Tensor X2) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_compose_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X1, Tensor X2) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_sim3_compose_jvp "(Tensor X1, Tensor X2, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_inverse "(Tensor X) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_inverse_backward "(Tensor grad, Tensor X) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_inverse_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_sim3_inverse_jvp "(Tensor X, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_minus "(Tensor X2, Tensor X1) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_minus_backward "(Tensor grad, Tensor X2, Tensor X1) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_minus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X2, Tensor X1) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_sim3_act "(Tensor X, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_act_backward "(Tensor grad, Tensor X, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X, Tensor p) -> (Tensor, Tensor, Tensor)"

@@ -342,7 +342,7 @@ C10_HOST_DEVICE inline void so3_to_quaternion(const T* R, T* q) {
 // _common.rigid_compose and rigid_inverse, Group._minus) of N×N matrices. SO(n) (Affine false): every
 // entry. SE(n) and Sim(3)'s product (Affine true): homogeneous [[A, t], [0, 1]], of which they read the top
 // N − 1 rows and write [[A1·A2, A1·t2 + t1], [0, 1]] and [[Aᵀ, −Aᵀt], [0, 1]] (A a rotation; Sim(3)'s inverse
-// is not this one). The backward passes: X̄ = Ḡ·Yᵀ and Ȳ = Xᵀ·Ḡ over the entries read, and the transpose;
+// is Sim3Inverse below). The backward passes: X̄ = Ḡ·Yᵀ and Ȳ = Xᵀ·Ḡ over the entries read, and the transpose;
 // the gradient of an unread last row stays 0.
 // ------------------------------------------------------------------------------------------------
 template <int N, bool Affine>
@@ -500,57 +500,95 @@ struct ActBackwardOp {
   }
 };
 
+// The inverses the ops below take: the transpose or the rigid inverse (above), or Sim(3)'s.
 template <int N, bool Affine>
+struct MatrixInverse {
+  template <typename T>
+  C10_HOST_DEVICE static void forward(const T* X, T* Z) { inverse_matrix<N, Affine>(X, Z); }
+  template <typename T>
+  C10_HOST_DEVICE static void backward(const T* G, const T* X, T* GX) { inverse_matrix_backward<N, Affine>(G, X, GX); }
+};
+
+// Sim(3) (torchlie/sim3.py: _inverse): [[M, t], [0, 1]]⁻¹ = [[M⁻¹, −M⁻¹·t], [0, 1]] with M⁻¹ = Mᵀ/s² for the
+// block M = s·R, s² = ‖M‖²_F/3; the backward pass on jets seeded with the 12 entries read (the top rows).
+template <typename T>
+C10_HOST_DEVICE inline void sim3_inverse(const T* X, T* Z) {
+  T s2 = X[0] * X[0];
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      if (i + j > 0) s2 = s2 + X[4 * i + j] * X[4 * i + j];
+  s2 = s2 / T(3);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) Z[4 * i + j] = X[4 * j + i] / s2;
+  for (int i = 0; i < 3; ++i) Z[4 * i + 3] = -(Z[4 * i] * X[3] + Z[4 * i + 1] * X[7] + Z[4 * i + 2] * X[11]);
+  for (int j = 0; j < 4; ++j) Z[12 + j] = T(j == 3 ? 1 : 0);
+}
+
+struct Sim3Inverse {
+  template <typename T>
+  C10_HOST_DEVICE static void forward(const T* X, T* Z) { sim3_inverse(X, Z); }
+  template <typename T>
+  C10_HOST_DEVICE static void backward(const T* G, const T* X, T* GX) {
+    Jet<T, 12> xj[16], zj[16];
+    jet_seed<12>(X, xj);
+    for (int i = 12; i < 16; ++i) xj[i] = Jet<T, 12>(X[i]);  // the last row: not read
+    sim3_inverse(xj, zj);
+    jet_pullback<12, 16>(G, zj, GX);
+    for (int i = 12; i < 16; ++i) GX[i] = T(0);
+  }
+};
+
+template <int N, bool Affine, typename Inverse = MatrixInverse<N, Affine>>
 struct InverseOp {
   static constexpr int nin = 1, k0 = N * N, k1 = 0, k2 = 0, kout = N * N;
   template <typename T>
   C10_HOST_DEVICE static void apply(const T* a, const T*, const T*, T* out) {
-    inverse_matrix<N, Affine>(a, out);
+    Inverse::forward(a, out);
     mark<kout>(out, nonfinite<MatrixLayout<N, Affine>::read>(a));
   }
 };
 
-template <int N, bool Affine>
+template <int N, bool Affine, typename Inverse = MatrixInverse<N, Affine>>
 struct InverseBackwardOp {
   static constexpr int nin = 2, k0 = N * N, k1 = N * N, k2 = 0, kout = N * N;
   template <typename T>
   C10_HOST_DEVICE static void apply(const T* g, const T* a, const T*, T* out) {
     constexpr int read = MatrixLayout<N, Affine>::read;
-    inverse_matrix_backward<N, Affine>(g, a, out);
+    Inverse::backward(g, a, out);
     mark<read>(out, nonfinite<read>(a));
   }
 };
 
 // minus(Y, X) = log(X⁻¹·Y) with the group's log op (lie.h: Grp##Log) and, backward, its log_backward op; out:
 // the tangent, and backward Ȳ then X̄ (N×N each)
-template <int N, bool Affine, int DOF, typename Log>
+template <int N, bool Affine, int DOF, typename Log, typename Inverse = MatrixInverse<N, Affine>>
 struct MinusOp {
   static constexpr int nin = 2, k0 = N * N, k1 = N * N, k2 = 0, kout = DOF;
   template <typename T>
   C10_HOST_DEVICE static void apply(const T* Y, const T* X, const T*, T* out) {
     constexpr int read = MatrixLayout<N, Affine>::read;
     T Xi[N * N], M[N * N];
-    inverse_matrix<N, Affine>(X, Xi);
+    Inverse::forward(X, Xi);
     compose_matrices<N, Affine>(Xi, Y, M);
     Log::template apply<T>(M, nullptr, nullptr, out);
     mark<DOF>(out, nonfinite<read>(Y) + nonfinite<read>(X));
   }
 };
 
-template <int N, bool Affine, int DOF, typename Log, typename LogBackward>
+template <int N, bool Affine, int DOF, typename Log, typename LogBackward, typename Inverse = MatrixInverse<N, Affine>>
 struct MinusBackwardOp {
   static constexpr int nin = 3, k0 = DOF, k1 = N * N, k2 = N * N, kout = 2 * N * N;
   template <typename T>
   C10_HOST_DEVICE static void apply(const T* g, const T* Y, const T* X, T* out) {
     constexpr int read = MatrixLayout<N, Affine>::read;
     T Xi[N * N], M[N * N], xi[DOF], GM[N * N], both[2 * N * N];
-    inverse_matrix<N, Affine>(X, Xi);
+    Inverse::forward(X, Xi);
     compose_matrices<N, Affine>(Xi, Y, M);
     Log::template apply<T>(M, nullptr, nullptr, xi);
     LogBackward::template apply<T>(g, M, xi, GM);
     compose_matrices_backward<N, Affine>(GM, Xi, Y, both);  // the gradients of X⁻¹ and of Y
     for (int i = 0; i < N * N; ++i) out[i] = both[N * N + i];
-    inverse_matrix_backward<N, Affine>(both, X, out + N * N);
+    Inverse::backward(both, X, out + N * N);
     const T p = nonfinite<read>(Y) + nonfinite<read>(X);
     mark<read>(out, p);
     mark<read>(out + N * N, p);
@@ -607,8 +645,8 @@ TORCHLIE_EOP2(Sim3JacRightInvBackwardOp, sim3_jac_right_inv_backward, 49, 7, 7, 
 TORCHLIE_EOP1(So3ToQuaternionOp, so3_to_quaternion, 9, 4)
 TORCHLIE_EOP2(So3ToQuaternionBackwardOp, so3_to_quaternion_backward, 4, 9, 9, nonfinite<9>(b))
 
-// the products and actions of every group: SO(2), SO(3) plain; SE(2), SE(3), Sim(3) homogeneous (Sim(3) has its
-// own inverse and minus, not these)
+// the products and actions of every group: SO(2), SO(3) plain; SE(2), SE(3), Sim(3) homogeneous (Sim(3)'s
+// inverse and minus take its own inverse)
 #define TORCHLIE_PRODUCT_OPS(Grp, Name, N, Affine, DOF)                                         \
   using Name##ComposeOp = ComposeOp<N, Affine>;                                                 \
   using Name##ComposeBackwardOp = ComposeBackwardOp<N, Affine>;                                 \
@@ -626,6 +664,10 @@ using Sim3ComposeOp = ComposeOp<4, true>;
 using Sim3ComposeBackwardOp = ComposeBackwardOp<4, true>;
 using Sim3ActOp = ActOp<4, true>;
 using Sim3ActBackwardOp = ActBackwardOp<4, true>;
+using Sim3InverseOp = InverseOp<4, true, Sim3Inverse>;
+using Sim3InverseBackwardOp = InverseBackwardOp<4, true, Sim3Inverse>;
+using Sim3MinusOp = MinusOp<4, true, 7, SIM3Log, Sim3Inverse>;
+using Sim3MinusBackwardOp = MinusBackwardOp<4, true, 7, SIM3Log, SIM3LogBackward, Sim3Inverse>;
 
 // ------------------------------------------------------------------------------------------------
 // Forward-mode derivatives of exp and log (the ops <g>_exp_jvp, <g>_log_jvp, which torch.func and forward-mode

@@ -125,4 +125,4 @@ def test_jacfwd_and_jacrev_in_float32(g, f, args, on_group):
 
 
 _SIM3_FLOAT32_JACFWD_OK = {"exp", "log", "hat", "vee", "compose", "act", "plus"}
-_SIM3_FLOAT32_JACFWD_OK_CPP = {"jac_right", "jac_left", "jac_right_inv", "jac_left_inv", "adjoint"}  # C++ jvp ops
+_SIM3_FLOAT32_JACFWD_OK_CPP = {"jac_right", "jac_left", "jac_right_inv", "jac_left_inv", "adjoint", "inverse"}  # C++ jvp ops

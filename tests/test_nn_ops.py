@@ -31,9 +31,8 @@ PUBLIC = {
     **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so2", "so3", "se2", "se3", "sim3")
        for fn in ("jac_right", "jac_right_inv", "adjoint")},
     # the products (plus calls compose, interpolate compose and minus)
-    **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so2", "so3", "se2", "se3") for fn in ("compose", "inverse", "minus")},
-    **{f"{g}_act": getattr(tl, g).act for g in ("so2", "so3", "se2", "se3", "sim3")},
-    "sim3_compose": tl.sim3.compose,
+    **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so2", "so3", "se2", "se3", "sim3")
+       for fn in ("compose", "inverse", "minus", "act")},
 }
 # the tangent entries of each group's rotation angle
 ROTATION_PART = {"so2": slice(0, 1), "so3": slice(0, 3), "se2": slice(2, 3), "se3": slice(3, 6), "sim3": slice(3, 6)}

@@ -92,7 +92,8 @@ class Group:
     * ``read(X)``: the part of an element the maps read (all of a rotation; the top rows of a homogeneous
       matrix, whose last row is constant) — the non-finite rule looks there.
 
-    ``cpp``: whether csrc/ has exp and log kernels for it; ``cpp_tangent_maps``: whether it has kernels of the
+    ``cpp``: whether csrc/ has exp and log kernels for it; ``cpp_inverse``: whether it has kernels of the group's
+    own ``inverse`` (and so of minus; the transpose and the rigid inverse have generic ones); ``cpp_tangent_maps``: whether it has kernels of the
     linear maps of its tangent space, Jr, Jr⁻¹ and Ad (csrc/group_ops.h: the element ops ``<name>_jac_right``,
     ``<name>_jac_right_inv`` and ``<name>_adjoint``, of which the public Jacobians, the adjoint and the
     Jacobians of minus and of the inverse are made; the exp and log Functions keep the Python ones, their
@@ -104,13 +105,16 @@ class Group:
                  exp, log, hat, dual, vee, log_tangent, log_cotangent, jac_right, jac_right_inv, compose,
                  inverse, act, adjoint, act_jacobian, check, project, rand, read=_read_all, cpp: bool = False,
                  cpp_tangent_maps: bool = False, docs: Optional[Dict[str, str]] = None,
-                 jac_right_transpose_mv=None, jac_right_inv_transpose_mv=None):
+                 jac_right_transpose_mv=None, jac_right_inv_transpose_mv=None, cpp_inverse: bool = False):
         self.name, self.dof, self.n, self.point_dim = name, dof, n, point_dim
         self.tangent, self.element, self.what = tangent, element, what
         self.hat, self.dual, self.vee, self.jac_right, self.jac_right_inv = hat, dual, vee, jac_right, jac_right_inv
         self.compose, self.inverse, self.act, self.adjoint = compose, inverse, act, adjoint
         self.act_jacobian, self.check, self.project, self.rand, self.read = act_jacobian, check, project, rand, read
         self.cpp, self.cpp_tangent_maps = cpp, cpp_tangent_maps
+        # csrc/group_ops.h has kernels of the transpose and the rigid inverse for every group using them, and of
+        # a group's own inverse where it says so (Sim(3): cpp_inverse); minus is made of the inverse
+        self.cpp_inverse = cpp and (cpp_inverse or inverse in (_transpose, _c.rigid_inverse))
         self.docs = dict(docs or {})
         # the entries of an element the maps read (the C++ kernels' non-finite rule, csrc/lie.h READ)
         self.read_entries = int(read(torch.empty(n, n, device="meta")).numel())
@@ -158,7 +162,7 @@ class Group:
         compose_op, inverse_op, minus_op = compose_ref, inverse_ref, minus_ref
         if self.cpp and compose in (torch.matmul, _c.rigid_compose):
             compose_op = ElementOp(f"{self.name}_compose", (X1, X2), (square,) * 2, square, compose_ref, jets=True)
-            if inverse in (_transpose, _c.rigid_inverse):
+            if self.cpp_inverse:
                 inverse_op = ElementOp(f"{self.name}_inverse", (X,), (square,), square, inverse_ref, jets=True)
                 minus_op = ElementOp(f"{self.name}_minus", (X2, X1), (square,) * 2, (self.dof,), minus_ref)
 

@@ -414,6 +414,7 @@ def _rand(shape, dtype, device, generator) -> Tensor:
 
 _G = _group.rigid_group(
     "sim3", so3._G, dof=7, tangent="xi", element="X", what="a Sim(3) matrix", cpp=True, cpp_tangent_maps=True,
+    cpp_inverse=True,
     exp=_exp_impl, log=_log_impl, hat=_hat, dual=_dual, vee=_vee, log_tangent=_log_tangent,
     log_cotangent=_log_cotangent, jac_right=_jac_right, jac_right_inv=_jac_right_inv, adjoint=_adjoint,
     act_jacobian=_act_jacobian, inverse=_inverse, check=_check, project=_project, rand=_rand,
