@@ -91,11 +91,28 @@ C10_HOST_DEVICE inline Jet<T, K> chain(const Jet<T, K>& a, T value, T slope) {
   return r;
 }
 
+// sin and cos of a jet: both need both of the value (one joint evaluation)
 template <typename T, int K>
-C10_HOST_DEVICE inline Jet<T, K> sin_(const Jet<T, K>& a) { return chain(a, sin_(a.v), cos_(a.v)); }
+C10_HOST_DEVICE inline void sincos_(const Jet<T, K>& a, Jet<T, K>* s, Jet<T, K>* c) {
+  T sv, cv;
+  sincos_(a.v, &sv, &cv);
+  *s = chain(a, sv, cv);
+  *c = chain(a, cv, -sv);
+}
 
 template <typename T, int K>
-C10_HOST_DEVICE inline Jet<T, K> cos_(const Jet<T, K>& a) { return chain(a, cos_(a.v), -sin_(a.v)); }
+C10_HOST_DEVICE inline Jet<T, K> sin_(const Jet<T, K>& a) {
+  T sv, cv;
+  sincos_(a.v, &sv, &cv);
+  return chain(a, sv, cv);
+}
+
+template <typename T, int K>
+C10_HOST_DEVICE inline Jet<T, K> cos_(const Jet<T, K>& a) {
+  T sv, cv;
+  sincos_(a.v, &sv, &cv);
+  return chain(a, cv, -sv);
+}
 
 // d√a = da/(2√a): infinite at a = 0 (callers take square roots of positive numbers only)
 template <typename T, int K>

@@ -33,8 +33,9 @@ C10_HOST_DEVICE inline void fk_frames(const T* q, const T* terms, const int64_t*
     const int64_t parent = tree[3 * f], j = tree[3 * f + 1], type = tree[3 * f + 2];
     T a = T(0), b = T(0);
     if (type == kRevolute) {
-      a = sin_(q[j]);
-      b = T(1) - cos_(q[j]);
+      T c;
+      sincos_(q[j], &a, &c);
+      b = T(1) - c;
     } else if (type == kPrismatic) {
       a = q[j];
     }

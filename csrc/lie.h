@@ -28,6 +28,15 @@ C10_HOST_DEVICE inline float sin_(float x) { return sinf(x); }
 C10_HOST_DEVICE inline double sin_(double x) { return sin(x); }
 C10_HOST_DEVICE inline float cos_(float x) { return cosf(x); }
 C10_HOST_DEVICE inline double cos_(double x) { return cos(x); }
+// sin and cos of one argument, in one evaluation where the type has a joint one (simd.h's packs, jet.h's jets)
+C10_HOST_DEVICE inline void sincos_(float x, float* s, float* c) {
+  *s = sinf(x);
+  *c = cosf(x);
+}
+C10_HOST_DEVICE inline void sincos_(double x, double* s, double* c) {
+  *s = sin(x);
+  *c = cos(x);
+}
 C10_HOST_DEVICE inline float sqrt_(float x) { return sqrtf(x); }
 C10_HOST_DEVICE inline double sqrt_(double x) { return sqrt(x); }
 C10_HOST_DEVICE inline float atan2_(float y, float x) { return atan2f(y, x); }
@@ -54,8 +63,7 @@ struct Coefs {
   C10_HOST_DEVICE explicit Coefs(T s_) : s(s_), small(s_ < T(Threshold<typename Real<T>::type>::small)) {
     sc = select(small, T(2 * Threshold<typename Real<T>::type>::small), s);  // "safe where"
     theta = sqrt_(sc);
-    sh = sin_(T(0.5) * theta);
-    ch = cos_(T(0.5) * theta);
+    sincos_(T(0.5) * theta, &sh, &ch);
   }
   C10_HOST_DEVICE T a() const { return T(2) * sh * ch / theta; }  // closed-form A: sin θ = 2 sh ch
   C10_HOST_DEVICE T b() const {                                   // closed-form B = 2 sin²(θ/2)/θ²
@@ -128,7 +136,8 @@ C10_HOST_DEVICE inline void skew3_dual(const T* M, T* v) {
 // ------------------------------------------------------------------------------------------------
 template <typename T>
 C10_HOST_DEVICE inline void so2_exp(const T* th, T* R) {
-  T c = cos_(th[0]), s = sin_(th[0]);
+  T c, s;
+  sincos_(th[0], &s, &c);
   R[0] = c; R[1] = -s;
   R[2] = s; R[3] = c;
 }
@@ -141,7 +150,8 @@ C10_HOST_DEVICE inline void so2_log(const T* R, T* th) {
 // θ̄ = (RᵀḠ)₁₀ − (RᵀḠ)₀₁
 template <typename T>
 C10_HOST_DEVICE inline void so2_exp_backward(const T* G, const T* th, T* gth) {
-  T c = cos_(th[0]), s = sin_(th[0]);
+  T c, s;
+  sincos_(th[0], &s, &c);
   T m10 = -s * G[0] + c * G[2], m01 = c * G[1] + s * G[3];
   gth[0] = m10 - m01;
 }
@@ -251,7 +261,8 @@ C10_HOST_DEVICE inline void se2_exp(const T* xi, T* X) {
   T th = xi[2];
   Coefs<T> k(th * th);
   T A = k.A(), tB = th * k.B();
-  T c = cos_(th), s = sin_(th);
+  T c, s;
+  sincos_(th, &s, &c);
   X[0] = c; X[1] = -s; X[2] = A * xi[0] - tB * xi[1];
   X[3] = s; X[4] = c;  X[5] = tB * xi[0] + A * xi[1];
   X[6] = T(0); X[7] = T(0); X[8] = T(1);
@@ -279,7 +290,8 @@ C10_HOST_DEVICE inline void se2_jac_t_apply(const T* xi, T p, T q, T u, T v, con
 template <typename T>
 C10_HOST_DEVICE inline void se2_exp_backward(const T* G, const T* xi, T* gxi) {
   T th = xi[2];
-  T c = cos_(th), s = sin_(th);
+  T c, s;
+  sincos_(th, &s, &c);
   // d = dual(TᵀḠ) = [(RᵀḠ_t)₀, (RᵀḠ_t)₁, (RᵀḠ_R)₁₀ − (RᵀḠ_R)₀₁]
   T d[3];
   d[0] = c * G[2] + s * G[5];

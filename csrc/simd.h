@@ -140,6 +140,8 @@ inline F8 atan01(F8 a) {
 }
 }  // namespace simd_detail
 
+inline void sincos_(F8 a, F8* s, F8* c) { simd_detail::sincos(a, s, c); }
+
 inline F8 sin_(F8 a) {
   F8 s, c;
   simd_detail::sincos(a, &s, &c);
@@ -358,6 +360,8 @@ constexpr double kLogCoef[10] = {  // 2/(2k + 1), k = 1…10
     0.6666666666666666, 0.4, 0.2857142857142857, 0.2222222222222222, 0.18181818181818182,
     0.15384615384615385, 0.13333333333333333, 0.11764705882352941, 0.10526315789473684, 0.09523809523809523};
 }  // namespace simd_detail
+
+inline void sincos_(D4 a, D4* s, D4* c) { simd_detail::sincos(a, s, c); }
 
 inline D4 sin_(D4 a) {
   D4 s, c;
