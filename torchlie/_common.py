@@ -420,6 +420,7 @@ def exp_log_functions(
     read: Callable[[Tensor], Tensor] = lambda X: X,
     jac_right_transpose_mv: Optional[Callable[[Tensor, Tensor], Tensor]] = None,
     jac_right_inv_transpose_mv: Optional[Callable[[Tensor, Tensor], Tensor]] = None,
+    dual_of_transpose_product: Optional[Callable[[Tensor, Tensor], Tensor]] = None,
 ):
     """The closed-form derivatives of exp and log, written once for every group (docs/theory.md eqs. 29-32).
 
@@ -438,8 +439,12 @@ def exp_log_functions(
 
     ``jac_right_transpose_mv(xi, v)`` and ``jac_right_inv_transpose_mv(xi, v)``, where a group gives them, are
     Jr(ξ)ᵀ·v and Jr(ξ)⁻ᵀ·v without forming the matrix (a few products of the tangent's size per element
-    instead of a dof × dof matrix); by default the matrix is formed and multiplied.
+    instead of a dof × dof matrix); by default the matrix is formed and multiplied. Likewise
+    ``dual_of_transpose_product(X, G)`` = dual(Xᵀ·G), by default with the matrix product.
     """
+    if dual_of_transpose_product is None:
+        def dual_of_transpose_product(X, G):
+            return dual(X.mT @ G)
     if jac_right_transpose_mv is None:
         def jac_right_transpose_mv(xi, v):
             return mv(jac_right(xi).mT, v)
@@ -458,7 +463,7 @@ def exp_log_functions(
 
     def exp_backward(ctx, grad):
         xi, X = ctx.saved_tensors
-        return jac_right_transpose_mv(xi, dual(X.mT @ grad)) * (1.0 + nonfinite(xi, 1))
+        return jac_right_transpose_mv(xi, dual_of_transpose_product(X, grad)) * (1.0 + nonfinite(xi, 1))
 
     def exp_jvp(ctx, dxi):
         xi, X = ctx.saved_tensors

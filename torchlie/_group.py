@@ -88,7 +88,8 @@ class Group:
       Jacobian of X·p with respect to X, ``(..., point_dim, dof)``);
     * ``check(X, tol)`` → bool ``(...)``, ``project(M)``, ``rand(shape, dtype, device, generator)``;
     * optional, for the exp and log Functions' backward: ``jac_right_transpose_mv(xi, v)`` = Jr(ξ)ᵀ·v and
-      ``jac_right_inv_transpose_mv(xi, v)`` = Jr(ξ)⁻ᵀ·v without forming the matrix;
+      ``jac_right_inv_transpose_mv(xi, v)`` = Jr(ξ)⁻ᵀ·v without forming the matrix, and
+      ``dual_of_transpose_product(X, G)`` = dual(Xᵀ·G) without the matrix product;
     * ``read(X)``: the part of an element the maps read (all of a rotation; the top rows of a homogeneous
       matrix, whose last row is constant) — the non-finite rule looks there.
 
@@ -105,7 +106,8 @@ class Group:
                  exp, log, hat, dual, vee, log_tangent, log_cotangent, jac_right, jac_right_inv, compose,
                  inverse, act, adjoint, act_jacobian, check, project, rand, read=_read_all, cpp: bool = False,
                  cpp_tangent_maps: bool = False, docs: Optional[Dict[str, str]] = None,
-                 jac_right_transpose_mv=None, jac_right_inv_transpose_mv=None, cpp_inverse: bool = False):
+                 jac_right_transpose_mv=None, jac_right_inv_transpose_mv=None, dual_of_transpose_product=None,
+                 cpp_inverse: bool = False):
         self.name, self.dof, self.n, self.point_dim = name, dof, n, point_dim
         self.tangent, self.element, self.what = tangent, element, what
         self.hat, self.dual, self.vee, self.jac_right, self.jac_right_inv = hat, dual, vee, jac_right, jac_right_inv
@@ -121,7 +123,8 @@ class Group:
         self.maps = _c.exp_log_functions(name.upper(), exp, log, hat, dual, log_tangent, log_cotangent,
                                          jac_right, jac_right_inv, read=read,
                                          jac_right_transpose_mv=jac_right_transpose_mv,
-                                         jac_right_inv_transpose_mv=jac_right_inv_transpose_mv)
+                                         jac_right_inv_transpose_mv=jac_right_inv_transpose_mv,
+                                         dual_of_transpose_product=dual_of_transpose_product)
         if name in GROUPS:
             raise RuntimeError(f"torchlie: group {name!r} defined twice")
         GROUPS[name] = self

@@ -56,27 +56,30 @@ def _log_impl(T: Tensor) -> Tensor:
 #     Jr:   p = A, q = θB, u = θC, v = −B
 #     Jr⁻¹: p = P = 1 − θ²D, q = −θ/2, u = θ(B/2 − P·C), v = P·B + θ²C/2
 # Each form returns them and their θ-derivatives (d/dθ c(θ²) = 2θ·c'), written out by the product rule.
-def _jr_form(theta: Tensor):
+def _jr_form(theta: Tensor, derivatives: bool = True):
     s = theta * theta
     k = Coefficients(s)
-    A, B, C, dA, dB, dC = k.A, k.B, k.C, k.dA, k.dB, k.dC
-    p, dp = A, 2.0 * theta * dA
-    q, dq = theta * B, B + 2.0 * s * dB
-    u, du = theta * C, C + 2.0 * s * dC
-    v, dv = -B, -2.0 * theta * dB
-    return (p, q, u, v), (dp, dq, du, dv)
+    A, B, C = k.A, k.B, k.C
+    values = (A, theta * B, theta * C, -B)
+    if not derivatives:
+        return values, None
+    dA, dB, dC = k.dA, k.dB, k.dC
+    return values, (2.0 * theta * dA, B + 2.0 * s * dB, C + 2.0 * s * dC, -2.0 * theta * dB)
 
 
-def _jr_inv_form(theta: Tensor):
+def _jr_inv_form(theta: Tensor, derivatives: bool = True):
     s = theta * theta
     k = Coefficients(s)
-    B, C, D, dB, dC, dD = k.B, k.C, k.D, k.dB, k.dC, k.dD
-    P, dP = 1.0 - s * D, -2.0 * theta * (D + s * dD)
-    q, dq = -0.5 * theta, torch.full_like(theta, -0.5)
+    B, C, D = k.B, k.C, k.D
+    P, q = 1.0 - s * D, -0.5 * theta
     w = 0.5 * B - P * C  # u = θ·w
+    u, v = theta * w, P * B + 0.5 * s * C
+    if not derivatives:
+        return (P, q, u, v), None
+    dB, dC, dD = k.dB, k.dC, k.dD
+    dP, dq = -2.0 * theta * (D + s * dD), torch.full_like(theta, -0.5)
     dw = theta * dB - dP * C - 2.0 * theta * P * dC
-    u, du = theta * w, w + theta * dw
-    v = P * B + 0.5 * s * C
+    du = w + theta * dw
     dv = dP * B + 2.0 * theta * P * dB + theta * C + s * theta * dC
     return (P, q, u, v), (dP, dq, du, dv)
 
@@ -92,7 +95,7 @@ def _assemble(rho: Tensor, pquv) -> Tensor:
 def _form_transpose_mv(form, xi: Tensor, w: Tensor) -> Tensor:
     """Jᵀ·w for J of the form above: [p·w0 − q·w1, q·w0 + p·w1, (x·u + y·v)·w0 + (−x·v + y·u)·w1 + w2]."""
     x, y, theta = xi.unbind(-1)
-    (p, q, u, v), _ = form(theta)
+    (p, q, u, v), _ = form(theta, derivatives=False)
     w0, w1, w2 = w.unbind(-1)
     return torch.stack([p * w0 - q * w1, q * w0 + p * w1, (x * u + y * v) * w0 + (y * u - x * v) * w1 + w2], -1)
 
@@ -145,6 +148,14 @@ def _dual(M: Tensor) -> Tensor:
     return torch.cat([M[..., :2, 2], skew2_dual(M[..., :2, :2])], -1)
 
 
+def _dual_of_transpose_product(T: Tensor, G: Tensor) -> Tensor:
+    """dual(Tᵀ·G) = [Rᵀ·g_t, skew2_dual(Rᵀ·G_R)] entry by entry (R = [[c, −s], [s, c]], g_t = G's last column),
+    as csrc/lie.h's se2_exp_backward."""
+    c, s = T[..., 0, 0], T[..., 1, 0]
+    g00, g01, g02, g10, g11, g12 = G[..., :2, :].flatten(-2).unbind(-1)
+    return torch.stack([c * g02 + s * g12, c * g12 - s * g02, c * (g10 - g01) - s * (g00 + g11)], -1)
+
+
 def _log_tangent(T: Tensor, dT: Tensor) -> Tensor:
     Rt = T[..., :2, :2].mT
     return torch.cat([mv(Rt, dT[..., :2, 2]), 0.5 * skew2_dual(Rt @ dT[..., :2, :2])], -1)
@@ -179,6 +190,7 @@ _G = _group.rigid_group(
     log_cotangent=_log_cotangent, jac_right=_jac_right_fn, jac_right_inv=_jac_right_inv_fn, adjoint=_adjoint,
     jac_right_transpose_mv=lambda xi, w: _form_transpose_mv(_jr_form, xi, w),
     jac_right_inv_transpose_mv=lambda xi, w: _form_transpose_mv(_jr_inv_form, xi, w),
+    dual_of_transpose_product=_dual_of_transpose_product,
     act_jacobian=_act_jacobian,
     docs=dict(
         exp="""``(..., 3) -> (..., 3, 3)``: exponential map; any θ, exact at 0.

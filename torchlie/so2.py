@@ -67,6 +67,12 @@ def _identity_transpose_mv(theta: Tensor, v: Tensor) -> Tensor:  # Jr = Jr⁻¹ 
     return v
 
 
+def _dual_of_transpose_product(R: Tensor, G: Tensor) -> Tensor:
+    """skew2_dual(Rᵀ·G) = c·(G10 − G01) − s·(G00 + G11) for R = [[c, −s], [s, c]], entry by entry."""
+    g00, g01, g10, g11 = G.flatten(-2).unbind(-1)
+    return (R[..., 0, 0] * (g10 - g01) - R[..., 1, 0] * (g00 + g11)).unsqueeze(-1)
+
+
 def _rand(shape, dtype, device, generator) -> Tensor:
     u = torch.rand(*shape, 1, dtype=dtype, device=device, **_c.rng(generator))
     return _exp_impl((2.0 * _c.upcast(u) - 1.0) * math.pi).to(dtype)
@@ -94,6 +100,7 @@ _G = _group.rotation_group(
     exp=_exp_impl, log=_log_impl, hat=_skew2, dual=skew2_dual, vee=lambda M: 0.5 * skew2_dual(M),
     log_tangent=_log_tangent, log_cotangent=_log_cotangent, jac_right=_ones_jac, jac_right_inv=_ones_jac,
     jac_right_transpose_mv=_identity_transpose_mv, jac_right_inv_transpose_mv=_identity_transpose_mv,
+    dual_of_transpose_product=_dual_of_transpose_product,
     adjoint=lambda R: _c.nonfinite(R, 2)[..., :1, :1] + 1.0, act_jacobian=_act_jacobian, project=_project,
     rand=_rand,
     docs=dict(
