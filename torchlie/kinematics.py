@@ -673,7 +673,7 @@ def solve_ik(
     frame: Optional[str] = None,
     weights: Optional[Mapping[str, Tuple[float, float]]] = None,
     joint_mask: Optional[Union[Tensor, Sequence[bool]]] = None,
-    max_iters: int = 60,
+    max_iters: int = 100,
     tol_pos: float = 1e-4,
     tol_rot: float = 1e-3,
     num_retries: int = 8,
