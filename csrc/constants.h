@@ -117,18 +117,23 @@ struct Trailing {
   X(so2_compose, So2Compose, __VA_ARGS__) \
   X(so2_minus, So2Minus, __VA_ARGS__) \
   X(so2_act, So2Act, __VA_ARGS__) \
+  X(so2_plus, So2Plus, __VA_ARGS__) \
   X(so3_compose, So3Compose, __VA_ARGS__) \
   X(so3_minus, So3Minus, __VA_ARGS__) \
   X(so3_act, So3Act, __VA_ARGS__) \
+  X(so3_plus, So3Plus, __VA_ARGS__) \
   X(se2_compose, Se2Compose, __VA_ARGS__) \
   X(se2_minus, Se2Minus, __VA_ARGS__) \
   X(se2_act, Se2Act, __VA_ARGS__) \
+  X(se2_plus, Se2Plus, __VA_ARGS__) \
   X(se3_compose, Se3Compose, __VA_ARGS__) \
   X(se3_minus, Se3Minus, __VA_ARGS__) \
   X(se3_act, Se3Act, __VA_ARGS__) \
+  X(se3_plus, Se3Plus, __VA_ARGS__) \
   X(sim3_compose, Sim3Compose, __VA_ARGS__) \
   X(sim3_minus, Sim3Minus, __VA_ARGS__) \
   X(sim3_act, Sim3Act, __VA_ARGS__) \
+  X(sim3_plus, Sim3Plus, __VA_ARGS__) \
   X(so3_relative_angle, So3RelativeAngle, __VA_ARGS__) \
   X(so3_chordal, So3Chordal, __VA_ARGS__)
 
@@ -159,6 +164,13 @@ struct So2ActShapes {
   static constexpr Trailing backward_in[3] = {{1, {2, 0, 0}}, {2, {2, 2, 0}}, {1, {2, 0, 0}}};
   static constexpr Trailing backward_out = {1, {6, 0, 0}};
   static constexpr Trailing jvp_in[3] = {{2, {2, 2, 0}}, {1, {2, 0, 0}}, {1, {6, 0, 0}}};
+};
+struct So2PlusShapes {
+  static constexpr Trailing in[2] = {{2, {2, 2, 0}}, {1, {1, 0, 0}}};
+  static constexpr Trailing out = {2, {2, 2, 0}};
+  static constexpr Trailing backward_in[3] = {{2, {2, 2, 0}}, {2, {2, 2, 0}}, {1, {1, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {5, 0, 0}};
+  static constexpr Trailing jvp_in[3] = {{2, {2, 2, 0}}, {1, {1, 0, 0}}, {1, {5, 0, 0}}};
 };
 struct So2JacRightShapes {
   static constexpr Trailing in[1] = {{1, {1, 0, 0}}};
@@ -211,6 +223,13 @@ struct So3ActShapes {
   static constexpr Trailing in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing out = {1, {3, 0, 0}};
   static constexpr Trailing backward_in[3] = {{1, {3, 0, 0}}, {2, {3, 3, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {12, 0, 0}};
+  static constexpr Trailing jvp_in[3] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}, {1, {12, 0, 0}}};
+};
+struct So3PlusShapes {
+  static constexpr Trailing in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[3] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing backward_out = {1, {12, 0, 0}};
   static constexpr Trailing jvp_in[3] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}, {1, {12, 0, 0}}};
 };
@@ -276,6 +295,13 @@ struct Se2ActShapes {
   static constexpr Trailing backward_out = {1, {11, 0, 0}};
   static constexpr Trailing jvp_in[3] = {{2, {3, 3, 0}}, {1, {2, 0, 0}}, {1, {11, 0, 0}}};
 };
+struct Se2PlusShapes {
+  static constexpr Trailing in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[3] = {{2, {3, 3, 0}}, {2, {3, 3, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {12, 0, 0}};
+  static constexpr Trailing jvp_in[3] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}, {1, {12, 0, 0}}};
+};
 struct Se2JacRightShapes {
   static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
@@ -324,6 +350,13 @@ struct Se3ActShapes {
   static constexpr Trailing backward_out = {1, {19, 0, 0}};
   static constexpr Trailing jvp_in[3] = {{2, {4, 4, 0}}, {1, {3, 0, 0}}, {1, {19, 0, 0}}};
 };
+struct Se3PlusShapes {
+  static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {1, {6, 0, 0}}};
+  static constexpr Trailing out = {2, {4, 4, 0}};
+  static constexpr Trailing backward_in[3] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}, {1, {6, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {22, 0, 0}};
+  static constexpr Trailing jvp_in[3] = {{2, {4, 4, 0}}, {1, {6, 0, 0}}, {1, {22, 0, 0}}};
+};
 struct Se3JacRightShapes {
   static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
   static constexpr Trailing out = {2, {6, 6, 0}};
@@ -371,6 +404,13 @@ struct Sim3ActShapes {
   static constexpr Trailing backward_in[3] = {{1, {3, 0, 0}}, {2, {4, 4, 0}}, {1, {3, 0, 0}}};
   static constexpr Trailing backward_out = {1, {19, 0, 0}};
   static constexpr Trailing jvp_in[3] = {{2, {4, 4, 0}}, {1, {3, 0, 0}}, {1, {19, 0, 0}}};
+};
+struct Sim3PlusShapes {
+  static constexpr Trailing in[2] = {{2, {4, 4, 0}}, {1, {7, 0, 0}}};
+  static constexpr Trailing out = {2, {4, 4, 0}};
+  static constexpr Trailing backward_in[3] = {{2, {4, 4, 0}}, {2, {4, 4, 0}}, {1, {7, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {23, 0, 0}};
+  static constexpr Trailing jvp_in[3] = {{2, {4, 4, 0}}, {1, {7, 0, 0}}, {1, {23, 0, 0}}};
 };
 struct Sim3JacRightShapes {
   static constexpr Trailing in[1] = {{1, {7, 0, 0}}};
@@ -454,14 +494,19 @@ struct So3ChordalShapes {
 #define TORCHLIE_JVP_OPS2(X, ...) \
   X(so2_compose, So2Compose, __VA_ARGS__) \
   X(so2_act, So2Act, __VA_ARGS__) \
+  X(so2_plus, So2Plus, __VA_ARGS__) \
   X(so3_compose, So3Compose, __VA_ARGS__) \
   X(so3_act, So3Act, __VA_ARGS__) \
+  X(so3_plus, So3Plus, __VA_ARGS__) \
   X(se2_compose, Se2Compose, __VA_ARGS__) \
   X(se2_act, Se2Act, __VA_ARGS__) \
+  X(se2_plus, Se2Plus, __VA_ARGS__) \
   X(se3_compose, Se3Compose, __VA_ARGS__) \
   X(se3_act, Se3Act, __VA_ARGS__) \
+  X(se3_plus, Se3Plus, __VA_ARGS__) \
   X(sim3_compose, Sim3Compose, __VA_ARGS__) \
   X(sim3_act, Sim3Act, __VA_ARGS__) \
+  X(sim3_plus, Sim3Plus, __VA_ARGS__) \
   X(so3_chordal, So3Chordal, __VA_ARGS__)
 
 // The losses among them (two inputs, one value per element), which also have <name>_reduce
@@ -485,6 +530,10 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_so2_act_backward "(Tensor grad, Tensor R, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R, Tensor p) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so2_act_jvp "(Tensor R, Tensor p, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_plus "(Tensor R, Tensor delta) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_plus_backward "(Tensor grad, Tensor R, Tensor delta) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_plus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R, Tensor delta) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_plus_jvp "(Tensor R, Tensor delta, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_jac_right "(Tensor theta) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_jac_right_backward "(Tensor grad, Tensor theta) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor theta) -> (Tensor, Tensor)"
@@ -515,6 +564,10 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_so3_act_backward "(Tensor grad, Tensor R, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R, Tensor p) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_act_jvp "(Tensor R, Tensor p, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_plus "(Tensor R, Tensor delta) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_plus_backward "(Tensor grad, Tensor R, Tensor delta) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_plus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R, Tensor delta) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_plus_jvp "(Tensor R, Tensor delta, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right "(Tensor omega) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right_backward "(Tensor grad, Tensor omega) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor omega) -> (Tensor, Tensor)"
@@ -550,6 +603,10 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_se2_act_backward "(Tensor grad, Tensor T, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T, Tensor p) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_se2_act_jvp "(Tensor T, Tensor p, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_plus "(Tensor T, Tensor delta) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_plus_backward "(Tensor grad, Tensor T, Tensor delta) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_plus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T, Tensor delta) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_plus_jvp "(Tensor T, Tensor delta, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
@@ -577,6 +634,10 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_se3_act_backward "(Tensor grad, Tensor T, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T, Tensor p) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_se3_act_jvp "(Tensor T, Tensor p, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_plus "(Tensor T, Tensor delta) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_plus_backward "(Tensor grad, Tensor T, Tensor delta) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_plus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T, Tensor delta) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_plus_jvp "(Tensor T, Tensor delta, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
@@ -604,6 +665,10 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_sim3_act_backward "(Tensor grad, Tensor X, Tensor p) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_act_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X, Tensor p) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_sim3_act_jvp "(Tensor X, Tensor p, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_plus "(Tensor X, Tensor delta) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_plus_backward "(Tensor grad, Tensor X, Tensor delta) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_plus_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X, Tensor delta) -> (Tensor, Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_sim3_plus_jvp "(Tensor X, Tensor delta, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_jac_right "(Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_jac_right_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_jac_right_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"

@@ -595,6 +595,37 @@ struct MinusBackwardOp {
   }
 };
 
+// plus(X, δ) = X·exp(δ) (torchlie/_group.py: Group._plus) with the group's exp op (lie.h: Grp##Exp) and, backward,
+// the product's backward and exp_backward; out: the product, and backward X̄ (N×N) then δ̄ (DOF)
+template <int N, bool Affine, int DOF, typename Exp>
+struct PlusOp {
+  static constexpr int nin = 2, k0 = N * N, k1 = DOF, k2 = 0, kout = N * N;
+  template <typename T>
+  C10_HOST_DEVICE static void apply(const T* X, const T* delta, const T*, T* out) {
+    T E[N * N];
+    Exp::template apply<T>(delta, nullptr, nullptr, E);
+    compose_matrices<N, Affine>(X, E, out);
+    mark<kout>(out, nonfinite<MatrixLayout<N, Affine>::read>(X) + nonfinite<DOF>(delta));
+  }
+};
+
+template <int N, bool Affine, int DOF, typename Exp, typename ExpBackward>
+struct PlusBackwardOp {
+  static constexpr int nin = 3, k0 = N * N, k1 = N * N, k2 = DOF, kout = N * N + DOF;
+  template <typename T>
+  C10_HOST_DEVICE static void apply(const T* g, const T* X, const T* delta, T* out) {
+    constexpr int read = MatrixLayout<N, Affine>::read;
+    T E[N * N], both[2 * N * N];
+    Exp::template apply<T>(delta, nullptr, nullptr, E);
+    compose_matrices_backward<N, Affine>(g, X, E, both);  // the gradients of X and of exp(δ)
+    for (int i = 0; i < N * N; ++i) out[i] = both[i];
+    ExpBackward::template apply<T>(both + N * N, delta, nullptr, out + N * N);
+    const T p = nonfinite<read>(X) + nonfinite<DOF>(delta);
+    mark<read>(out, p);
+    mark<DOF>(out + N * N, p);
+  }
+};
+
 // ------------------------------------------------------------------------------------------------
 // Backward passes: the forward formula on jets seeded with the inputs (jet.h)
 // ------------------------------------------------------------------------------------------------
@@ -655,7 +686,9 @@ TORCHLIE_EOP2(So3ToQuaternionBackwardOp, so3_to_quaternion_backward, 4, 9, 9, no
   using Name##InverseOp = InverseOp<N, Affine>;                                                 \
   using Name##InverseBackwardOp = InverseBackwardOp<N, Affine>;                                 \
   using Name##MinusOp = MinusOp<N, Affine, DOF, Grp##Log>;                                      \
-  using Name##MinusBackwardOp = MinusBackwardOp<N, Affine, DOF, Grp##Log, Grp##LogBackward>;
+  using Name##MinusBackwardOp = MinusBackwardOp<N, Affine, DOF, Grp##Log, Grp##LogBackward>;  \
+  using Name##PlusOp = PlusOp<N, Affine, DOF, Grp##Exp>;                                        \
+  using Name##PlusBackwardOp = PlusBackwardOp<N, Affine, DOF, Grp##Exp, Grp##ExpBackward>;
 TORCHLIE_PRODUCT_OPS(SO2, So2, 2, false, 1)
 TORCHLIE_PRODUCT_OPS(SO3, So3, 3, false, 3)
 TORCHLIE_PRODUCT_OPS(SE2, Se2, 3, true, 3)
@@ -668,6 +701,8 @@ using Sim3InverseOp = InverseOp<4, true, Sim3Inverse>;
 using Sim3InverseBackwardOp = InverseBackwardOp<4, true, Sim3Inverse>;
 using Sim3MinusOp = MinusOp<4, true, 7, SIM3Log, Sim3Inverse>;
 using Sim3MinusBackwardOp = MinusBackwardOp<4, true, 7, SIM3Log, SIM3LogBackward, Sim3Inverse>;
+using Sim3PlusOp = PlusOp<4, true, 7, SIM3Exp>;
+using Sim3PlusBackwardOp = PlusBackwardOp<4, true, 7, SIM3Exp, SIM3ExpBackward>;
 
 // ------------------------------------------------------------------------------------------------
 // Forward-mode derivatives of exp and log (the ops <g>_exp_jvp, <g>_log_jvp, which torch.func and forward-mode

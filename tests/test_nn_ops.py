@@ -30,9 +30,9 @@ PUBLIC = {
     # the Jacobians: the public Jr and Jr⁻¹ call the op; Jl and Jl⁻¹ call it at −ξ
     **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so2", "so3", "se2", "se3", "sim3")
        for fn in ("jac_right", "jac_right_inv", "adjoint")},
-    # the products (plus calls compose, interpolate compose and minus)
+    # the products (interpolate calls plus and minus)
     **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so2", "so3", "se2", "se3", "sim3")
-       for fn in ("compose", "inverse", "minus", "act")},
+       for fn in ("compose", "inverse", "minus", "act", "plus")},
 }
 # the tangent entries of each group's rotation angle
 ROTATION_PART = {"so2": slice(0, 1), "so3": slice(0, 3), "se2": slice(2, 3), "se3": slice(3, 6), "sim3": slice(3, 6)}
@@ -78,7 +78,7 @@ def _inputs(name, dtype=torch.float64, seed=0):
         return (R,)
     if "_jac_" in name:  # the Taylor branch, the closed forms, π
         return (_tangents(name, n, gen).to(dtype),)
-    if name.endswith(("_compose", "_inverse", "_minus", "_adjoint", "_act")):
+    if name.endswith(("_compose", "_inverse", "_minus", "_adjoint", "_act", "_plus")):
         # X2 = X1·exp(ξ) over the sweep; for minus below 3 rad, away from the log's sign choice at π
         g = _group(name)
         X1 = g.rand(n, generator=gen, dtype=torch.float64)
@@ -86,7 +86,7 @@ def _inputs(name, dtype=torch.float64, seed=0):
         X1, X2 = X1.to(dtype), X2.to(dtype)
         points = torch.randn(n, g._G.point_dim, generator=gen, dtype=torch.float64).to(dtype)
         return {"compose": (X1, X2), "inverse": (X2,), "adjoint": (X2,), "minus": (X2, X1),
-                "act": (X2, points)}[name.split("_")[1]]
+                "act": (X2, points), "plus": (X1, _tangents(name, n, gen).to(dtype))}[name.split("_")[1]]
     if name in ("so3_relative_angle", "so3_chordal"):
         R1 = tl.so3.rand(n, dtype=dtype, generator=gen)
         return R1, tl.so3.compose(R1, R)

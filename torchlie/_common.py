@@ -619,6 +619,18 @@ def interpolation_t(fn: str, t, like: Tensor, batch: torch.Size) -> Tensor:
     return t
 
 
+_FULL_SET = frozenset((torch.float32, torch.float64))
+
+
+def plain_pair(X: Tensor, Y: Tensor, n: int) -> bool:
+    """Whether two group-element arguments are the common case that needs no more validation and no cast:
+    plain float32 or float64 tensors of one shape (..., n, n), dtype and device, with membership checks off.
+    False sends the caller to the full validation (which raises the errors)."""
+    return (type(X) is Tensor and type(Y) is Tensor and X.dtype in _FULL_SET and X.dtype == Y.dtype
+            and X.shape == Y.shape and X.dim() >= 2 and X.shape[-1] == n and X.shape[-2] == n
+            and X.device == Y.device and not _CHECKS["on"])
+
+
 def check_pair(fn: str, x: Tensor, y: Tensor, x_event_dims: int, y_event_dims: int) -> None:
     """Two inputs of one function: the same dtype (TypeError) and device (ValueError), and batch shapes
     (all but the last ``*_event_dims`` dims) that broadcast (ValueError); each error names ``fn``."""

@@ -187,8 +187,19 @@ class Group:
         def compose_(X, Y):
             return compose_op(*_one_batch(X, Y))
 
-        def plus_(X, delta):  # X·exp(δ)
-            return compose_(X, exp_(delta))
+        def plus_ref(A, d):  # X·exp(δ): the product's output marker covers both
+            return compose_ref(A, exp_(d))
+
+        plus_op = plus_ref
+        if isinstance(compose_op, ElementOp):  # csrc/group_ops.h: PlusOp, the product of the group's exp
+            plus_op = ElementOp(f"{self.name}_plus", (X, "delta"), (square, (self.dof,)), square, plus_ref, jets=True)
+
+        def plus_(A, d):  # one batch shape: expanded views, no copy
+            batch_A, batch_d = A.shape[:-2], d.shape[:-1]
+            if batch_A != batch_d:
+                batch = torch.broadcast_shapes(batch_A, batch_d)
+                A, d = A.expand(batch + A.shape[-2:]), d.expand(batch + d.shape[-1:])
+            return plus_op(A, d)
 
         def minus_(Y, X):
             return minus_op(*_one_batch(Y, X))
@@ -260,7 +271,11 @@ class Group:
             check_shape(f["vee"], M, matrix_shape, "M")
             return vee(poison(read(M), 2))
 
+        plain_pair = _c.plain_pair
+
         def compose_(X, Y):
+            if plain_pair(X, Y, n):
+                return product(X, Y)
             A, B = prep(f["compose"], X, arg_X1), prep(f["compose"], Y, arg_X2)
             check_pair(f["compose"], X, Y, 2, 2)
             return cast(product(A, B), X.dtype)
@@ -291,6 +306,8 @@ class Group:
             return cast(plus_(A, upcast(delta)), X.dtype)
 
         def minus(Y, X):
+            if plain_pair(Y, X, n):
+                return minus_(Y, X)
             B, A = prep(f["minus"], Y, arg_X2), prep(f["minus"], X, arg_X1)
             check_pair(f["minus"], Y, X, 2, 2)
             return cast(minus_(B, A), Y.dtype)
