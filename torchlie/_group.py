@@ -60,6 +60,16 @@ def _one_batch(A: Tensor, B: Tensor) -> Tuple[Tensor, Tensor]:
     return (A, B) if A.shape == B.shape else torch.broadcast_tensors(A, B)
 
 
+def _one_batch_with_vector(A: Tensor, v: Tensor) -> Tuple[Tensor, Tensor]:
+    """A matrix ``(..., n, n)`` and a vector ``(..., k)`` argument broadcast to one batch shape (expanded views, no
+    copy): the element ops take one."""
+    batch_A, batch_v = A.shape[:-2], v.shape[:-1]
+    if batch_A == batch_v:
+        return A, v
+    batch = torch.broadcast_shapes(batch_A, batch_v)
+    return A.expand(batch + A.shape[-2:]), v.expand(batch + v.shape[-1:])
+
+
 def _named(fn: Callable, *names: str) -> Callable:
     """``fn`` with its first parameters renamed to ``names`` (the group's own names: ``so3.exp(omega)``,
     ``se3.compose(T1, T2)``), so that keyword calls and ``inspect.signature`` see them. The parameters must
@@ -177,12 +187,8 @@ class Group:
             act_op = ElementOp(f"{self.name}_act", (X, "p"), (square, (self.point_dim,)), (self.point_dim,), act_ref,
                                jets=True)
 
-        def act_(A, q):  # one batch shape: expanded views, no copy
-            batch_A, batch_q = A.shape[:-2], q.shape[:-1]
-            if batch_A != batch_q:
-                batch = torch.broadcast_shapes(batch_A, batch_q)
-                A, q = A.expand(batch + A.shape[-2:]), q.expand(batch + q.shape[-1:])
-            return act_op(A, q)
+        def act_(A, q):
+            return act_op(*_one_batch_with_vector(A, q))
 
         def compose_(X, Y):
             return compose_op(*_one_batch(X, Y))
@@ -194,12 +200,8 @@ class Group:
         if isinstance(compose_op, ElementOp):  # csrc/group_ops.h: PlusOp, the product of the group's exp
             plus_op = ElementOp(f"{self.name}_plus", (X, "delta"), (square, (self.dof,)), square, plus_ref, jets=True)
 
-        def plus_(A, d):  # one batch shape: expanded views, no copy
-            batch_A, batch_d = A.shape[:-2], d.shape[:-1]
-            if batch_A != batch_d:
-                batch = torch.broadcast_shapes(batch_A, batch_d)
-                A, d = A.expand(batch + A.shape[-2:]), d.expand(batch + d.shape[-1:])
-            return plus_op(A, d)
+        def plus_(A, d):
+            return plus_op(*_one_batch_with_vector(A, d))
 
         def minus_(Y, X):
             return minus_op(*_one_batch(Y, X))
