@@ -631,6 +631,14 @@ def plain_pair(X: Tensor, Y: Tensor, n: int) -> bool:
             and X.device == Y.device and not _CHECKS["on"])
 
 
+def plain_matrix_vector(X: Tensor, v: Tensor, n: int, k: int) -> bool:
+    """:func:`plain_pair` for a group element ``(..., n, n)`` and a vector ``(..., k)`` of the same batch shape (act's
+    point, plus's tangent)."""
+    return (type(X) is Tensor and type(v) is Tensor and X.dtype in _FULL_SET and X.dtype == v.dtype
+            and X.dim() == v.dim() + 1 and X.shape[-1] == n and X.shape[-2] == n and v.shape[-1] == k
+            and X.shape[:-2] == v.shape[:-1] and X.device == v.device and not _CHECKS["on"])
+
+
 def check_pair(fn: str, x: Tensor, y: Tensor, x_event_dims: int, y_event_dims: int) -> None:
     """Two inputs of one function: the same dtype (TypeError) and device (ValueError), and batch shapes
     (all but the last ``*_event_dims`` dims) that broadcast (ValueError); each error names ``fn``."""

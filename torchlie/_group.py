@@ -273,7 +273,7 @@ class Group:
             check_shape(f["vee"], M, matrix_shape, "M")
             return vee(poison(read(M), 2))
 
-        plain_pair = _c.plain_pair
+        plain_pair, plain_matrix_vector = _c.plain_pair, _c.plain_matrix_vector
 
         def compose_(X, Y):
             if plain_pair(X, Y, n):
@@ -286,6 +286,8 @@ class Group:
             return cast(inverted(prep(f["inverse"], X, arg_X)), X.dtype)
 
         def act_(X, p):
+            if plain_matrix_vector(X, p, n, point_dim):
+                return acted(X, p)
             A = prep(f["act"], X, arg_X)
             check_shape(f["act"], p, point_shape, "p")
             check_pair(f["act"], X, p, 2, 1)
@@ -302,6 +304,8 @@ class Group:
             return _named(jac, arg_x)
 
         def plus(X, delta):
+            if plain_matrix_vector(X, delta, n, dof):
+                return plus_(X, delta)
             A = prep(f["plus"], X, arg_X)
             check_shape(f["plus"], delta, tangent_shape, "delta")
             check_pair(f["plus"], X, delta, 2, 1)
