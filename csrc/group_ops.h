@@ -513,10 +513,9 @@ struct MatrixInverse {
 // block M = s·R, s² = ‖M‖²_F/3; the backward pass on jets seeded with the 12 entries read (the top rows).
 template <typename T>
 C10_HOST_DEVICE inline void sim3_inverse(const T* X, T* Z) {
-  T s2 = X[0] * X[0];
+  T s2 = T(0);
   for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j)
-      if (i + j > 0) s2 = s2 + X[4 * i + j] * X[4 * i + j];
+    for (int j = 0; j < 3; ++j) s2 = s2 + X[4 * i + j] * X[4 * i + j];
   s2 = s2 / T(3);
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) Z[4 * i + j] = X[4 * j + i] / s2;
@@ -529,9 +528,8 @@ struct Sim3Inverse {
   C10_HOST_DEVICE static void forward(const T* X, T* Z) { sim3_inverse(X, Z); }
   template <typename T>
   C10_HOST_DEVICE static void backward(const T* G, const T* X, T* GX) {
-    Jet<T, 12> xj[16], zj[16];
+    Jet<T, 12> xj[12], zj[16];  // sim3_inverse reads the top rows only
     jet_seed<12>(X, xj);
-    for (int i = 12; i < 16; ++i) xj[i] = Jet<T, 12>(X[i]);  // the last row: not read
     sim3_inverse(xj, zj);
     jet_pullback<12, 16>(G, zj, GX);
     for (int i = 12; i < 16; ++i) GX[i] = T(0);

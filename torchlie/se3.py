@@ -54,9 +54,7 @@ def _exp_impl(xi: Tensor) -> Tensor:
     k = Coefficients(s)  # one set of coefficients (and trigonometry) for both blocks
     A, B, C = k.A[..., None], k.B[..., None], k.C[..., None]
     cos = 1.0 - B * s[..., None]
-    # t = Jl(φ)·ρ = ρ + B·φ×ρ + C·φ×(φ×ρ) (docs/theory.md eqs. 12, 19)
-    phi_x_rho = torch.linalg.cross(phi, rho, dim=-1)
-    t = rho + B * phi_x_rho + C * torch.linalg.cross(phi, phi_x_rho, dim=-1)
+    t = so3._form_mv(B, C, phi, rho)  # Jl(φ)·ρ = ρ + B·φ×ρ + C·φ×(φ×ρ) (docs/theory.md eqs. 12, 19)
     z = cos * 0
     layout = torch.tensor(_EXP_LAYOUT, dtype=xi.dtype, device=xi.device)
     T = (torch.cat([A * phi, cos, t, z, z + 1.0], -1) @ layout).unflatten(-1, (4, 4))
@@ -68,9 +66,7 @@ def _log_impl(T: Tensor) -> Tensor:
     R, t = _rt(T)
     phi = so3._log_impl(R)
     # ρ = Jl(φ)⁻¹·t = t − ½φ×t + D·φ×(φ×t) (docs/theory.md eqs. 13, 20; finite at θ = π)
-    D = Coefficients((phi * phi).sum(-1, keepdim=True)).D
-    phi_x_t = torch.linalg.cross(phi, t)
-    rho = t - 0.5 * phi_x_t + D * torch.linalg.cross(phi, phi_x_t)
+    rho = so3._form_mv(-0.5, Coefficients((phi * phi).sum(-1, keepdim=True)).D, phi, t)
     return torch.cat([rho, phi], -1)
 
 
@@ -118,8 +114,8 @@ def _jac_right_transpose_mv(xi: Tensor, v: Tensor) -> Tensor:
     rho, phi = _split(xi)
     v_rho, v_phi = _split(v)
     k = Coefficients((phi * phi).sum(-1, keepdim=True))
-    return torch.cat([so3._form_transpose_mv(-k.B, k.C, phi, v_rho),
-                      _q_mv(rho, phi, k, v_rho) + so3._form_transpose_mv(-k.B, k.C, phi, v_phi)], -1)
+    return torch.cat([so3._form_mv(k.B, k.C, phi, v_rho),
+                      _q_mv(rho, phi, k, v_rho) + so3._form_mv(k.B, k.C, phi, v_phi)], -1)
 
 
 def _jac_right_inv_transpose_mv(xi: Tensor, v: Tensor) -> Tensor:
@@ -127,8 +123,8 @@ def _jac_right_inv_transpose_mv(xi: Tensor, v: Tensor) -> Tensor:
     rho, phi = _split(xi)
     v_rho, v_phi = _split(v)
     k = Coefficients((phi * phi).sum(-1, keepdim=True))
-    w = so3._form_transpose_mv(0.5, k.D, phi, v_rho)
-    return torch.cat([w, so3._form_transpose_mv(0.5, k.D, phi, v_phi - _q_mv(rho, phi, k, w))], -1)
+    w = so3._form_mv(-0.5, k.D, phi, v_rho)
+    return torch.cat([w, so3._form_mv(-0.5, k.D, phi, v_phi - _q_mv(rho, phi, k, w))], -1)
 
 
 def _dual(M: Tensor) -> Tensor:

@@ -162,21 +162,22 @@ _jac_right_fn = _jacobian_function("SO3JacRight", _jr_form)
 _jac_right_inv_fn = _jacobian_function("SO3JacRightInv", _jr_inv_form)
 
 
-def _form_transpose_mv(a: Tensor, b: Tensor, omega: Tensor, v: Tensor) -> Tensor:
-    """(I + a·ω^ + b·ω^²)ᵀ·v = v − a·ω×v + b·ω×(ω×v) (ω^ᵀ = −ω^), a and b shaped (..., 1)."""
+def _form_mv(a, b: Tensor, omega: Tensor, v: Tensor) -> Tensor:
+    """(I + a·ω^ + b·ω^²)·v = v + a·ω×v + b·ω×(ω×v) without forming the matrix, a and b numbers or shaped (..., 1):
+    every SO(3) Jacobian and its transpose (ω^ᵀ = −ω^: the same form with −a), as csrc/lie.h's jac_apply."""
     w_x_v = torch.linalg.cross(omega, v, dim=-1)
-    return v - a * w_x_v + b * torch.linalg.cross(omega, w_x_v, dim=-1)
+    return v + a * w_x_v + b * torch.linalg.cross(omega, w_x_v, dim=-1)
 
 
 def _jac_right_transpose_mv(omega: Tensor, v: Tensor) -> Tensor:
     """Jr(ω)ᵀ·v = v + B·ω×v + C·ω×(ω×v) (docs/theory.md eq. 12), without forming Jr."""
     k = Coefficients((omega * omega).sum(-1, keepdim=True))
-    return _form_transpose_mv(-k.B, k.C, omega, v)
+    return _form_mv(k.B, k.C, omega, v)
 
 
 def _jac_right_inv_transpose_mv(omega: Tensor, v: Tensor) -> Tensor:
     """Jr(ω)⁻ᵀ·v = v − ½·ω×v + D·ω×(ω×v) (docs/theory.md eq. 13), without forming Jr⁻¹."""
-    return _form_transpose_mv(0.5, Coefficients((omega * omega).sum(-1, keepdim=True)).D, omega, v)
+    return _form_mv(-0.5, Coefficients((omega * omega).sum(-1, keepdim=True)).D, omega, v)
 
 
 def _log_tangent(R: Tensor, dR: Tensor) -> Tensor:
