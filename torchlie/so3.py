@@ -32,7 +32,7 @@ __all__ = list(_group.FUNCTIONS) + [
 # ------------------------------------------------------------------------------------------------
 # Forward formulas (shared with SE(3))
 # ------------------------------------------------------------------------------------------------
-# ω^ flattened row by row is ω·_HAT[:3] (docs/theory.md eq. 7), and the identity is _HAT[3]
+# ω^ flattened row by row is ω·_HAT[:3] (docs/theory.md §0, "hat and vee"), and the identity is _HAT[3]
 _HAT = ((0, 0, 0, 0, 0, -1, 0, 1, 0), (0, 0, 1, 0, 0, 0, -1, 0, 0), (0, -1, 0, 1, 0, 0, 0, 0, 0),
         (1, 0, 0, 0, 1, 0, 0, 0, 1))
 
