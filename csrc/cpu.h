@@ -14,6 +14,12 @@
 #include "rotation.h"
 #include "simd.h"
 
+#ifdef __AVX2__
+#include <immintrin.h>
+
+#include <type_traits>
+#endif
+
 namespace torchlie {
 namespace cpu {
 
@@ -36,17 +42,117 @@ void cpu_loop(int64_t n, const Arg* args, T* out) {
 template <typename P>
 constexpr int kLanes = sizeof(P) / sizeof(typename Real<P>::type);
 
+#define TORCHLIE_INLINE inline __attribute__((always_inline))
+
+#ifdef __AVX2__
+// K packs of L lanes (pack k: entry k of L batch elements) -> the L elements' K contiguous entries each, a block
+// of L entries at a time by an L×L transpose in registers; the last block's rows, shorter than L, are stored
+// under a mask, so nothing outside the L elements is written; loads transpose the whole blocks the same way and
+// gather the last block's entries one by one (no read outside the L elements either).
+TORCHLIE_INLINE void transpose8(__m256* r) {
+  __m256 t[8], u[8];
+  for (int j = 0; j < 8; j += 2) {
+    t[j] = _mm256_unpacklo_ps(r[j], r[j + 1]);
+    t[j + 1] = _mm256_unpackhi_ps(r[j], r[j + 1]);
+  }
+  for (int j = 0; j < 8; j += 4) {
+    u[j] = _mm256_shuffle_ps(t[j], t[j + 2], _MM_SHUFFLE(1, 0, 1, 0));
+    u[j + 1] = _mm256_shuffle_ps(t[j], t[j + 2], _MM_SHUFFLE(3, 2, 3, 2));
+    u[j + 2] = _mm256_shuffle_ps(t[j + 1], t[j + 3], _MM_SHUFFLE(1, 0, 1, 0));
+    u[j + 3] = _mm256_shuffle_ps(t[j + 1], t[j + 3], _MM_SHUFFLE(3, 2, 3, 2));
+  }
+  for (int j = 0; j < 4; ++j) {
+    r[j] = _mm256_permute2f128_ps(u[j], u[j + 4], 0x20);
+    r[j + 4] = _mm256_permute2f128_ps(u[j], u[j + 4], 0x31);
+  }
+}
+
+TORCHLIE_INLINE void transpose4(__m256d* r) {
+  const __m256d t0 = _mm256_unpacklo_pd(r[0], r[1]), t1 = _mm256_unpackhi_pd(r[0], r[1]);
+  const __m256d t2 = _mm256_unpacklo_pd(r[2], r[3]), t3 = _mm256_unpackhi_pd(r[2], r[3]);
+  r[0] = _mm256_permute2f128_pd(t0, t2, 0x20);
+  r[1] = _mm256_permute2f128_pd(t1, t3, 0x20);
+  r[2] = _mm256_permute2f128_pd(t0, t2, 0x31);
+  r[3] = _mm256_permute2f128_pd(t1, t3, 0x31);
+}
+
+// one row of L entries of a pack's type: a load, a store, a store of its first n entries (n < L)
+struct RowsF8 {
+  using V = __m256;
+  static constexpr int L = 8;
+  static TORCHLIE_INLINE V load(const float* q) { return _mm256_loadu_ps(q); }
+  static TORCHLIE_INLINE void store(float* o, V r) { _mm256_storeu_ps(o, r); }
+  static TORCHLIE_INLINE void store_first(float* o, int n, V r) {
+    _mm256_maskstore_ps(o, _mm256_cmpgt_epi32(_mm256_set1_epi32(n), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7)), r);
+  }
+  static TORCHLIE_INLINE void transpose(V* r) { transpose8(r); }
+};
+
+struct RowsD4 {
+  using V = __m256d;
+  static constexpr int L = 4;
+  static TORCHLIE_INLINE V load(const double* q) { return _mm256_loadu_pd(q); }
+  static TORCHLIE_INLINE void store(double* o, V r) { _mm256_storeu_pd(o, r); }
+  static TORCHLIE_INLINE void store_first(double* o, int n, V r) {
+    _mm256_maskstore_pd(o, _mm256_cmpgt_epi64(_mm256_set1_epi64x(n), _mm256_setr_epi64x(0, 1, 2, 3)), r);
+  }
+  static TORCHLIE_INLINE void transpose(V* r) { transpose4(r); }
+};
+
+template <typename P>
+using Rows = std::conditional_t<std::is_same_v<P, F8>, RowsF8, RowsD4>;
+
+// the entries [0, E) of L rows of K (E a multiple of L): the whole blocks of a load
+template <int E, int K, typename P>
+TORCHLIE_INLINE void rows_to_packs(const typename Real<P>::type* q, P* packs) {
+  using R = Rows<P>;
+  for (int k0 = 0; k0 < E; k0 += R::L) {
+    typename R::V r[R::L];
+    for (int l = 0; l < R::L; ++l) r[l] = R::load(q + l * K + k0);
+    R::transpose(r);
+    for (int j = 0; j < R::L; ++j) packs[k0 + j].x = reinterpret_cast<typename P::v&>(r[j]);
+  }
+}
+
+template <int K, typename P>
+TORCHLIE_INLINE void packs_to_rows(const P* packs, typename Real<P>::type* o) {
+  using R = Rows<P>;
+  for (int k0 = 0; k0 < K; k0 += R::L) {
+    const int n = K - k0 < R::L ? K - k0 : R::L;
+    typename R::V r[R::L];
+    for (int j = 0; j < R::L; ++j)
+      r[j] = j < n ? reinterpret_cast<const typename R::V&>(packs[k0 + j].x) : typename R::V{};
+    R::transpose(r);
+    for (int l = 0; l < R::L; ++l) {
+      if (n == R::L) R::store(o + l * K + k0, r[l]);
+      else R::store_first(o + l * K + k0, n, r[l]);
+    }
+  }
+}
+#endif
+
 // lanes l < m of pack k are entry k of elements i + l (the rest repeat element i, so stay finite)
 template <int K, typename P>
-inline void load_packs(const Arg& a, int64_t i, int m, P* packs) {
+TORCHLIE_INLINE void load_packs(const Arg& a, int64_t i, int m, P* packs) {
   using S = typename Real<P>::type;
   constexpr int L = kLanes<P>;
   if (K == 0) return;
   const S* p = static_cast<const S*>(a.ptr);
-  if (m == L && a.s1 == 1 && a.s0 == K) {  // contiguous: fixed strides, so the transpose vectorises
+  if (m == L && a.s1 == 1 && a.s0 == K) {  // contiguous
     const S* q = p + i * K;
+#ifdef __AVX2__
+    constexpr int whole = K / L * L;  // entries in whole blocks of L, transposed in registers; the rest gathered
+    if constexpr (whole > 0) rows_to_packs<whole, K, P>(q, packs);
+    for (int k = whole; k < K; ++k)
+      for (int l = 0; l < L; ++l) packs[k].x[l] = q[l * K + k];
+    return;
+#endif
     for (int k = 0; k < K; ++k)
       for (int l = 0; l < L; ++l) packs[k].x[l] = q[l * K + k];
+    return;
+  }
+  if (a.s0 == 0) {  // one element for the whole batch (an expanded gradient): its entries in every lane
+    for (int k = 0; k < K; ++k) packs[k] = P(p[k * a.s1]);
     return;
   }
   for (int l = 0; l < L; ++l) {
@@ -68,6 +174,12 @@ void cpu_loop_simd(int64_t n, const Arg* args, typename Real<P>::type* out) {
       Op::template apply<P>(x0, x1, x2, y);
       auto* o = out + i * Op::kout;
       if (m == L) {
+#ifdef __AVX2__
+        if constexpr (Op::kout > 1) {
+          packs_to_rows<Op::kout, P>(y, o);
+          continue;
+        }
+#endif
         for (int l = 0; l < L; ++l)
           for (int k = 0; k < Op::kout; ++k) o[l * Op::kout + k] = y[k].x[l];
       } else {
