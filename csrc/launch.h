@@ -116,12 +116,16 @@ C10_HOST_DEVICE inline const T* element(const Arg& a, int64_t i, T* buf) {
                          &KERNEL<JvpOp<Name##Op>>);                                                        \
   });
 
-// m.impl of a loss's reduction: the element op, then its mean or sum
+// m.impl of a loss's reduction (the element op, then its mean or sum) and of the gradient of its first input
 #define TORCHLIE_IMPL_LOSS(op, Name, m, KERNEL)                                                           \
   m.impl(#op "_reduce", [](const at::Tensor& a, const at::Tensor& b, bool mean) {                        \
     const at::Tensor per = launch_shapes(#op "_reduce", {a, b}, Name##Shapes::in, Name##Shapes::out,     \
                                          &KERNEL<Name##Op>);                                             \
     return mean ? per.mean() : per.sum();                                                                \
+  });                                                                                                    \
+  m.impl(#op "_backward_first", [](const at::Tensor& g, const at::Tensor& a, const at::Tensor& b) {      \
+    return launch_shapes(#op "_backward_first", {g, a, b}, Name##Shapes::backward_in, Name##Shapes::in[0], \
+                         &KERNEL<Name##BackwardFirstOp>);                                                \
   });
 
 // the ops of every group (csrc/constants.h: TORCHLIE_GROUPS) and every element op, for one device

@@ -211,9 +211,40 @@ struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> 
       for (const auto& b : batch) count = count * b;
       g = g.div(c10::Scalar(count));
     }
-    const at::Tensor both = op.call(g.expand_symint(batch), saved[0], saved[1]);
+    const at::Tensor G = g.expand_symint(batch);
+    const bool first = ctx->needs_input_grad(0), second = ctx->needs_input_grad(1);
+    if (first != second) {  // one input needs a gradient: the loss is symmetric, so one op serves either
+      static auto op_first = find(Names::backward_first)
+                                 .template typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
+      if (first) return {op_first.call(G, saved[0], saved[1]), at::Tensor(), at::Tensor()};
+      return {at::Tensor(), op_first.call(G, saved[1], saved[0]), at::Tensor()};
+    }
+    const at::Tensor both = op.call(G, saved[0], saved[1]);
     const int64_t dim = both.dim() - Names::rank - 1;
     return {both.select(dim, 0), both.select(dim, 1), at::Tensor()};
+  }
+};
+
+// A loss's <op>_backward_first(grad, X, Y), the gradient of X alone; its derivative is that of the stacked
+// backward op with a zero cotangent for Y's gradient (the _backward_vjp op)
+template <typename Names>
+struct BackwardFirstFunction : public torch::autograd::Function<BackwardFirstFunction<Names>> {
+  static at::Tensor forward(AutogradContext* ctx, const at::Tensor& grad, const at::Tensor& X, const at::Tensor& Y) {
+    static auto op = find(Names::backward_first)
+                         .template typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
+    at::AutoDispatchBelowADInplaceOrView guard;
+    ctx->save_for_backward({grad, X, Y});
+    return op.call(grad, X, Y);
+  }
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    static auto op = find(Names::backward_vjp)
+                         .template typed<std::tuple<at::Tensor, at::Tensor, at::Tensor>(
+                             const at::Tensor&, const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
+    const auto saved = ctx->get_saved_variables();
+    const at::Tensor& go = grads[0];
+    const at::Tensor both = at::stack({go, at::zeros_like(go)}, go.dim() - Names::rank);
+    auto out = op.call(both, saved[0], saved[1], saved[2]);
+    return {std::get<0>(out), std::get<1>(out), std::get<2>(out)};
   }
 };
 
@@ -223,6 +254,7 @@ struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> 
     static constexpr const char* backward = "torchlie::" #op "_backward";              \
     static constexpr const char* backward_vjp = "torchlie::" #op "_backward_vjp";      \
     static constexpr const char* reduce = "torchlie::" #op "_reduce";                  \
+    static constexpr const char* backward_first = "torchlie::" #op "_backward_first";  \
     static constexpr int rank = Name##Shapes::in[0].rank;                                \
     using Shapes = Name##Shapes;                                                         \
   };
@@ -247,7 +279,9 @@ TORCHLIE_ELEMENT_OPS2(TORCHLIE_ELEMENT_NAMES, _)
   m.def(#op "_backward" TORCHLIE_SCHEMA_##op##_backward);     \
   m.def(#op "_backward_vjp" TORCHLIE_SCHEMA_##op##_backward_vjp);
 
-#define TORCHLIE_DEF_LOSS(op, Name, m) m.def(#op "_reduce" TORCHLIE_SCHEMA_##op##_reduce);
+#define TORCHLIE_DEF_LOSS(op, Name, m)             \
+  m.def(#op "_reduce" TORCHLIE_SCHEMA_##op##_reduce); \
+  m.def(#op "_backward_first" TORCHLIE_SCHEMA_##op##_backward_first);
 // an element op's forward-mode derivative: no C++ autograd kernel (its derivatives are the Python reference's,
 // torchlie/_transforms.py)
 #define TORCHLIE_DEF_JVP(op, Name, m) m.def(#op "_jvp" TORCHLIE_SCHEMA_##op##_jvp);
@@ -297,6 +331,9 @@ using T_ = at::Tensor;
       return op_.call(a, b, mean);                                                           \
     }                                                                                        \
     return ReduceFunction<Name##Names>::apply(a, b, mean);                                   \
+  });                                                                                        \
+  m.impl(#op "_backward_first", [](const T_& g, const T_& a, const T_& b) {                  \
+    return autograd_kernel<BackwardFirstFunction<Name##Names>>(Name##Names::backward_first, g, a, b); \
   });
 
 TORCH_LIBRARY_IMPL(torchlie, Autograd, m) {

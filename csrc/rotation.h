@@ -6,7 +6,7 @@
 // backward passes are the closed forms below, checked against autograd of the Python formulas
 // (tests/test_nn_ops.py). Layouts: a rotation is 3×3 row-major; a 6D input is [a1, a2]; a quaternion is
 // [w, x, y, z]. An op with two matrix inputs has a backward whose output stacks the two gradients,
-// (2, 3, 3) per batch element.
+// (2, 3, 3) per batch element; a loss (symmetric in its inputs) also has <op>_backward_first, the first alone.
 #pragma once
 
 #include <limits>
@@ -92,15 +92,35 @@ C10_HOST_DEVICE inline void so3_angle_backward(const T* g, const T* R, T* GR) {
 
 // θ(R1ᵀR2): with M̄ the cotangent at M = R1ᵀR2, R̄1 = R2·M̄ᵀ and R̄2 = R1·M̄ (out: R̄1 then R̄2)
 template <typename T>
-C10_HOST_DEVICE inline void so3_relative_angle_backward(const T* g, const T* R1, const T* R2, T* out) {
-  T M[9], GM[9];
+C10_HOST_DEVICE inline void relative_angle_cotangent(T g, const T* R1, const T* R2, T* GM) {
+  T M[9];
   tmatmul3(R1, 3, R2, 3, M);
-  angle_cotangent(g[0], M, GM);
+  angle_cotangent(g, M, GM);
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void relative_angle_first(const T* R2, const T* GM, T* out) {
   for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) {
+    for (int j = 0; j < 3; ++j)
       out[3 * i + j] = R2[3 * i] * GM[3 * j] + R2[3 * i + 1] * GM[3 * j + 1] + R2[3 * i + 2] * GM[3 * j + 2];
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void so3_relative_angle_backward(const T* g, const T* R1, const T* R2, T* out) {
+  T GM[9];
+  relative_angle_cotangent(g[0], R1, R2, GM);
+  relative_angle_first(R2, GM, out);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
       out[9 + 3 * i + j] = R1[3 * i] * GM[j] + R1[3 * i + 1] * GM[3 + j] + R1[3 * i + 2] * GM[6 + j];
-    }
+}
+
+// R̄1 alone (so3_relative_angle_backward_first; R̄2 is the same op with R1 and R2 swapped, θ being symmetric)
+template <typename T>
+C10_HOST_DEVICE inline void so3_relative_angle_backward_first(const T* g, const T* R1, const T* R2, T* out) {
+  T GM[9];
+  relative_angle_cotangent(g[0], R1, R2, GM);
+  relative_angle_first(R2, GM, out);
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -418,6 +438,12 @@ C10_HOST_DEVICE inline void so3_chordal_backward(const T* g, const T* R1, const 
   }
 }
 
+template <typename T>
+C10_HOST_DEVICE inline void so3_chordal_backward_first(const T* g, const T* R1, const T* R2, T* out) {
+  const T g2 = T(2) * g[0];
+  for (int k = 0; k < 9; ++k) out[k] = g2 * (R1[k] - R2[k]);
+}
+
 // ------------------------------------------------------------------------------------------------
 // Op table (the Python side: torchlie/_elementwise.py). Forward ops mark their output with the
 // non-finite marker of every input entry; backward ops mark every gradient entry with that of every
@@ -455,6 +481,7 @@ TORCHLIE_EOP1(So3AngleOp, so3_angle, 9, 1)
 TORCHLIE_EOP2(So3AngleBackwardOp, so3_angle_backward, 1, 9, 9, nonfinite<9>(b))
 TORCHLIE_EOP2(So3RelativeAngleOp, so3_relative_angle, 9, 9, 1, nonfinite<9>(a) + nonfinite<9>(b))
 TORCHLIE_EOP3(So3RelativeAngleBackwardOp, so3_relative_angle_backward, 1, 9, 9, 18)
+TORCHLIE_EOP3(So3RelativeAngleBackwardFirstOp, so3_relative_angle_backward_first, 1, 9, 9, 9)
 TORCHLIE_EOP1(So3FromSixdOp, so3_from_sixd, 6, 9)
 TORCHLIE_EOP2(So3FromSixdBackwardOp, so3_from_sixd_backward, 9, 6, 6, nonfinite<6>(b))
 TORCHLIE_EOP1(So3FromQuaternionOp, so3_from_quaternion, 4, 9)
@@ -465,5 +492,6 @@ TORCHLIE_EOP1(So3ProjectOp, so3_project, 9, 9)
 TORCHLIE_EOP2(So3ProjectBackwardOp, so3_project_backward, 9, 9, 9, nonfinite<9>(b))
 TORCHLIE_EOP2(So3ChordalOp, so3_chordal, 9, 9, 1, nonfinite<9>(a) + nonfinite<9>(b))
 TORCHLIE_EOP3(So3ChordalBackwardOp, so3_chordal_backward, 1, 9, 9, 18)
+TORCHLIE_EOP3(So3ChordalBackwardFirstOp, so3_chordal_backward_first, 1, 9, 9, 9)
 
 }  // namespace torchlie

@@ -230,6 +230,7 @@ def test_opcheck_every_element_op(name, batch, requires_grad):
         calls.append(("_jvp", (*inputs, grad_out)))
     if e.loss:  # (the mean of an empty batch is NaN, which opcheck does not compare equal)
         calls += [("_reduce", (*inputs, False))] + ([("_reduce", (*inputs, True))] if 0 not in batch else [])
+        calls.append(("_backward_first", (grad, *inputs)))
     for kind, args in calls:
         args = tuple(a.detach().clone().requires_grad_(requires_grad) if isinstance(a, torch.Tensor) else a
                      for a in args)
@@ -258,6 +259,52 @@ def test_gradcheck_and_gradgradcheck(name, torchlie_backend):
         return
     leaves = tuple(x[2:5].clone().requires_grad_() for x in inputs)
     assert gradcheck(PUBLIC[name], leaves) and gradgradcheck(PUBLIC[name], leaves)
+
+
+LOSSES = [name for name, e in OPS.items() if e.loss]
+
+
+@pytest.mark.both_backends
+@pytest.mark.parametrize("name", LOSSES)
+def test_loss_backward_first_is_either_half_of_the_stacked_backward(name, torchlie_backend):
+    # a loss is symmetric: <op>_backward_first(g, X, Y) is X's gradient, and with X and Y swapped Y's
+    e = OPS[name]
+    X, Y = _inputs(name)
+    assert torch.allclose(e.forward(X, Y), e.forward(Y, X), rtol=0, atol=1e-15)
+    g = torch.randn(X.shape[:-2], dtype=torch.float64, generator=torch.Generator().manual_seed(3))
+    ops = torch.ops.torchlie
+    gX, gY = e.split(getattr(ops, name + "_backward")(g, X, Y))
+    assert torch.equal(getattr(ops, name + "_backward_first")(g, X, Y), gX)
+    assert torch.allclose(getattr(ops, name + "_backward_first")(g, Y, X), gY, rtol=0, atol=1e-14)
+
+
+@pytest.mark.both_backends
+@pytest.mark.parametrize("name", LOSSES)
+@pytest.mark.parametrize("needs", ["first", "second", "both"])
+def test_reduced_loss_computes_only_the_gradients_it_needs(name, needs, torchlie_backend):
+    # a prediction against a fixed target (either argument): the gradient of that input alone, through
+    # <op>_backward_first, equal to the one taken with both; second derivatives through it too
+    fn = {"so3_relative_angle": tnn.geodesic_loss, "so3_chordal": tnn.chordal_loss}[name]
+    X, Y = (x[2:9] for x in _inputs(name))
+    a, b = X.clone().requires_grad_(), Y.clone().requires_grad_()
+    both = torch.autograd.grad(fn(a, b), (a, b))
+    a.requires_grad_(needs != "second")
+    b.requires_grad_(needs != "first")
+    leaves = [x for x in (a, b) if x.requires_grad]
+    with torch.profiler.profile() as prof:
+        got = torch.autograd.grad(fn(a, b), leaves)
+    names = {ev.name for ev in prof.events()}
+    if tl.cpp_available() and torchlie_backend == "cpp":
+        assert (f"torchlie::{name}_backward_first" in names) == (needs != "both")
+        assert (f"torchlie::{name}_backward" in names) == (needs == "both")
+    want = [g for g, x in zip(both, (a, b)) if x.requires_grad]
+    assert all(torch.allclose(u, v, rtol=0, atol=1e-14) for u, v in zip(got, want))
+    if needs != "both":  # along the group, away from the kinks of the angle at 0 and π
+        R, other = (X, Y) if needs == "first" else (Y, X)
+        z = (0.1 * torch.randn(R.shape[0], 3, dtype=torch.float64)).requires_grad_()
+        f = (lambda z: fn(tl.so3.plus(R, z), other)) if needs == "first" else (
+            lambda z: fn(other, tl.so3.plus(R, z)))
+        assert gradgradcheck(f, (z,))
 
 
 @pytest.mark.both_backends
@@ -354,7 +401,7 @@ def test_eager_runs_the_cpp_ops_and_torch_func_the_python_reference():
     with torch.profiler.profile() as prof:
         torch.autograd.grad(tnn.geodesic_loss(x, R2), x)
     names = {e.name for e in prof.events()}
-    assert "torchlie::so3_relative_angle_reduce" in names and "torchlie::so3_relative_angle_backward" in names
+    assert "torchlie::so3_relative_angle_reduce" in names and "torchlie::so3_relative_angle_backward_first" in names
     (g,) = torch.autograd.grad(tnn.geodesic_loss(x, R2, reduction="sum"), x)
     # vmap, jacrev and jacfwd (the Python Function, with its jvp) give the same derivative
     jr = torch.func.vmap(torch.func.jacrev(lambda a, b: tnn.geodesic_loss(a, b, reduction="sum")))(R1[:, None], R2[:, None])

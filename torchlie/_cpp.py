@@ -769,7 +769,10 @@ def _register() -> Dict[str, Callable]:
             torch.library.register_fake(f"torchlie::{e.name}_jvp", lambda *args, fake=fake: fake(*args[:-1]))
         if e.loss:
             torch.library.register_fake(f"torchlie::{e.name}_reduce", lambda X, Y, mean: X.new_empty(()))
-            ops[e.name + "_reduce"] = getattr(torch.ops.torchlie, e.name + "_reduce").default
+            torch.library.register_fake(f"torchlie::{e.name}_backward_first", lambda grad, X, Y: torch.empty_like(
+                X, memory_format=torch.contiguous_format))
+            for kind in ("_reduce", "_backward_first"):
+                ops[e.name + kind] = getattr(torch.ops.torchlie, e.name + kind).default
         torch.library.impl(f"torchlie::{e.name}_backward_vjp", "CompositeImplicitAutograd")(
             _transforms.reference_vjp(e.backward_reference))
         ops[e.name] = getattr(torch.ops.torchlie, e.name).default
@@ -888,6 +891,7 @@ def _define_python_ops() -> None:
         lib.impl(f"{e.name}_backward", _in_dtype(e.backward_reference), "CompositeExplicitAutograd")
         if e.loss:
             lib.impl(f"{e.name}_reduce", _in_dtype_reduce(e.reduce_reference), "CompositeExplicitAutograd")
+            lib.impl(f"{e.name}_backward_first", _in_dtype(e.backward_first_reference), "CompositeExplicitAutograd")
         if e.jets:
             lib.impl(f"{e.name}_jvp", _in_dtype(e.jvp_reference), "CompositeExplicitAutograd")
     _define_kinematics_ops(lib)
@@ -923,13 +927,23 @@ def _register_element_autograd(e) -> None:
         ctx.save_for_backward(X, Y)
         ctx.mean = mean
 
+    first = getattr(ops, f"{e.name}_backward_first").default
+
     def reduce_backward(ctx, grad):
         X, Y = ctx.saved_tensors
         n = X.shape[:X.dim() - len(e.shapes[0])]
         g = (grad / n.numel() if ctx.mean else grad).expand(n)  # an empty batch: a gradient expanded to nothing
+        need_x, need_y = ctx.needs_input_grad[:2]
+        if need_x != need_y:  # one input needs a gradient: the loss is symmetric, so one op serves either
+            return (first(g, X, Y), None, None) if need_x else (None, first(g, Y, X), None)
         return backward(ctx, g) + (None,)
 
+    def first_backward(ctx, grad_out):  # the stacked backward's derivative, with a zero cotangent for Y's gradient
+        both = torch.stack((grad_out, torch.zeros_like(grad_out)), grad_out.dim() - len(e.shapes[0]))
+        return vjp(both, *ctx.saved_tensors)
+
     torch.library.register_autograd(f"torchlie::{e.name}_reduce", reduce_backward, setup_context=save_reduce)
+    torch.library.register_autograd(f"torchlie::{e.name}_backward_first", first_backward, setup_context=save_inputs)
 
 
 def _register_autograd(name: str) -> None:

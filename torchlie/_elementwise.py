@@ -10,7 +10,10 @@ stacked along a new dim before the trailing ones when they have one trailing sha
 concatenated) and whose double backward is ``<name>_backward_vjp``, taken from the Python reference
 (``torchlie/_cpp.py`` registers them, as for exp and log). A loss (two inputs, one value per element) also has
 ``<name>_reduce(X, Y, mean)``, its mean or sum over the batch in one op: at batch 256 ``Tensor.mean`` and its
-backward node cost as much as the loss itself. An op whose forward formula differentiates as its reference
+backward node cost as much as the loss itself. A loss is symmetric in its inputs (f(X, Y) = f(Y, X)), and has
+``<name>_backward_first(grad, X, Y)``, the gradient of X alone (of Y: the same op with X and Y swapped), which the
+reduction's backward calls where only one input needs a gradient (a prediction against a fixed target): it
+reads the inputs once and writes half of what the stacked ``<name>_backward`` writes. An op whose forward formula differentiates as its reference
 (``jets``) also has ``<name>_jvp``, its forward-mode derivative (torch.func, forward-mode AD:
 ``torchlie/_transforms.py``).
 
@@ -36,7 +39,7 @@ _cpp_ops = _backend.cpp_ops
 class ElementOp:
     """``name``: the op's name (``torchlie::<name>``); ``args``: the inputs' names; ``shapes``: their trailing
     shapes; ``out_shape``: the output's trailing shape; ``forward``: the Python reference; ``loss``: a loss
-    (``<name>_reduce``); ``jets``: whether the op has a forward-mode kernel ``<name>_jvp(*inputs, tangent)``, its
+    symmetric in its two inputs (``<name>_reduce``, ``<name>_backward_first``); ``jets``: whether the op has a forward-mode kernel ``<name>_jvp(*inputs, tangent)``, its
     C++ forward evaluated on jets (csrc/jet.h: JvpOp), which is right where the reference's forward derivative is
     the derivative of the formula itself (not for log, whose derivative is projected onto the group)."""
 
@@ -46,10 +49,11 @@ class ElementOp:
         if len(args) not in (1, 2) or len(shapes) != len(args):
             raise ValueError(f"torchlie: element op {name} must have one or two inputs with a shape each")
         if loss and (len(args) != 2 or out_shape != () or shapes[0] != shapes[1]):
-            raise ValueError(f"torchlie: element op {name}: a loss has two inputs and one value per element")
+            raise ValueError(f"torchlie: element op {name}: a loss has two symmetric inputs of one shape and one "
+                             "value per element")
         self.name, self.args, self.shapes, self.out_shape, self.forward = name, args, shapes, out_shape, forward
         self.loss, self.jets = loss, jets
-        self.kinds = KINDS + (("_reduce",) if loss else ()) + (("_jvp",) if jets else ())
+        self.kinds = KINDS + (("_reduce", "_backward_first") if loss else ()) + (("_jvp",) if jets else ())
         if name in ELEMENT_OPS:
             raise RuntimeError(f"torchlie: element op {name} defined twice")
         ELEMENT_OPS[name] = self
@@ -91,7 +95,7 @@ class ElementOp:
         inputs = ", ".join(f"Tensor {a}" for a in self.args)
         if kind == "":
             return f"({inputs}) -> Tensor"
-        if kind == "_backward":
+        if kind in ("_backward", "_backward_first"):
             return f"(Tensor grad, {inputs}) -> Tensor"
         if kind == "_reduce":
             return f"({inputs}, bool mean) -> Tensor"
@@ -110,6 +114,11 @@ class ElementOp:
         """The backward op from the Python reference: the vector-Jacobian product, stacked for two inputs."""
         _, pullback = torch.func.vjp(self.forward, *inputs)
         return self.join(pullback(grad))
+
+    def backward_first_reference(self, grad: Tensor, X: Tensor, Y: Tensor) -> Tensor:
+        """A loss's ``<name>_backward_first`` from the Python reference: the vector-Jacobian product for X alone."""
+        _, pullback = torch.func.vjp(lambda X: self.forward(X, Y), X)
+        return pullback(grad)[0]
 
     def jvp_reference(self, *args: Tensor) -> Tensor:
         """The jvp op from the Python reference: the output's tangent, the inputs' tangents in one (the backward

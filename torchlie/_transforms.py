@@ -266,4 +266,6 @@ def register() -> None:
             _register_jvp_autograd(f"{e.name}_jvp", e.jvp_reference)
         if e.loss:
             torch.library.register_vmap(f"torchlie::{e.name}_reduce", _reduce_rule(getattr(ops, e.name).default))
+            torch.library.register_vmap(f"torchlie::{e.name}_backward_first",
+                                        _batch_rule(getattr(ops, e.name + "_backward_first").default))
         _element_functions(e, ops)
