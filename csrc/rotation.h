@@ -77,12 +77,11 @@ C10_HOST_DEVICE inline void so3_unit_axis(const T* M, T* n) {
 // the symmetric part near π, eq. 11), 0 at θ = 0 (the subgradient)
 template <typename T>
 C10_HOST_DEVICE inline void angle_cotangent(T g, const T* M, T* GM) {
-  T n[3], H[9];
+  T n[3];
   so3_unit_axis(M, n);
   const T h = T(0.5) * g;
   const T u[3] = {h * n[0], h * n[1], h * n[2]};
-  hat3(u, H);
-  matmul3(M, H, GM);
+  for (int i = 0; i < 3; ++i) cross(M + 3 * i, u, GM + 3 * i);  // row i of M·hat(u) is M[i, :] × u
 }
 
 template <typename T>
