@@ -143,11 +143,10 @@ TORCHLIE_INLINE void load_packs(const Arg& a, int64_t i, int m, P* packs) {
 #ifdef __AVX2__
     constexpr int whole = K / L * L;  // entries in whole blocks of L, transposed in registers; the rest gathered
     if constexpr (whole > 0) rows_to_packs<whole, K, P>(q, packs);
-    for (int k = whole; k < K; ++k)
-      for (int l = 0; l < L; ++l) packs[k].x[l] = q[l * K + k];
-    return;
+#else
+    constexpr int whole = 0;
 #endif
-    for (int k = 0; k < K; ++k)
+    for (int k = whole; k < K; ++k)
       for (int l = 0; l < L; ++l) packs[k].x[l] = q[l * K + k];
     return;
   }

@@ -92,6 +92,12 @@ C10_HOST_DEVICE inline void cross(const T* a, const T* b, T* out) {
   out[2] = z;
 }
 
+// M·hat(u) for a 3×3 row-major M: row i is M[i, :] × u (18 products, where a product with hat(u)'s zeros has 27)
+template <typename T>
+C10_HOST_DEVICE inline void mul_hat3(const T* M, const T* u, T* out) {
+  for (int i = 0; i < 3; ++i) cross(M + 3 * i, u, out + 3 * i);
+}
+
 // out = v + b·(w × v) + c·(w × (w × v)), i.e. (I + b·ŵ + c·ŵ²)·v: every SO(3) Jacobian (transposed or not)
 template <typename T>
 C10_HOST_DEVICE inline void jac_apply(const T* w, T b, T c, const T* v, T* out) {

@@ -81,7 +81,7 @@ C10_HOST_DEVICE inline void angle_cotangent(T g, const T* M, T* GM) {
   so3_unit_axis(M, n);
   const T h = T(0.5) * g;
   const T u[3] = {h * n[0], h * n[1], h * n[2]};
-  for (int i = 0; i < 3; ++i) cross(M + 3 * i, u, GM + 3 * i);  // row i of M·hat(u) is M[i, :] × u
+  mul_hat3(M, u, GM);
 }
 
 template <typename T>
@@ -412,10 +412,9 @@ C10_HOST_DEVICE inline void so3_project_backward(const T* G, const T* M, T* GM) 
   adj[3] = A[5] * A[6] - A[3] * A[8]; adj[4] = A[0] * A[8] - A[2] * A[6]; adj[5] = A[2] * A[3] - A[0] * A[5];
   adj[6] = A[3] * A[7] - A[4] * A[6]; adj[7] = A[1] * A[6] - A[0] * A[7]; adj[8] = A[0] * A[4] - A[1] * A[3];
   const T det = A[0] * adj[0] + A[1] * adj[3] + A[2] * adj[6];
-  T y[3], H[9];
+  T y[3];
   for (int i = 0; i < 3; ++i) y[i] = (adj[3 * i] * b[0] + adj[3 * i + 1] * b[1] + adj[3 * i + 2] * b[2]) / det;
-  hat3(y, H);
-  matmul3(R, H, GM);
+  mul_hat3(R, y, GM);
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -429,18 +428,15 @@ C10_HOST_DEVICE inline void so3_chordal(const T* R1, const T* R2, T* out) {
 }
 
 template <typename T>
-C10_HOST_DEVICE inline void so3_chordal_backward(const T* g, const T* R1, const T* R2, T* out) {
-  const T g2 = T(2) * g[0];
-  for (int k = 0; k < 9; ++k) {
-    out[k] = g2 * (R1[k] - R2[k]);
-    out[9 + k] = -out[k];
-  }
-}
-
-template <typename T>
 C10_HOST_DEVICE inline void so3_chordal_backward_first(const T* g, const T* R1, const T* R2, T* out) {
   const T g2 = T(2) * g[0];
   for (int k = 0; k < 9; ++k) out[k] = g2 * (R1[k] - R2[k]);
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void so3_chordal_backward(const T* g, const T* R1, const T* R2, T* out) {
+  so3_chordal_backward_first(g, R1, R2, out);
+  for (int k = 0; k < 9; ++k) out[9 + k] = -out[k];
 }
 
 // ------------------------------------------------------------------------------------------------

@@ -11,10 +11,10 @@ concatenated) and whose double backward is ``<name>_backward_vjp``, taken from t
 (``torchlie/_cpp.py`` registers them, as for exp and log). A loss (two inputs, one value per element) also has
 ``<name>_reduce(X, Y, mean)``, its mean or sum over the batch in one op: at batch 256 ``Tensor.mean`` and its
 backward node cost as much as the loss itself. A loss is symmetric in its inputs (f(X, Y) = f(Y, X)), and has
-``<name>_backward_first(grad, X, Y)``, the gradient of X alone (of Y: the same op with X and Y swapped), which the
-reduction's backward calls where only one input needs a gradient (a prediction against a fixed target): it
-reads the inputs once and writes half of what the stacked ``<name>_backward`` writes. An op whose forward formula differentiates as its reference
-(``jets``) also has ``<name>_jvp``, its forward-mode derivative (torch.func, forward-mode AD:
+``<name>_backward_first(grad, X, Y)``, the gradient of X alone (of Y: the same op with X and Y swapped), which
+the reduction's backward calls where only one input needs a gradient (a prediction against a fixed target): it
+writes half of what the stacked ``<name>_backward`` writes. An op whose forward formula differentiates as its
+reference (``jets``) also has ``<name>_jvp``, its forward-mode derivative (torch.func, forward-mode AD:
 ``torchlie/_transforms.py``).
 
 Calling an op dispatches like the group maps (``torchlie/_backend.py``: ``cpp_ops``): the C++ op eagerly and
@@ -39,9 +39,10 @@ _cpp_ops = _backend.cpp_ops
 class ElementOp:
     """``name``: the op's name (``torchlie::<name>``); ``args``: the inputs' names; ``shapes``: their trailing
     shapes; ``out_shape``: the output's trailing shape; ``forward``: the Python reference; ``loss``: a loss
-    symmetric in its two inputs (``<name>_reduce``, ``<name>_backward_first``); ``jets``: whether the op has a forward-mode kernel ``<name>_jvp(*inputs, tangent)``, its
-    C++ forward evaluated on jets (csrc/jet.h: JvpOp), which is right where the reference's forward derivative is
-    the derivative of the formula itself (not for log, whose derivative is projected onto the group)."""
+    symmetric in its two inputs (``<name>_reduce``, ``<name>_backward_first``); ``jets``: whether the op has a
+    forward-mode kernel ``<name>_jvp(*inputs, tangent)``, its C++ forward evaluated on jets (csrc/jet.h: JvpOp),
+    which is right where the reference's forward derivative is the derivative of the formula itself (not for log,
+    whose derivative is projected onto the group)."""
 
     def __init__(self, name: str, args: Tuple[str, ...], shapes: Tuple[Tuple[int, ...], ...],
                  out_shape: Tuple[int, ...], forward: Callable[..., Tensor], loss: bool = False,
