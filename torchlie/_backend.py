@@ -20,7 +20,7 @@ from typing import Callable, Dict, Iterator, Optional
 import torch
 from torch.autograd import forward_ad as _forward_ad
 
-from ._common import Tensor, constant_result
+from ._common import _CHECKS, Tensor, constant_result
 
 BACKEND_PYTHON = {"cpp": False, "cuda": False}
 BACKEND_CPP = {"cpp": True, "cuda": False}  # "cuda": whether the loaded library has CUDA kernels
@@ -87,6 +87,26 @@ def cpp_ops(x: Tensor, transforms: bool = True) -> Optional[Dict[str, Callable]]
         return None
     if _forward_ad._current_level >= 0 or _peek_functorch() is not None:
         return _TRANSFORMS["table"]() if transforms else None
+    return CPP_EAGER
+
+
+def eager_ops(x) -> Optional[Dict[str, Callable]]:
+    """:data:`CPP_EAGER` where a public function may hand its arguments to its C++ op unvalidated, else None.
+
+    The ops check their inputs' shapes, dtypes and devices themselves and raise RuntimeError on anything else
+    (``csrc/launch.cpp``), and compute float16/bfloat16 in float32 as the Python path does; a public function
+    whose op raises takes its full validation, which raises the documented error. So this is the eager C++
+    table only where nothing else must happen first: not under torch.compile (the validated path is what Dynamo
+    traces), torch.func transforms or forward-mode AD, not with membership checks on (``set_checks``), and only
+    for a plain tensor on a device with kernels.
+    """
+    if _CHECKS["on"] or not isinstance(x, Tensor) or _is_compiling():
+        return None
+    state = _override() or _BACKEND["default"]
+    if not state["cpp"] or not (x.is_cpu or (x.is_cuda and state["cuda"])):
+        return None
+    if _forward_ad._current_level >= 0 or _peek_functorch() is not None:
+        return None
     return CPP_EAGER
 
 

@@ -722,31 +722,44 @@ def cpp_groups():
     return [g for g in _group.GROUPS.values() if g.cpp]
 
 
+def _launch_fake(name: str, inputs, trailing, out) -> torch.Tensor:
+    """The fake (meta) kernel of every group and element op: the checks of csrc/launch.cpp's ``launch_shapes``,
+    raising RuntimeError as it does, then an empty output of trailing shape ``out`` in the inputs' batch shape.
+    The checks matter eagerly too: a meta input beside a CPU one dispatches to this kernel, and so does an op
+    under a fake-tensor mode; without them the op would return an uninitialised tensor where the C++ kernel
+    raises (the public functions' direct path, torchlie/_group.py, relies on the op to refuse bad input)."""
+    first = inputs[0]
+    nbatch = first.dim() - len(trailing[0])
+    if not first.dtype.is_floating_point or nbatch < 0:
+        raise RuntimeError(f"torchlie::{name}: expected a floating dtype and at least {len(trailing[0])} dims, got "
+                           f"{first.dtype} {tuple(first.shape)}")
+    batch = tuple(first.shape[:nbatch])
+    for j, (t, shape) in enumerate(zip(inputs, trailing)):
+        if t.dtype != first.dtype or t.device != first.device or tuple(t.shape) != batch + tuple(shape):
+            raise RuntimeError(f"torchlie::{name}: input {j} must have shape {batch} + {tuple(shape)}, dtype "
+                               f"{first.dtype} and device {first.device}, got {tuple(t.shape)}, {t.dtype}, {t.device}")
+    return first.new_empty(batch + tuple(out))
+
+
+def _register_fake(name: str, trailing, out) -> None:
+    """``torchlie::<name>``'s fake kernel (:func:`_launch_fake`) for inputs of trailing shapes ``trailing``."""
+    def fake(*inputs):
+        return _launch_fake(name, inputs, trailing, out)
+
+    torch.library.register_fake(f"torchlie::{name}", fake)
+
+
 def _register() -> Dict[str, Callable]:
     """Fake kernels and the derivatives of the backward ops, for every group; returns the ops by name."""
     ops = {}
     for g in cpp_groups():
-        name, dof, n = g.name, g.dof, g.n
-
-        def exp_fake(x, n=n):
-            return x.new_empty(x.shape[:-1] + (n, n))
-
-        def log_fake(X, dof=dof):
-            return X.new_empty(X.shape[:-2] + (dof,))
-
-        def exp_bwd_fake(grad, x):
-            return torch.empty_like(x, memory_format=torch.contiguous_format)
-
-        def log_bwd_fake(grad, X, xi):
-            return torch.empty_like(X, memory_format=torch.contiguous_format)
-
-        torch.library.register_fake(f"torchlie::{name}_exp", exp_fake)
-        torch.library.register_fake(f"torchlie::{name}_log", log_fake)
-        torch.library.register_fake(f"torchlie::{name}_exp_backward", exp_bwd_fake)
-        torch.library.register_fake(f"torchlie::{name}_log_backward", log_bwd_fake)
-        torch.library.register_fake(f"torchlie::{name}_exp_jvp", lambda x, t, n=n: x.new_empty(x.shape[:-1] + (n, n)))
-        torch.library.register_fake(f"torchlie::{name}_log_jvp", lambda X, xi, dX: torch.empty_like(
-            xi, memory_format=torch.contiguous_format))
+        name, tangent, matrix = g.name, (g.dof,), (g.n, g.n)
+        _register_fake(f"{name}_exp", (tangent,), matrix)
+        _register_fake(f"{name}_log", (matrix,), tangent)
+        _register_fake(f"{name}_exp_backward", (matrix, tangent), tangent)
+        _register_fake(f"{name}_log_backward", (tangent, matrix, tangent), matrix)
+        _register_fake(f"{name}_exp_jvp", (tangent, tangent), matrix)
+        _register_fake(f"{name}_log_jvp", (matrix, tangent, matrix), tangent)
 
         refs = g.maps.references()
         for op in ("exp_backward", "log_backward"):
@@ -755,22 +768,17 @@ def _register() -> Dict[str, Callable]:
         for op in ("exp", "log", "exp_backward", "log_backward"):
             ops[f"{name}_{op}"] = getattr(torch.ops.torchlie, f"{name}_{op}").default
     for e in _elementwise.ELEMENT_OPS.values():
-        nbatch = len(e.shapes[0])
-
-        def fake(*inputs, e=e, nbatch=nbatch):
-            return inputs[0].new_empty(inputs[0].shape[:inputs[0].dim() - nbatch] + e.out_shape)
-
-        def bwd_fake(grad, *inputs, e=e):
-            return grad.new_empty(grad.shape[:grad.dim() - len(e.out_shape)] + e.grad_shape)
-
-        torch.library.register_fake(f"torchlie::{e.name}", fake)
-        torch.library.register_fake(f"torchlie::{e.name}_backward", bwd_fake)
+        _register_fake(e.name, e.shapes, e.out_shape)
+        _register_fake(f"{e.name}_backward", (e.out_shape,) + e.shapes, e.grad_shape)
         if e.jets:
-            torch.library.register_fake(f"torchlie::{e.name}_jvp", lambda *args, fake=fake: fake(*args[:-1]))
+            _register_fake(f"{e.name}_jvp", e.shapes + (e.grad_shape,), e.out_shape)
         if e.loss:
-            torch.library.register_fake(f"torchlie::{e.name}_reduce", lambda X, Y, mean: X.new_empty(()))
-            torch.library.register_fake(f"torchlie::{e.name}_backward_first", lambda grad, X, Y: torch.empty_like(
-                X, memory_format=torch.contiguous_format))
+            def reduce_fake(X, Y, mean, e=e):
+                _launch_fake(f"{e.name}_reduce", (X, Y), e.shapes, ())
+                return X.new_empty(())
+
+            torch.library.register_fake(f"torchlie::{e.name}_reduce", reduce_fake)
+            _register_fake(f"{e.name}_backward_first", ((),) + e.shapes, e.shapes[0])
             for kind in ("_reduce", "_backward_first"):
                 ops[e.name + kind] = getattr(torch.ops.torchlie, e.name + kind).default
         torch.library.impl(f"torchlie::{e.name}_backward_vjp", "CompositeImplicitAutograd")(

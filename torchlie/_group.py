@@ -70,6 +70,67 @@ def _one_batch_with_vector(A: Tensor, v: Tensor) -> Tuple[Tensor, Tensor]:
     return A.expand(batch + A.shape[-2:]), v.expand(batch + v.shape[-1:])
 
 
+# --------------------------------------------------------------------------------------------------
+# The direct path: a public function whose C++ op has its exact semantics calls the op on its arguments first
+# (_backend.eager_ops says where it may). The op checks them itself (csrc/launch.cpp); where it raises, the full
+# function runs and raises its own, documented error. A cheap test first sends the arguments that need
+# broadcasting, which the ops refuse, to the full function, since a raised and caught error costs ~18 µs.
+# --------------------------------------------------------------------------------------------------
+_eager_ops = _backend.eager_ops
+
+
+def _direct_one(op: str, full: Callable, negate: bool = False) -> Callable:
+    """``full(x)`` of one tensor, through the op ``op`` (of ``-x`` with ``negate``: the left Jacobians)."""
+    def direct(x):
+        ops = _eager_ops(x)
+        if ops is not None:
+            try:
+                return ops[op](-x if negate else x)
+            except RuntimeError:
+                pass
+        return full(x)
+    return direct
+
+
+def try_direct(op: str, x) -> Optional[Tensor]:
+    """The op ``op`` of ``x`` on the direct path, or None where that path is not taken (the caller then runs its
+    full function): a public function outside the group table whose op has its semantics."""
+    ops = _eager_ops(x)
+    if ops is not None:
+        try:
+            return ops[op](x)
+        except RuntimeError:
+            pass
+    return None
+
+
+def _direct_two(op: str, full: Callable, one_batch: Callable[[Tensor, Tensor], bool]) -> Callable:
+    """``full(A, B)`` of two tensors, through the op ``op`` where ``one_batch(A, B)`` says they have one batch shape
+    (the ops do not broadcast)."""
+    def direct(A, B):
+        ops = _eager_ops(A)
+        if ops is not None and isinstance(B, Tensor) and one_batch(A, B):
+            try:
+                return ops[op](A, B)
+            except RuntimeError:
+                pass
+        return full(A, B)
+    return direct
+
+
+def _one_shape(X: Tensor, Y: Tensor) -> bool:
+    """Two group elements: one batch shape."""
+    return X.shape == Y.shape
+
+
+def _matrix_and_vector(n: int, k: int) -> Callable[[Tensor, Tensor], bool]:
+    """A group element ``(..., n, n)`` and a vector ``(..., k)``: one batch shape, as far as their ranks and sizes
+    tell (cheaper than comparing the shapes' slices; the op refuses the rest)."""
+    def one_batch(X: Tensor, v: Tensor) -> bool:
+        return X.ndim == v.ndim + 1 and X.numel() * k == v.numel() * n * n
+    return one_batch
+
+
 def _named(fn: Callable, *names: str) -> Callable:
     """``fn`` with its first parameters renamed to ``names`` (the group's own names: ``so3.exp(omega)``,
     ``se3.compose(T1, T2)``), so that keyword calls and ``inspect.signature`` see them. The parameters must
@@ -214,6 +275,13 @@ class Group:
                                          lambda x: self.jac_right_inv(poison(x, 1)))
         self._ad = self._tangent_map("adjoint", (X,), (square,), jac,
                                      lambda A: self.adjoint(poison(self.read(A), 2)))
+        # the public functions that an op computes exactly as they do (the direct path, above), by the op's name
+        ops = dict(compose=compose_op, inverse=inverse_op, minus=minus_op, act=act_op, plus=plus_op,
+                   jac_right=self._jr, jac_left=self._jr, jac_right_inv=self._jr_inv, jac_left_inv=self._jr_inv,
+                   adjoint=self._ad, project=self.project)
+        self._direct = {key: op.name for key, op in ops.items() if isinstance(op, ElementOp)}
+        if self.cpp:
+            self._direct.update(exp=exp_op, log=log_op)
 
     def _tangent_map(self, key: str, args, shapes, out_shape, reference: Callable) -> Callable:
         """Jr, Jr⁻¹ or Ad as the public functions call them, on validated tensors: the element op
@@ -382,6 +450,16 @@ class Group:
             inverse_jacobian=_named(inverse_jacobian, arg_X), act_jacobians=_named(act_jacobians, arg_X),
             minus_jacobians=_named(minus_jacobians, arg_X2, arg_X1),
         )
+        vectors = dict(act=point_dim, plus=dof)  # the functions of an element and a vector: its size
+        for key, op in self._direct.items():
+            full = fns[key]
+            if key in ("compose", "minus"):
+                direct = _direct_two(op, full, _one_shape)
+            elif key in vectors:
+                direct = _direct_two(op, full, _matrix_and_vector(n, vectors[key]))
+            else:
+                direct = _direct_one(op, full, negate=key in ("jac_left", "jac_left_inv"))
+            fns[key] = _named(direct, *full.__code__.co_varnames[: full.__code__.co_argcount])
         module = f"torchlie.{name}"
         for key, fn in fns.items():
             fn.__name__ = fn.__qualname__ = key

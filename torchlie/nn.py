@@ -33,6 +33,7 @@ from typing import Optional, Tuple
 import torch
 from torch import nn
 
+from . import _backend, _group
 from . import _common as _c
 from . import se2, se3, so2, so3
 from ._common import Tensor, skew3, skew3_dual
@@ -120,6 +121,10 @@ def sixd_to_matrix(x: Tensor, eps: Optional[float] = None) -> Tensor:
     ``eps`` (default: the dtype's tiny) guards the normalisations against exactly parallel or zero inputs.
     A batch element with a non-finite entry gives NaN.
     """
+    if eps is None:
+        out = _group.try_direct("so3_from_sixd", x)
+        if out is not None:
+            return out
     _c.check_shape("nn.sixd_to_matrix", x, (6,), "x")
     if eps is None:
         return _c.cast(_sixd_op(_c.upcast(x)), x.dtype)
@@ -213,6 +218,9 @@ class SO3FromSymmetricMatrix(nn.Module):
     """
 
     def forward(self, x: Tensor) -> Tensor:
+        out = _group.try_direct("so3_from_symmetric", x)
+        if out is not None:
+            return out
         _c.check_shape("nn.SO3FromSymmetricMatrix", x, (10,), "x")
         return _c.cast(_symmetric_op(_c.upcast(x)), x.dtype)
 
@@ -285,6 +293,7 @@ def _chordal_forward(R1: Tensor, R2: Tensor) -> Tensor:
     return (_c.poison(R1, 2) - _c.poison(R2, 2)).pow(2).sum((-1, -2))
 
 
+_eager_ops, _FULL = _backend.eager_ops, _c._FULL_SET
 _angle_op = ElementOp("so3_angle", ("R",), ((3, 3),), (), _angle_forward)
 _relative_angle_op = ElementOp("so3_relative_angle", ("R1", "R2"), ((3, 3), (3, 3)), (), _relative_angle_forward,
                                loss=True)
@@ -292,7 +301,15 @@ _chordal_op = ElementOp("so3_chordal", ("R1", "R2"), ((3, 3), (3, 3)), (), _chor
 
 
 def _loss(fn: str, op: ElementOp, X: Tensor, Y: Tensor, names: Tuple[str, str], reduction: str) -> Tensor:
-    """A loss of two rotations: checked, broadcast to one batch shape, computed in float32 or float64, reduced."""
+    """A loss of two rotations: checked, broadcast to one batch shape, computed in float32 or float64, reduced.
+    Float32 and float64 inputs of one shape go straight to the op (the direct path, torchlie/_group.py), which
+    checks them itself."""
+    ops = _eager_ops(X) if reduction in ("mean", "sum") else None
+    if ops is not None and isinstance(Y, Tensor) and X.shape == Y.shape and X.dtype in _FULL:
+        try:
+            return ops[op.name + "_reduce"](X, Y, reduction == "mean")
+        except RuntimeError:
+            pass
     _c.check_shape(fn, X, (3, 3), names[0])
     _c.check_shape(fn, Y, (3, 3), names[1])
     if X.shape != Y.shape or X.dtype != Y.dtype or X.device != Y.device:
@@ -311,6 +328,9 @@ def rotation_angle(R: Tensor) -> Tensor:
     skew3_dual(R) (docs/theory.md eq. 9), and the log's derivative: ½·n·skew3_dual(Rᵀ·dR) with n the unit axis
     (from the symmetric part near π, eq. 11; at π exactly, the log's choice of sign), 0 at the identity (the
     subgradient). A batch element with a non-finite entry gives NaN."""
+    out = _group.try_direct("so3_angle", R)
+    if out is not None:
+        return out
     _c.check_shape("nn.rotation_angle", R, (3, 3), "R")
     return _c.cast(_angle_op(_c.upcast(R)), R.dtype)
 

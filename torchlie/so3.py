@@ -318,6 +318,10 @@ def to_quaternion(R: Tensor, order: str = "wxyz") -> Tensor:
     Of the four expressions 4w², 4x², 4y², 4z² the largest (≥ 1) is used as the pivot, so the square
     root and the division stay away from zero and gradients are finite at every angle, 180° included.
     """
+    if order == "wxyz":  # the direct path (torchlie/_group.py)
+        out = _group.try_direct("so3_to_quaternion", R)
+        if out is not None:
+            return out
     from ._quaternion import check_order, from_wxyz
 
     check_order("so3.to_quaternion", order)
@@ -349,6 +353,10 @@ def from_quaternion(q: Tensor, order: str = "wxyz") -> Tensor:
     """``(..., 4) -> (..., 3, 3)``: rotation of the quaternion (docs/theory.md eq. 40a), normalised first
     (0 ↦ identity), in ``order``: ``"wxyz"`` (default) or ``"xyzw"`` (scipy's ``Rotation.from_quat``, ROS, PyPose).
     """
+    if order == "wxyz":
+        out = _group.try_direct("so3_from_quaternion", q)
+        if out is not None:
+            return out
     from ._quaternion import check_order, to_wxyz
 
     check_order("so3.from_quaternion", order)
