@@ -89,25 +89,35 @@ struct Trailing {
   X(so2_inverse, So2Inverse, __VA_ARGS__) \
   X(so2_jac_right, So2JacRight, __VA_ARGS__) \
   X(so2_jac_right_inv, So2JacRightInv, __VA_ARGS__) \
+  X(so2_jac_left, So2JacLeft, __VA_ARGS__) \
+  X(so2_jac_left_inv, So2JacLeftInv, __VA_ARGS__) \
   X(so2_adjoint, So2Adjoint, __VA_ARGS__) \
   X(so3_project, So3Project, __VA_ARGS__) \
   X(so3_inverse, So3Inverse, __VA_ARGS__) \
   X(so3_jac_right, So3JacRight, __VA_ARGS__) \
   X(so3_jac_right_inv, So3JacRightInv, __VA_ARGS__) \
+  X(so3_jac_left, So3JacLeft, __VA_ARGS__) \
+  X(so3_jac_left_inv, So3JacLeftInv, __VA_ARGS__) \
   X(so3_adjoint, So3Adjoint, __VA_ARGS__) \
   X(so3_to_quaternion, So3ToQuaternion, __VA_ARGS__) \
   X(so3_from_quaternion, So3FromQuaternion, __VA_ARGS__) \
   X(se2_inverse, Se2Inverse, __VA_ARGS__) \
   X(se2_jac_right, Se2JacRight, __VA_ARGS__) \
   X(se2_jac_right_inv, Se2JacRightInv, __VA_ARGS__) \
+  X(se2_jac_left, Se2JacLeft, __VA_ARGS__) \
+  X(se2_jac_left_inv, Se2JacLeftInv, __VA_ARGS__) \
   X(se2_adjoint, Se2Adjoint, __VA_ARGS__) \
   X(se3_inverse, Se3Inverse, __VA_ARGS__) \
   X(se3_jac_right, Se3JacRight, __VA_ARGS__) \
   X(se3_jac_right_inv, Se3JacRightInv, __VA_ARGS__) \
+  X(se3_jac_left, Se3JacLeft, __VA_ARGS__) \
+  X(se3_jac_left_inv, Se3JacLeftInv, __VA_ARGS__) \
   X(se3_adjoint, Se3Adjoint, __VA_ARGS__) \
   X(sim3_inverse, Sim3Inverse, __VA_ARGS__) \
   X(sim3_jac_right, Sim3JacRight, __VA_ARGS__) \
   X(sim3_jac_right_inv, Sim3JacRightInv, __VA_ARGS__) \
+  X(sim3_jac_left, Sim3JacLeft, __VA_ARGS__) \
+  X(sim3_jac_left_inv, Sim3JacLeftInv, __VA_ARGS__) \
   X(sim3_adjoint, Sim3Adjoint, __VA_ARGS__) \
   X(so3_from_sixd, So3FromSixd, __VA_ARGS__) \
   X(so3_from_symmetric, So3FromSymmetric, __VA_ARGS__) \
@@ -186,6 +196,20 @@ struct So2JacRightInvShapes {
   static constexpr Trailing backward_out = {1, {1, 0, 0}};
   static constexpr Trailing jvp_in[2] = {{1, {1, 0, 0}}, {1, {1, 0, 0}}};
 };
+struct So2JacLeftShapes {
+  static constexpr Trailing in[1] = {{1, {1, 0, 0}}};
+  static constexpr Trailing out = {2, {1, 1, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {1, 1, 0}}, {1, {1, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {1, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {1, 0, 0}}, {1, {1, 0, 0}}};
+};
+struct So2JacLeftInvShapes {
+  static constexpr Trailing in[1] = {{1, {1, 0, 0}}};
+  static constexpr Trailing out = {2, {1, 1, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {1, 1, 0}}, {1, {1, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {1, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {1, 0, 0}}, {1, {1, 0, 0}}};
+};
 struct So2AdjointShapes {
   static constexpr Trailing in[1] = {{2, {2, 2, 0}}};
   static constexpr Trailing out = {2, {1, 1, 0}};
@@ -241,6 +265,20 @@ struct So3JacRightShapes {
   static constexpr Trailing jvp_in[2] = {{1, {3, 0, 0}}, {1, {3, 0, 0}}};
 };
 struct So3JacRightInvShapes {
+  static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {3, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {3, 0, 0}}, {1, {3, 0, 0}}};
+};
+struct So3JacLeftShapes {
+  static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {3, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {3, 0, 0}}, {1, {3, 0, 0}}};
+};
+struct So3JacLeftInvShapes {
   static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
   static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
@@ -316,6 +354,20 @@ struct Se2JacRightInvShapes {
   static constexpr Trailing backward_out = {1, {3, 0, 0}};
   static constexpr Trailing jvp_in[2] = {{1, {3, 0, 0}}, {1, {3, 0, 0}}};
 };
+struct Se2JacLeftShapes {
+  static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {3, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {3, 0, 0}}, {1, {3, 0, 0}}};
+};
+struct Se2JacLeftInvShapes {
+  static constexpr Trailing in[1] = {{1, {3, 0, 0}}};
+  static constexpr Trailing out = {2, {3, 3, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {3, 3, 0}}, {1, {3, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {3, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {3, 0, 0}}, {1, {3, 0, 0}}};
+};
 struct Se2AdjointShapes {
   static constexpr Trailing in[1] = {{2, {3, 3, 0}}};
   static constexpr Trailing out = {2, {3, 3, 0}};
@@ -365,6 +417,20 @@ struct Se3JacRightShapes {
   static constexpr Trailing jvp_in[2] = {{1, {6, 0, 0}}, {1, {6, 0, 0}}};
 };
 struct Se3JacRightInvShapes {
+  static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
+  static constexpr Trailing out = {2, {6, 6, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {6, 6, 0}}, {1, {6, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {6, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {6, 0, 0}}, {1, {6, 0, 0}}};
+};
+struct Se3JacLeftShapes {
+  static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
+  static constexpr Trailing out = {2, {6, 6, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {6, 6, 0}}, {1, {6, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {6, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {6, 0, 0}}, {1, {6, 0, 0}}};
+};
+struct Se3JacLeftInvShapes {
   static constexpr Trailing in[1] = {{1, {6, 0, 0}}};
   static constexpr Trailing out = {2, {6, 6, 0}};
   static constexpr Trailing backward_in[2] = {{2, {6, 6, 0}}, {1, {6, 0, 0}}};
@@ -426,6 +492,20 @@ struct Sim3JacRightInvShapes {
   static constexpr Trailing backward_out = {1, {7, 0, 0}};
   static constexpr Trailing jvp_in[2] = {{1, {7, 0, 0}}, {1, {7, 0, 0}}};
 };
+struct Sim3JacLeftShapes {
+  static constexpr Trailing in[1] = {{1, {7, 0, 0}}};
+  static constexpr Trailing out = {2, {7, 7, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {7, 7, 0}}, {1, {7, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {7, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {7, 0, 0}}, {1, {7, 0, 0}}};
+};
+struct Sim3JacLeftInvShapes {
+  static constexpr Trailing in[1] = {{1, {7, 0, 0}}};
+  static constexpr Trailing out = {2, {7, 7, 0}};
+  static constexpr Trailing backward_in[2] = {{2, {7, 7, 0}}, {1, {7, 0, 0}}};
+  static constexpr Trailing backward_out = {1, {7, 0, 0}};
+  static constexpr Trailing jvp_in[2] = {{1, {7, 0, 0}}, {1, {7, 0, 0}}};
+};
 struct Sim3AdjointShapes {
   static constexpr Trailing in[1] = {{2, {4, 4, 0}}};
   static constexpr Trailing out = {2, {7, 7, 0}};
@@ -471,24 +551,34 @@ struct So3ChordalShapes {
   X(so2_inverse, So2Inverse, __VA_ARGS__) \
   X(so2_jac_right, So2JacRight, __VA_ARGS__) \
   X(so2_jac_right_inv, So2JacRightInv, __VA_ARGS__) \
+  X(so2_jac_left, So2JacLeft, __VA_ARGS__) \
+  X(so2_jac_left_inv, So2JacLeftInv, __VA_ARGS__) \
   X(so2_adjoint, So2Adjoint, __VA_ARGS__) \
   X(so3_inverse, So3Inverse, __VA_ARGS__) \
   X(so3_jac_right, So3JacRight, __VA_ARGS__) \
   X(so3_jac_right_inv, So3JacRightInv, __VA_ARGS__) \
+  X(so3_jac_left, So3JacLeft, __VA_ARGS__) \
+  X(so3_jac_left_inv, So3JacLeftInv, __VA_ARGS__) \
   X(so3_adjoint, So3Adjoint, __VA_ARGS__) \
   X(so3_to_quaternion, So3ToQuaternion, __VA_ARGS__) \
   X(so3_from_quaternion, So3FromQuaternion, __VA_ARGS__) \
   X(se2_inverse, Se2Inverse, __VA_ARGS__) \
   X(se2_jac_right, Se2JacRight, __VA_ARGS__) \
   X(se2_jac_right_inv, Se2JacRightInv, __VA_ARGS__) \
+  X(se2_jac_left, Se2JacLeft, __VA_ARGS__) \
+  X(se2_jac_left_inv, Se2JacLeftInv, __VA_ARGS__) \
   X(se2_adjoint, Se2Adjoint, __VA_ARGS__) \
   X(se3_inverse, Se3Inverse, __VA_ARGS__) \
   X(se3_jac_right, Se3JacRight, __VA_ARGS__) \
   X(se3_jac_right_inv, Se3JacRightInv, __VA_ARGS__) \
+  X(se3_jac_left, Se3JacLeft, __VA_ARGS__) \
+  X(se3_jac_left_inv, Se3JacLeftInv, __VA_ARGS__) \
   X(se3_adjoint, Se3Adjoint, __VA_ARGS__) \
   X(sim3_inverse, Sim3Inverse, __VA_ARGS__) \
   X(sim3_jac_right, Sim3JacRight, __VA_ARGS__) \
   X(sim3_jac_right_inv, Sim3JacRightInv, __VA_ARGS__) \
+  X(sim3_jac_left, Sim3JacLeft, __VA_ARGS__) \
+  X(sim3_jac_left_inv, Sim3JacLeftInv, __VA_ARGS__) \
   X(sim3_adjoint, Sim3Adjoint, __VA_ARGS__) \
   X(so3_from_sixd, So3FromSixd, __VA_ARGS__)
 #define TORCHLIE_JVP_OPS2(X, ...) \
@@ -542,6 +632,14 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_so2_jac_right_inv_backward "(Tensor grad, Tensor theta) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor theta) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so2_jac_right_inv_jvp "(Tensor theta, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_jac_left "(Tensor theta) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_jac_left_backward "(Tensor grad, Tensor theta) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_jac_left_backward_vjp "(Tensor grad_out, Tensor grad, Tensor theta) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_jac_left_jvp "(Tensor theta, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_jac_left_inv "(Tensor theta) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_jac_left_inv_backward "(Tensor grad, Tensor theta) -> Tensor"
+#define TORCHLIE_SCHEMA_so2_jac_left_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor theta) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so2_jac_left_inv_jvp "(Tensor theta, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_adjoint "(Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_adjoint_backward "(Tensor grad, Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_adjoint_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
@@ -576,6 +674,14 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_so3_jac_right_inv_backward "(Tensor grad, Tensor omega) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor omega) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_jac_right_inv_jvp "(Tensor omega, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_jac_left "(Tensor omega) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_jac_left_backward "(Tensor grad, Tensor omega) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_jac_left_backward_vjp "(Tensor grad_out, Tensor grad, Tensor omega) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_jac_left_jvp "(Tensor omega, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_jac_left_inv "(Tensor omega) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_jac_left_inv_backward "(Tensor grad, Tensor omega) -> Tensor"
+#define TORCHLIE_SCHEMA_so3_jac_left_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor omega) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_jac_left_inv_jvp "(Tensor omega, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_adjoint "(Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_adjoint_backward "(Tensor grad, Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_adjoint_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
@@ -615,6 +721,14 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_se2_jac_right_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_se2_jac_right_inv_jvp "(Tensor xi, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_jac_left "(Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_jac_left_backward "(Tensor grad, Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_jac_left_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_jac_left_jvp "(Tensor xi, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_jac_left_inv "(Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_jac_left_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se2_jac_left_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se2_jac_left_inv_jvp "(Tensor xi, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_adjoint "(Tensor T) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_adjoint_backward "(Tensor grad, Tensor T) -> Tensor"
 #define TORCHLIE_SCHEMA_se2_adjoint_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T) -> (Tensor, Tensor)"
@@ -646,6 +760,14 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_se3_jac_right_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_se3_jac_right_inv_jvp "(Tensor xi, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_jac_left "(Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_jac_left_backward "(Tensor grad, Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_jac_left_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_jac_left_jvp "(Tensor xi, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_jac_left_inv "(Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_jac_left_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_se3_jac_left_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_se3_jac_left_inv_jvp "(Tensor xi, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_adjoint "(Tensor T) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_adjoint_backward "(Tensor grad, Tensor T) -> Tensor"
 #define TORCHLIE_SCHEMA_se3_adjoint_backward_vjp "(Tensor grad_out, Tensor grad, Tensor T) -> (Tensor, Tensor)"
@@ -677,6 +799,14 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_sim3_jac_right_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_jac_right_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_sim3_jac_right_inv_jvp "(Tensor xi, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_jac_left "(Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_jac_left_backward "(Tensor grad, Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_jac_left_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_sim3_jac_left_jvp "(Tensor xi, Tensor tangent) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_jac_left_inv "(Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_jac_left_inv_backward "(Tensor grad, Tensor xi) -> Tensor"
+#define TORCHLIE_SCHEMA_sim3_jac_left_inv_backward_vjp "(Tensor grad_out, Tensor grad, Tensor xi) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_sim3_jac_left_inv_jvp "(Tensor xi, Tensor tangent) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_adjoint "(Tensor X) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_adjoint_backward "(Tensor grad, Tensor X) -> Tensor"
 #define TORCHLIE_SCHEMA_sim3_adjoint_backward_vjp "(Tensor grad_out, Tensor grad, Tensor X) -> (Tensor, Tensor)"

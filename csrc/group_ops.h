@@ -625,6 +625,29 @@ struct PlusBackwardOp {
 };
 
 // ------------------------------------------------------------------------------------------------
+// The left Jacobians Jl(ξ) = Jr(−ξ), Jl(ξ)⁻¹ = Jr(−ξ)⁻¹ (docs/theory.md eq. 2): the right ones at the negated
+// tangent, in one pass (torchlie/_group.py: the element ops <g>_jac_left, <g>_jac_left_inv)
+// ------------------------------------------------------------------------------------------------
+#define TORCHLIE_LEFT_JACOBIANS(grp, DOF)                                         \
+  template <typename T>                                                         \
+  C10_HOST_DEVICE inline void grp##_jac_left(const T* x, T* J) {                \
+    T m[DOF];                                                                   \
+    for (int k = 0; k < DOF; ++k) m[k] = -x[k];                                 \
+    grp##_jac_right(m, J);                                                      \
+  }                                                                             \
+  template <typename T>                                                         \
+  C10_HOST_DEVICE inline void grp##_jac_left_inv(const T* x, T* J) {            \
+    T m[DOF];                                                                   \
+    for (int k = 0; k < DOF; ++k) m[k] = -x[k];                                 \
+    grp##_jac_right_inv(m, J);                                                  \
+  }
+TORCHLIE_LEFT_JACOBIANS(so2, 1)
+TORCHLIE_LEFT_JACOBIANS(so3, 3)
+TORCHLIE_LEFT_JACOBIANS(se2, 3)
+TORCHLIE_LEFT_JACOBIANS(se3, 6)
+TORCHLIE_LEFT_JACOBIANS(sim3, 7)
+
+// ------------------------------------------------------------------------------------------------
 // Backward passes: the forward formula on jets seeded with the inputs (jet.h)
 // ------------------------------------------------------------------------------------------------
 #define TORCHLIE_JET_BACKWARD(FN, KIN, KOUT)                                        \
@@ -646,6 +669,16 @@ TORCHLIE_JET_BACKWARD(se3_jac_right, 6, 36)
 TORCHLIE_JET_BACKWARD(se3_jac_right_inv, 6, 36)
 TORCHLIE_JET_BACKWARD(sim3_jac_right, 7, 49)
 TORCHLIE_JET_BACKWARD(sim3_jac_right_inv, 7, 49)
+TORCHLIE_JET_BACKWARD(so2_jac_left, 1, 1)
+TORCHLIE_JET_BACKWARD(so2_jac_left_inv, 1, 1)
+TORCHLIE_JET_BACKWARD(so3_jac_left, 3, 9)
+TORCHLIE_JET_BACKWARD(so3_jac_left_inv, 3, 9)
+TORCHLIE_JET_BACKWARD(se2_jac_left, 3, 9)
+TORCHLIE_JET_BACKWARD(se2_jac_left_inv, 3, 9)
+TORCHLIE_JET_BACKWARD(se3_jac_left, 6, 36)
+TORCHLIE_JET_BACKWARD(se3_jac_left_inv, 6, 36)
+TORCHLIE_JET_BACKWARD(sim3_jac_left, 7, 49)
+TORCHLIE_JET_BACKWARD(sim3_jac_left_inv, 7, 49)
 TORCHLIE_JET_BACKWARD(so3_to_quaternion, 9, 4)
 
 // ------------------------------------------------------------------------------------------------
@@ -671,6 +704,26 @@ TORCHLIE_EOP1(Sim3JacRightOp, sim3_jac_right, 7, 49)
 TORCHLIE_EOP2(Sim3JacRightBackwardOp, sim3_jac_right_backward, 49, 7, 7, nonfinite<7>(b))
 TORCHLIE_EOP1(Sim3JacRightInvOp, sim3_jac_right_inv, 7, 49)
 TORCHLIE_EOP2(Sim3JacRightInvBackwardOp, sim3_jac_right_inv_backward, 49, 7, 7, nonfinite<7>(b))
+TORCHLIE_EOP1(So2JacLeftOp, so2_jac_left, 1, 1)
+TORCHLIE_EOP2(So2JacLeftBackwardOp, so2_jac_left_backward, 1, 1, 1, nonfinite<1>(b))
+TORCHLIE_EOP1(So2JacLeftInvOp, so2_jac_left_inv, 1, 1)
+TORCHLIE_EOP2(So2JacLeftInvBackwardOp, so2_jac_left_inv_backward, 1, 1, 1, nonfinite<1>(b))
+TORCHLIE_EOP1(So3JacLeftOp, so3_jac_left, 3, 9)
+TORCHLIE_EOP2(So3JacLeftBackwardOp, so3_jac_left_backward, 9, 3, 3, nonfinite<3>(b))
+TORCHLIE_EOP1(So3JacLeftInvOp, so3_jac_left_inv, 3, 9)
+TORCHLIE_EOP2(So3JacLeftInvBackwardOp, so3_jac_left_inv_backward, 9, 3, 3, nonfinite<3>(b))
+TORCHLIE_EOP1(Se2JacLeftOp, se2_jac_left, 3, 9)
+TORCHLIE_EOP2(Se2JacLeftBackwardOp, se2_jac_left_backward, 9, 3, 3, nonfinite<3>(b))
+TORCHLIE_EOP1(Se2JacLeftInvOp, se2_jac_left_inv, 3, 9)
+TORCHLIE_EOP2(Se2JacLeftInvBackwardOp, se2_jac_left_inv_backward, 9, 3, 3, nonfinite<3>(b))
+TORCHLIE_EOP1(Se3JacLeftOp, se3_jac_left, 6, 36)
+TORCHLIE_EOP2(Se3JacLeftBackwardOp, se3_jac_left_backward, 36, 6, 6, nonfinite<6>(b))
+TORCHLIE_EOP1(Se3JacLeftInvOp, se3_jac_left_inv, 6, 36)
+TORCHLIE_EOP2(Se3JacLeftInvBackwardOp, se3_jac_left_inv_backward, 36, 6, 6, nonfinite<6>(b))
+TORCHLIE_EOP1(Sim3JacLeftOp, sim3_jac_left, 7, 49)
+TORCHLIE_EOP2(Sim3JacLeftBackwardOp, sim3_jac_left_backward, 49, 7, 7, nonfinite<7>(b))
+TORCHLIE_EOP1(Sim3JacLeftInvOp, sim3_jac_left_inv, 7, 49)
+TORCHLIE_EOP2(Sim3JacLeftInvBackwardOp, sim3_jac_left_inv_backward, 49, 7, 7, nonfinite<7>(b))
 TORCHLIE_EOP1(So3ToQuaternionOp, so3_to_quaternion, 9, 4)
 TORCHLIE_EOP2(So3ToQuaternionBackwardOp, so3_to_quaternion_backward, 4, 9, 9, nonfinite<9>(b))
 

@@ -85,7 +85,7 @@ def test_direct_path_calls_the_op_and_nothing_else(g):
         with _Ops() as ops:
             getattr(g, key)(*args)
         op = "torchlie::" + g._G._direct[key]
-        assert ops.names == (["aten.neg", op] if key in ("jac_left", "jac_left_inv") else [op]), (key, ops.names)
+        assert ops.names == [op], (key, ops.names)
 
 
 def _error(fn, *args):

@@ -27,9 +27,9 @@ PUBLIC = {
     "so3_from_symmetric": tnn.SO3FromSymmetricMatrix(),
     "so3_project": tl.so3.project,
     "so3_to_quaternion": tl.so3.to_quaternion,
-    # the Jacobians: the public Jr and Jr⁻¹ call the op; Jl and Jl⁻¹ call it at −ξ
+    # the Jacobians and the adjoint
     **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so2", "so3", "se2", "se3", "sim3")
-       for fn in ("jac_right", "jac_right_inv", "adjoint")},
+       for fn in ("jac_right", "jac_right_inv", "jac_left", "jac_left_inv", "adjoint")},
     # the products (interpolate calls plus and minus)
     **{f"{g}_{fn}": getattr(getattr(tl, g), fn) for g in ("so2", "so3", "se2", "se3", "sim3")
        for fn in ("compose", "inverse", "minus", "act", "plus")},

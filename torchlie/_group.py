@@ -79,13 +79,13 @@ def _one_batch_with_vector(A: Tensor, v: Tensor) -> Tuple[Tensor, Tensor]:
 _eager_ops = _backend.eager_ops
 
 
-def _direct_one(op: str, full: Callable, negate: bool = False) -> Callable:
-    """``full(x)`` of one tensor, through the op ``op`` (of ``-x`` with ``negate``: the left Jacobians)."""
+def _direct_one(op: str, full: Callable) -> Callable:
+    """``full(x)`` of one tensor, through the op ``op``."""
     def direct(x):
         ops = _eager_ops(x)
         if ops is not None:
             try:
-                return ops[op](-x if negate else x)
+                return ops[op](x)
             except RuntimeError:
                 pass
         return full(x)
@@ -166,8 +166,9 @@ class Group:
 
     ``cpp``: whether csrc/ has exp and log kernels for it; ``cpp_inverse``: whether it has kernels of the group's
     own ``inverse`` (and so of minus; the transpose and the rigid inverse have generic ones); ``cpp_tangent_maps``: whether it has kernels of the
-    linear maps of its tangent space, Jr, Jr⁻¹ and Ad (csrc/group_ops.h: the element ops ``<name>_jac_right``,
-    ``<name>_jac_right_inv`` and ``<name>_adjoint``, of which the public Jacobians, the adjoint and the
+    linear maps of its tangent space, Jr, Jr⁻¹, Jl, Jl⁻¹ and Ad (csrc/group_ops.h: the element ops
+    ``<name>_jac_right``, ``<name>_jac_right_inv``, ``<name>_jac_left``, ``<name>_jac_left_inv`` and
+    ``<name>_adjoint``, of which the public Jacobians, the adjoint and the
     Jacobians of minus and of the inverse are made; the exp and log Functions keep the Python ones, their
     reference). ``docs``: the docstrings of its public functions
     by name; a function without one gets the template of :data:`_DOCS` with the group's shapes.
@@ -273,11 +274,15 @@ class Group:
         self._jr = self._tangent_map("jac_right", (self.tangent,), tangent, jac, lambda x: self.jac_right(poison(x, 1)))
         self._jr_inv = self._tangent_map("jac_right_inv", (self.tangent,), tangent, jac,
                                          lambda x: self.jac_right_inv(poison(x, 1)))
+        # Jl(ξ) = Jr(−ξ), Jl(ξ)⁻¹ = Jr(−ξ)⁻¹ (docs/theory.md eq. 2)
+        self._jl = self._tangent_map("jac_left", (self.tangent,), tangent, jac, lambda x: self.jac_right(poison(-x, 1)))
+        self._jl_inv = self._tangent_map("jac_left_inv", (self.tangent,), tangent, jac,
+                                         lambda x: self.jac_right_inv(poison(-x, 1)))
         self._ad = self._tangent_map("adjoint", (X,), (square,), jac,
                                      lambda A: self.adjoint(poison(self.read(A), 2)))
         # the public functions that an op computes exactly as they do (the direct path, above), by the op's name
         ops = dict(compose=compose_op, inverse=inverse_op, minus=minus_op, act=act_op, plus=plus_op,
-                   jac_right=self._jr, jac_left=self._jr, jac_right_inv=self._jr_inv, jac_left_inv=self._jr_inv,
+                   jac_right=self._jr, jac_left=self._jl, jac_right_inv=self._jr_inv, jac_left_inv=self._jl_inv,
                    adjoint=self._ad, project=self.project)
         self._direct = {key: op.name for key, op in ops.items() if isinstance(op, ElementOp)}
         if self.cpp:
@@ -321,7 +326,8 @@ class Group:
         exp_, log_, plus_, minus_ = self._exp, self._log, self._plus, self._minus
         product, inverted, ad, acted = self._compose, self._inverse, self._ad, self._act
         hat, vee, compose, inverse, act = self.hat, self.vee, self.compose, self.inverse, self.act
-        jr, jr_inv, adjoint, act_jacobian = self._jr, self._jr_inv, self.adjoint, self.act_jacobian
+        jr, jr_inv, jl, jl_inv = self._jr, self._jr_inv, self._jl, self._jl_inv
+        adjoint, act_jacobian = self.adjoint, self.act_jacobian
         f = {k: f"{name}.{k}" for k in FUNCTIONS}  # the names errors give
         # the argument names (strings) errors give; not the parameters' names, which _named sets to the same text
         arg_x, arg_X, arg_X1, arg_X2 = self.tangent, self.element, self.element + "1", self.element + "2"
@@ -364,11 +370,10 @@ class Group:
         def adjoint_(X):
             return cast(ad(prep(f["adjoint"], X, arg_X)), X.dtype)
 
-        def jacobian(fn, negate, J):
+        def jacobian(fn, J):
             def jac(x):
                 check_shape(fn, x, tangent_shape, arg_x)
-                u = upcast(x)
-                return cast(J(-u if negate else u), x.dtype)
+                return cast(J(upcast(x)), x.dtype)
             return _named(jac, arg_x)
 
         def plus(X, delta):
@@ -436,14 +441,14 @@ class Group:
             B, A = prep(f["minus_jacobians"], Y, arg_X2), prep(f["minus_jacobians"], X, arg_X1)
             check_pair(f["minus_jacobians"], Y, X, 2, 2)
             d = minus_(B, A)
-            return cast(jr_inv(d), Y.dtype), cast(-jr_inv(-d), Y.dtype)  # eq. 38: Jr⁻¹(d), −Jl⁻¹(d)
+            return cast(jr_inv(d), Y.dtype), cast(-jl_inv(d), Y.dtype)  # eq. 38: Jr⁻¹(d), −Jl⁻¹(d)
 
         fns = dict(
             exp=_named(exp, arg_x), log=_named(log, arg_X), hat=_named(hat_, arg_x), vee=vee_,
             compose=_named(compose_, arg_X1, arg_X2), inverse=_named(inverse_, arg_X), act=_named(act_, arg_X),
-            adjoint=_named(adjoint_, arg_X), jac_right=jacobian(f["jac_right"], False, jr),
-            jac_left=jacobian(f["jac_left"], True, jr), jac_right_inv=jacobian(f["jac_right_inv"], False, jr_inv),
-            jac_left_inv=jacobian(f["jac_left_inv"], True, jr_inv), plus=_named(plus, arg_X),
+            adjoint=_named(adjoint_, arg_X), jac_right=jacobian(f["jac_right"], jr), jac_left=jacobian(f["jac_left"], jl),
+            jac_right_inv=jacobian(f["jac_right_inv"], jr_inv), jac_left_inv=jacobian(f["jac_left_inv"], jl_inv),
+            plus=_named(plus, arg_X),
             minus=_named(minus, arg_X2, arg_X1), interpolate=_named(interpolate, arg_X1, arg_X2),
             identity=identity, rand=rand, project=project, check=_named(check, arg_X),
             compose_jacobians=_named(compose_jacobians, arg_X1, arg_X2),
@@ -458,7 +463,7 @@ class Group:
             elif key in vectors:
                 direct = _direct_two(op, full, _matrix_and_vector(n, vectors[key]))
             else:
-                direct = _direct_one(op, full, negate=key in ("jac_left", "jac_left_inv"))
+                direct = _direct_one(op, full)
             fns[key] = _named(direct, *full.__code__.co_varnames[: full.__code__.co_argcount])
         module = f"torchlie.{name}"
         for key, fn in fns.items():
