@@ -665,8 +665,6 @@ TORCHLIE_JET_BACKWARD(so3_jac_right, 3, 9)
 TORCHLIE_JET_BACKWARD(so3_jac_right_inv, 3, 9)
 TORCHLIE_JET_BACKWARD(se2_jac_right, 3, 9)
 TORCHLIE_JET_BACKWARD(se2_jac_right_inv, 3, 9)
-TORCHLIE_JET_BACKWARD(se3_jac_right, 6, 36)
-TORCHLIE_JET_BACKWARD(se3_jac_right_inv, 6, 36)
 TORCHLIE_JET_BACKWARD(sim3_jac_right, 7, 49)
 TORCHLIE_JET_BACKWARD(sim3_jac_right_inv, 7, 49)
 TORCHLIE_JET_BACKWARD(so2_jac_left, 1, 1)
@@ -675,11 +673,157 @@ TORCHLIE_JET_BACKWARD(so3_jac_left, 3, 9)
 TORCHLIE_JET_BACKWARD(so3_jac_left_inv, 3, 9)
 TORCHLIE_JET_BACKWARD(se2_jac_left, 3, 9)
 TORCHLIE_JET_BACKWARD(se2_jac_left_inv, 3, 9)
-TORCHLIE_JET_BACKWARD(se3_jac_left, 6, 36)
-TORCHLIE_JET_BACKWARD(se3_jac_left_inv, 6, 36)
 TORCHLIE_JET_BACKWARD(sim3_jac_left, 7, 49)
 TORCHLIE_JET_BACKWARD(sim3_jac_left_inv, 7, 49)
 TORCHLIE_JET_BACKWARD(so3_to_quaternion, 9, 4)
+
+// SE(3)'s Jacobians by blocks: the cotangents of the blocks Jr(φ) (or Jr(φ)⁻¹) and Q(−ρ, −φ) from G's blocks in
+// plain arithmetic, then Jr(φ)'s backward on jets of φ and Q's in closed form, rather than the whole 6×6 matrix,
+// its zeros and its repeated block on jets of all six entries of ξ.
+//
+// The gradients (ga, gb) of ⟨G, Q(a, b)⟩ (lie.h's se3_Q; P = b^, R = a^, coefficients C, E, F of s = |b|²): the
+// cotangent of each factor of each product, d⟨G, X₁⋯Xₙ⟩/dXᵢ = (X₁⋯Xᵢ₋₁)ᵀ·G·(Xᵢ₊₁⋯Xₙ)ᵀ, with Pᵀ = −P and Rᵀ = −R
+// (so (RP)ᵀ = PR, (PRP)ᵀ = −PRP, (PPR)ᵀ = −RPP), summed into gR and gP, whose skew parts are ga = skew3_dual(gR)
+// and the matrix part of gb = skew3_dual(gP); the coefficients add 2b·(C'·⟨G, ∂Q/∂C⟩ + E'·… + F'·…), their
+// derivatives in s from Coefs on a jet of s
+template <typename T>
+C10_HOST_DEVICE inline void se3_Q_backward(const T* G, const T* a, const T* b, T* ga, T* gb) {
+  Jet<T, 1> s;
+  s.v = norm2(b);
+  s.d[0] = T(1);
+  const Coefs<Jet<T, 1>> k(s);
+  const Jet<T, 1> Cj = k.C(), Ej = k.E(), Fj = k.F();
+  const T C = Cj.v, E = Ej.v, F = Fj.v;
+  T P[9], R[9], PR[9], RP[9], PRP[9], PPR[9], RPP[9];
+  hat3(b, P);
+  hat3(a, R);
+  matmul3(P, R, PR);
+  matmul3(R, P, RP);
+  matmul3(PR, P, PRP);
+  matmul3(P, PR, PPR);
+  matmul3(RP, P, RPP);
+  // R's cotangent
+  T PG[9], GP[9], PGP[9], PPG[9], GPP[9], PGPP[9], PPGP[9], gR[9];
+  matmul3(P, G, PG);
+  matmul3(G, P, GP);
+  matmul3(PG, P, PGP);
+  matmul3(P, PG, PPG);
+  matmul3(GP, P, GPP);
+  matmul3(PGP, P, PGPP);
+  matmul3(P, PGP, PPGP);
+  for (int i = 0; i < 9; ++i)
+    gR[i] = T(0.5) * G[i] + C * (PGP[i] - PG[i] - GP[i]) + E * (PPG[i] + GPP[i] - T(3) * PGP[i]) -
+            F * (PGPP[i] + PPGP[i]);
+  skew3_dual(gR, ga);
+  // P's cotangent
+  T GR[9], RG[9], GPR[9], RPG[9], GRP[9], PGR[9], RGP[9], PRG[9], GPPR[9], RPGP[9], PRPG[9], GPRP[9], PGPR[9],
+      RPPG[9], gP[9];
+  matmul3(G, R, GR);
+  matmul3(R, G, RG);
+  matmul3(G, PR, GPR);
+  matmul3(RP, G, RPG);
+  matmul3(G, RP, GRP);
+  matmul3(PG, R, PGR);
+  matmul3(RG, P, RGP);
+  matmul3(PR, G, PRG);
+  matmul3(G, PPR, GPPR);
+  matmul3(RPG, P, RPGP);
+  matmul3(PRP, G, PRPG);
+  matmul3(G, PRP, GPRP);
+  matmul3(PG, PR, PGPR);
+  matmul3(RPP, G, RPPG);
+  for (int i = 0; i < 9; ++i)
+    gP[i] = C * (GPR[i] + RPG[i] - GR[i] - RG[i]) +
+            E * (GRP[i] + PGR[i] + RGP[i] + PRG[i] - T(3) * (GPR[i] + RPG[i])) -
+            F * (GPPR[i] + RPGP[i] + PRPG[i] + GPRP[i] + PGPR[i] + RPPG[i]);
+  skew3_dual(gP, gb);
+  // the coefficients: ⟨G, PRP·P⟩ = −⟨G·P, PRP⟩ and ⟨G, P·PRP⟩ = −⟨P·G, PRP⟩
+  T sC = T(0), sE = T(0), sF = T(0);
+  for (int i = 0; i < 9; ++i) {
+    sC = sC + G[i] * (PR[i] + RP[i] + PRP[i]);
+    sE = sE + G[i] * (PPR[i] + RPP[i] - T(3) * PRP[i]);
+    sF = sF - (GP[i] + PG[i]) * PRP[i];
+  }
+  const T ds = T(2) * (Cj.d[0] * sC + Ej.d[0] * sE + Fj.d[0] * sF);
+  for (int i = 0; i < 3; ++i) gb[i] = gb[i] + ds * b[i];
+}
+
+// ⟨Gq, Q(−ρ, −φ)⟩'s gradient in ξ = [ρ, φ]
+template <typename T>
+C10_HOST_DEVICE inline void se3_q_at_minus_backward(const T* Gq, const T* xi, T* gx) {
+  const T mrho[3] = {-xi[0], -xi[1], -xi[2]}, mphi[3] = {-xi[3], -xi[4], -xi[5]};
+  T ga[3], gb[3];
+  se3_Q_backward(Gq, mrho, mphi, ga, gb);
+  for (int i = 0; i < 3; ++i) {
+    gx[i] = -ga[i];
+    gx[3 + i] = -gb[i];
+  }
+}
+
+// G's blocks: Gd = G₁₁ + G₂₂ (the diagonal blocks hold one matrix), Gu = G₁₂
+template <typename T>
+C10_HOST_DEVICE inline void se3_jacobian_cotangents(const T* G, T* Gd, T* Gu) {
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      Gd[3 * i + j] = G[6 * i + j] + G[6 * (i + 3) + 3 + j];
+      Gu[3 * i + j] = G[6 * i + 3 + j];
+    }
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void se3_jac_right_backward(const T* G, const T* xi, T* gx) {
+  T Gd[9], Gq[9], g_phi[3];
+  se3_jacobian_cotangents(G, Gd, Gq);
+  se3_q_at_minus_backward(Gq, xi, gx);
+  so3_jac_right_backward(Gd, xi + 3, g_phi);
+  for (int k = 0; k < 3; ++k) gx[3 + k] = gx[3 + k] + g_phi[k];
+}
+
+// upper = −Ji·Q·Ji: its cotangent Gu gives Q the cotangent −Jiᵀ·Gu·Jiᵀ and Ji −(Gu·(Q·Ji)ᵀ + (Ji·Q)ᵀ·Gu)
+template <typename T>
+C10_HOST_DEVICE inline void se3_jac_right_inv_backward(const T* G, const T* xi, T* gx) {
+  const T* phi = xi + 3;
+  const Coefs<T> k(norm2(phi));
+  T Ji[9], Q[9], JiQ[9], QJi[9], Gd[9], Gu[9], JtG[9], GdJ[9], Gq[9], g_phi[3];
+  so3_jacobian_form(phi, T(0.5), k.D(), Ji, 3);
+  se3_q_at_minus(xi, k, Q);
+  matmul3(Ji, Q, JiQ);
+  matmul3(Q, Ji, QJi);
+  se3_jacobian_cotangents(G, Gd, Gu);
+  tmatmul3(Ji, 3, Gu, 3, JtG);
+  tmatmul3(JiQ, 3, Gu, 3, GdJ);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      T q = T(0), d = GdJ[3 * i + j];
+      for (int b = 0; b < 3; ++b) {
+        q = q + JtG[3 * i + b] * Ji[3 * j + b];
+        d = d + Gu[3 * i + b] * QJi[3 * j + b];
+      }
+      Gq[3 * i + j] = -q;
+      Gd[3 * i + j] = Gd[3 * i + j] - d;
+    }
+  se3_q_at_minus_backward(Gq, xi, gx);
+  so3_jac_right_inv_backward(Gd, phi, g_phi);
+  for (int k2 = 0; k2 < 3; ++k2) gx[3 + k2] = gx[3 + k2] + g_phi[k2];
+}
+
+// Jl(ξ) = Jr(−ξ): the backward of the right map at −ξ, negated
+#define TORCHLIE_LEFT_BACKWARD(grp, DOF)                                                   \
+  template <typename T>                                                                  \
+  C10_HOST_DEVICE inline void grp##_jac_left_backward(const T* G, const T* x, T* gx) {     \
+    T m[DOF];                                                                            \
+    for (int k = 0; k < DOF; ++k) m[k] = -x[k];                                          \
+    grp##_jac_right_backward(G, m, gx);                                                  \
+    for (int k = 0; k < DOF; ++k) gx[k] = -gx[k];                                        \
+  }                                                                                      \
+  template <typename T>                                                                  \
+  C10_HOST_DEVICE inline void grp##_jac_left_inv_backward(const T* G, const T* x, T* gx) { \
+    T m[DOF];                                                                            \
+    for (int k = 0; k < DOF; ++k) m[k] = -x[k];                                          \
+    grp##_jac_right_inv_backward(G, m, gx);                                              \
+    for (int k = 0; k < DOF; ++k) gx[k] = -gx[k];                                        \
+  }
+TORCHLIE_LEFT_BACKWARD(se3, 6)
 
 // ------------------------------------------------------------------------------------------------
 // Op table (torchlie/_elementwise.py; the non-finite rule as for the rotation ops)
