@@ -628,19 +628,16 @@ struct PlusBackwardOp {
 // The left Jacobians Jl(ξ) = Jr(−ξ), Jl(ξ)⁻¹ = Jr(−ξ)⁻¹ (docs/theory.md eq. 2): the right ones at the negated
 // tangent, in one pass (torchlie/_group.py: the element ops <g>_jac_left, <g>_jac_left_inv)
 // ------------------------------------------------------------------------------------------------
-#define TORCHLIE_LEFT_JACOBIANS(grp, DOF)                                         \
-  template <typename T>                                                         \
-  C10_HOST_DEVICE inline void grp##_jac_left(const T* x, T* J) {                \
-    T m[DOF];                                                                   \
-    for (int k = 0; k < DOF; ++k) m[k] = -x[k];                                 \
-    grp##_jac_right(m, J);                                                      \
-  }                                                                             \
-  template <typename T>                                                         \
-  C10_HOST_DEVICE inline void grp##_jac_left_inv(const T* x, T* J) {            \
-    T m[DOF];                                                                   \
-    for (int k = 0; k < DOF; ++k) m[k] = -x[k];                                 \
-    grp##_jac_right_inv(m, J);                                                  \
+#define TORCHLIE_AT_MINUS(FN, RIGHT, DOF)                                          \
+  template <typename T>                                                          \
+  C10_HOST_DEVICE inline void FN(const T* x, T* J) {                             \
+    T m[DOF];                                                                    \
+    for (int k = 0; k < DOF; ++k) m[k] = -x[k];                                  \
+    RIGHT(m, J);                                                                 \
   }
+#define TORCHLIE_LEFT_JACOBIANS(grp, DOF)                         \
+  TORCHLIE_AT_MINUS(grp##_jac_left, grp##_jac_right, DOF)         \
+  TORCHLIE_AT_MINUS(grp##_jac_left_inv, grp##_jac_right_inv, DOF)
 TORCHLIE_LEFT_JACOBIANS(so2, 1)
 TORCHLIE_LEFT_JACOBIANS(so3, 3)
 TORCHLIE_LEFT_JACOBIANS(se2, 3)
@@ -694,14 +691,8 @@ C10_HOST_DEVICE inline void se3_Q_backward(const T* G, const T* a, const T* b, T
   const Coefs<Jet<T, 1>> k(s);
   const Jet<T, 1> Cj = k.C(), Ej = k.E(), Fj = k.F();
   const T C = Cj.v, E = Ej.v, F = Fj.v;
-  T P[9], R[9], PR[9], RP[9], PRP[9], PPR[9], RPP[9];
-  hat3(b, P);
-  hat3(a, R);
-  matmul3(P, R, PR);
-  matmul3(R, P, RP);
-  matmul3(PR, P, PRP);
-  matmul3(P, PR, PPR);
-  matmul3(RP, P, RPP);
+  const Se3QProducts<T> m(a, b);
+  const T *P = m.P, *R = m.R, *PR = m.PR, *RP = m.RP, *PRP = m.PRP, *PPR = m.PPR, *RPP = m.RPP;
   // R's cotangent
   T PG[9], GP[9], PGP[9], PPG[9], GPP[9], PGPP[9], PPGP[9], gR[9];
   matmul3(P, G, PG);
@@ -808,22 +799,16 @@ C10_HOST_DEVICE inline void se3_jac_right_inv_backward(const T* G, const T* xi, 
 }
 
 // Jl(ξ) = Jr(−ξ): the backward of the right map at −ξ, negated
-#define TORCHLIE_LEFT_BACKWARD(grp, DOF)                                                   \
-  template <typename T>                                                                  \
-  C10_HOST_DEVICE inline void grp##_jac_left_backward(const T* G, const T* x, T* gx) {     \
-    T m[DOF];                                                                            \
-    for (int k = 0; k < DOF; ++k) m[k] = -x[k];                                          \
-    grp##_jac_right_backward(G, m, gx);                                                  \
-    for (int k = 0; k < DOF; ++k) gx[k] = -gx[k];                                        \
-  }                                                                                      \
-  template <typename T>                                                                  \
-  C10_HOST_DEVICE inline void grp##_jac_left_inv_backward(const T* G, const T* x, T* gx) { \
-    T m[DOF];                                                                            \
-    for (int k = 0; k < DOF; ++k) m[k] = -x[k];                                          \
-    grp##_jac_right_inv_backward(G, m, gx);                                              \
-    for (int k = 0; k < DOF; ++k) gx[k] = -gx[k];                                        \
+#define TORCHLIE_AT_MINUS_BACKWARD(FN, RIGHT, DOF)                                      \
+  template <typename T>                                                               \
+  C10_HOST_DEVICE inline void FN##_backward(const T* G, const T* x, T* gx) {           \
+    T m[DOF];                                                                         \
+    for (int k = 0; k < DOF; ++k) m[k] = -x[k];                                       \
+    RIGHT##_backward(G, m, gx);                                                       \
+    for (int k = 0; k < DOF; ++k) gx[k] = -gx[k];                                     \
   }
-TORCHLIE_LEFT_BACKWARD(se3, 6)
+TORCHLIE_AT_MINUS_BACKWARD(se3_jac_left, se3_jac_right, 6)
+TORCHLIE_AT_MINUS_BACKWARD(se3_jac_left_inv, se3_jac_right_inv, 6)
 
 // ------------------------------------------------------------------------------------------------
 // Op table (torchlie/_elementwise.py; the non-finite rule as for the rotation ops)

@@ -329,20 +329,29 @@ C10_HOST_DEVICE inline void se2_log_backward(const T* g, const T* X, const T* xi
 // ------------------------------------------------------------------------------------------------
 // Q(ρ, φ), the upper-right block of Jl(ξ) (se3._Q_TERMS, Barfoot & Furgale 2014, eq. 102):
 //   ½ρ^ + C(φ^ρ^ + ρ^φ^ + φ^ρ^φ^) + E(φ^φ^ρ^ + ρ^φ^φ^ − 3φ^ρ^φ^) + F(φ^ρ^φ^φ^ + φ^φ^ρ^φ^)
+// The products of P = φ^ and R = ρ^ that Q and its backward (csrc/group_ops.h: se3_Q_backward) use
+template <typename T>
+struct Se3QProducts {
+  T P[9], R[9], PR[9], RP[9], PRP[9], PPR[9], RPP[9];
+  C10_HOST_DEVICE Se3QProducts(const T* rho, const T* phi) {
+    hat3(phi, P);
+    hat3(rho, R);
+    matmul3(P, R, PR);
+    matmul3(R, P, RP);
+    matmul3(PR, P, PRP);
+    matmul3(P, PR, PPR);
+    matmul3(RP, P, RPP);
+  }
+};
+
 template <typename T>
 C10_HOST_DEVICE inline void se3_Q(const T* rho, const T* phi, T C, T E, T F, T* Q) {
-  T P[9], Rh[9], PR[9], RP[9], PRP[9], PPR[9], RPP[9], PRPP[9], PPRP[9];
-  hat3(phi, P);
-  hat3(rho, Rh);
-  matmul3(P, Rh, PR);
-  matmul3(Rh, P, RP);
-  matmul3(PR, P, PRP);
-  matmul3(P, PR, PPR);
-  matmul3(RP, P, RPP);
-  matmul3(PRP, P, PRPP);
-  matmul3(P, PRP, PPRP);
+  const Se3QProducts<T> m(rho, phi);
+  T PRPP[9], PPRP[9];
+  matmul3(m.PRP, m.P, PRPP);
+  matmul3(m.P, m.PRP, PPRP);
   for (int k = 0; k < 9; ++k)
-    Q[k] = T(0.5) * Rh[k] + C * (PR[k] + RP[k] + PRP[k]) + E * (PPR[k] + RPP[k] - T(3) * PRP[k]) +
+    Q[k] = T(0.5) * m.R[k] + C * (m.PR[k] + m.RP[k] + m.PRP[k]) + E * (m.PPR[k] + m.RPP[k] - T(3) * m.PRP[k]) +
            F * (PRPP[k] + PPRP[k]);
 }
 
