@@ -1,5 +1,7 @@
 #include "launch.h"
 
+#include <cmath>
+
 #include <c10/core/DeviceGuard.h>
 #include <c10/util/SmallVector.h>
 
@@ -74,6 +76,28 @@ at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inp
   }
   kernel(N, args, out.data_ptr(), compute);
   return half ? out.to(dtype) : out;
+}
+
+at::Tensor reduce_losses(const at::Tensor& per, bool mean) {
+  constexpr int64_t kLoop = 4096;  // the largest batch summed here
+  const auto dtype = per.scalar_type();
+  const int64_t N = per.numel();
+  if (!per.is_cpu() || N > kLoop || !per.is_contiguous() || (dtype != at::kFloat && dtype != at::kDouble))
+    return mean ? per.mean() : per.sum();
+  at::Tensor out = at::empty({}, per.options());
+  AT_DISPATCH_FLOATING_TYPES(dtype, "reduce_losses", [&] {
+    const scalar_t* p = per.const_data_ptr<scalar_t>();
+    double s = 0.0, c = 0.0;  // Neumaier's compensated sum
+    for (int64_t i = 0; i < N; ++i) {
+      const double x = static_cast<double>(p[i]), t = s + x;
+      c += std::abs(s) >= std::abs(x) ? (s - t) + x : (x - t) + s;
+      s = t;
+    }
+    double r = std::isfinite(s) ? s + c : s;  // ±Inf and NaN as the plain sum has them
+    if (mean) r /= static_cast<double>(N);
+    *out.data_ptr<scalar_t>() = static_cast<scalar_t>(r);
+  });
+  return out;
 }
 
 }  // namespace torchlie

@@ -37,6 +37,11 @@ at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_
 at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inputs, const Trailing* in,
                          Trailing out, Kernel kernel);
 
+// A loss's mean (or sum) of its per-element values (the <op>_reduce ops): a small float or double batch on the CPU
+// summed here, in double with compensation (aten::mean costs ~8 µs at batch 256, as much as the loss itself);
+// larger batches and other devices and dtypes by aten. An empty batch's mean is NaN, its sum 0, as aten's.
+at::Tensor reduce_losses(const at::Tensor& per, bool mean);
+
 // The kinematics ops (csrc/kinematics.cpp): a call's chain of F frames and n joints, checked (shapes,
 // dtypes, devices, and the tree: parents before children, joint indices and types in range), and the batch
 // shape: fk and fk_jacobian of q (..., n); fk_backward of grad and T (..., F, 4, 4); the frame and kind of
@@ -121,7 +126,7 @@ C10_HOST_DEVICE inline const T* element(const Arg& a, int64_t i, T* buf) {
   m.impl(#op "_reduce", [](const at::Tensor& a, const at::Tensor& b, bool mean) {                        \
     const at::Tensor per = launch_shapes(#op "_reduce", {a, b}, Name##Shapes::in, Name##Shapes::out,     \
                                          &KERNEL<Name##Op>);                                             \
-    return mean ? per.mean() : per.sum();                                                                \
+    return reduce_losses(per, mean);                                                                     \
   });                                                                                                    \
   m.impl(#op "_backward_first", [](const at::Tensor& g, const at::Tensor& a, const at::Tensor& b) {      \
     return launch_shapes(#op "_backward_first", {g, a, b}, Name##Shapes::backward_in, Name##Shapes::in[0], \

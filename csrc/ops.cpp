@@ -10,6 +10,8 @@
 // Python backend's formulas (CompositeImplicitAutograd, so differentiable to any order; torchlie/_cpp.py).
 // Fake (meta) kernels are registered from Python with register_fake. The element ops (csrc/rotation.h)
 // follow the same pattern: <op>, <op>_backward and <op>_backward_vjp.
+#include <ATen/Dispatch.h>
+#include <ATen/TensorSubclassLikeUtils.h>
 #include <torch/autograd.h>
 #include <torch/library.h>
 
@@ -189,6 +191,23 @@ struct ElementBackwardFunction : public torch::autograd::Function<ElementBackwar
 
 // A loss's <op>_reduce(X, Y, mean): the mean or sum over the batch, one graph node; its backward is the
 // element backward op on the expanded (and, for the mean, scaled) gradient, so higher orders go through that op.
+// g / count, a mean's gradient: a plain CPU float or double scalar with a known count divided here (aten::div
+// costs ~4 µs at batch 256, more than the loss's backward kernel), the same division as aten's; anything else
+// (other devices, symbolic sizes, fake or wrapped tensors, a g that is itself differentiated) by aten::div
+inline at::Tensor divided(const at::Tensor& g, const c10::SymInt& count) {
+  const auto n = count.maybe_as_int();
+  const auto dtype = g.scalar_type();
+  if (n && g.dim() == 0 && g.is_cpu() && !g.requires_grad() && !at::isTensorSubclassLike(g) &&
+      (dtype == at::kFloat || dtype == at::kDouble)) {
+    at::Tensor out = at::empty({}, g.options());
+    AT_DISPATCH_FLOATING_TYPES(dtype, "divided", [&] {
+      *out.data_ptr<scalar_t>() = *g.const_data_ptr<scalar_t>() / static_cast<scalar_t>(*n);
+    });
+    return out;
+  }
+  return g.div(c10::Scalar(count));
+}
+
 template <typename Names>
 struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> {
   static at::Tensor forward(AutogradContext* ctx, const at::Tensor& X, const at::Tensor& Y, bool mean) {
@@ -209,7 +228,7 @@ struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> 
     if (ctx->saved_data["mean"].toBool()) {  // an empty batch divides by 0 a gradient expanded to nothing
       c10::SymInt count = 1;
       for (const auto& b : batch) count = count * b;
-      g = g.div(c10::Scalar(count));
+      g = divided(g, count);
     }
     const at::Tensor G = g.expand_symint(batch);
     const bool first = ctx->needs_input_grad(0), second = ctx->needs_input_grad(1);

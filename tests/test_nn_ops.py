@@ -423,3 +423,28 @@ def test_bad_input_names_the_function():
         tnn.geodesic_loss(R, tl.so3.rand(3))
     with pytest.raises(TypeError, match=r"torchlie\.nn\.sixd_to_matrix: x must have a real floating dtype"):
         tnn.sixd_to_matrix(torch.zeros(2, 6, dtype=torch.int64))
+
+
+@needs_cpp
+@pytest.mark.parametrize("name", LOSSES)
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_loss_reductions_on_both_sides_of_the_summation_loop(name, dtype):
+    # <op>_reduce sums batches of up to 4096 on the CPU itself (csrc/launch.cpp: reduce_losses), larger ones with
+    # aten: both within rounding of a float64 sum of the per-element values; an empty mean is NaN, a sum 0
+    op, per_op = getattr(torch.ops.torchlie, f"{name}_reduce"), getattr(torch.ops.torchlie, name)
+    gen = torch.Generator().manual_seed(4)
+    rtol = 1e-15 if dtype == torch.float64 else 2e-6  # aten's float32 sum above the loop size accumulates in float
+    for n in (0, 1, 7, 256, 4096, 4097, 20000):
+        X, Y = tl.so3.rand(n, generator=gen, dtype=dtype), tl.so3.rand(n, generator=gen, dtype=dtype)
+        per = per_op(X, Y).double()
+        for mean in (False, True):
+            got = op(X, Y, mean)
+            assert got.dtype == dtype and got.shape == ()
+            torch.testing.assert_close(got.double(), per.mean() if mean else per.sum(), rtol=rtol, atol=0,
+                                       equal_nan=True, msg=f"n={n} mean={mean}")
+    X, Y = tl.so3.rand(5, generator=gen, dtype=dtype), tl.so3.rand(5, generator=gen, dtype=dtype)
+    X[2, 0, 0] = float("nan")
+    assert op(X, Y, True).isnan() and op(X, Y, False).isnan()
+    if name == "so3_chordal":  # a finite input whose loss overflows: +Inf, as the plain sum has it
+        X[2] = torch.finfo(dtype).max
+        assert op(X, Y, True) == math.inf and op(X, Y, False) == math.inf
