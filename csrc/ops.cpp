@@ -189,8 +189,6 @@ struct ElementBackwardFunction : public torch::autograd::Function<ElementBackwar
   }
 };
 
-// A loss's <op>_reduce(X, Y, mean): the mean or sum over the batch, one graph node; its backward is the
-// element backward op on the expanded (and, for the mean, scaled) gradient, so higher orders go through that op.
 // g / count, a mean's gradient: a plain CPU float or double scalar with a known count divided here (aten::div
 // costs ~4 µs at batch 256, more than the loss's backward kernel), the same division as aten's; anything else
 // (other devices, symbolic sizes, fake or wrapped tensors, a g that is itself differentiated) by aten::div
@@ -208,6 +206,8 @@ inline at::Tensor divided(const at::Tensor& g, const c10::SymInt& count) {
   return g.div(c10::Scalar(count));
 }
 
+// A loss's <op>_reduce(X, Y, mean): the mean or sum over the batch, one graph node; its backward is the
+// element backward op on the expanded (and, for the mean, scaled) gradient, so higher orders go through that op.
 template <typename Names>
 struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> {
   static at::Tensor forward(AutogradContext* ctx, const at::Tensor& X, const at::Tensor& Y, bool mean) {

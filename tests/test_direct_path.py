@@ -45,9 +45,9 @@ class _Ops(TorchDispatchMode):
 
 
 def _full(monkeypatch):
-    """Every public function on its full path (validation first), as without the direct path."""
+    """Every public function on its full path (validation first), as without the direct path (the group functions'
+    factories and try_direct, which the others call, all ask _group._eager_ops)."""
     monkeypatch.setattr(_group, "_eager_ops", lambda x: None)
-    monkeypatch.setattr(nn, "_eager_ops", lambda x: None)
 
 
 def _views(args):

@@ -79,6 +79,21 @@ def _one_batch_with_vector(A: Tensor, v: Tensor) -> Tuple[Tensor, Tensor]:
 _eager_ops = _backend.eager_ops
 
 
+def try_direct(op: str, *args) -> Optional[Tensor]:
+    """The op ``op`` of ``args`` on the direct path, or None where that path is not taken (the caller then runs its
+    full function): the public functions outside the group table whose op has their semantics (the quaternion
+    maps, the nn losses and layers)."""
+    ops = _eager_ops(args[0])
+    if ops is not None:
+        try:
+            return ops[op](*args)
+        except RuntimeError:
+            pass
+    return None
+
+
+# The two factories below inline try_direct's body: through it (one more call and *args) so3.exp at batch 1 took
+# ~0.1 µs more, 1.60 against 1.49–1.55 µs (interleaved timeit, best of 5 × 20000 calls, the quiet rounds)
 def _direct_one(op: str, full: Callable) -> Callable:
     """``full(x)`` of one tensor, through the op ``op``."""
     def direct(x):
@@ -90,18 +105,6 @@ def _direct_one(op: str, full: Callable) -> Callable:
                 pass
         return full(x)
     return direct
-
-
-def try_direct(op: str, x) -> Optional[Tensor]:
-    """The op ``op`` of ``x`` on the direct path, or None where that path is not taken (the caller then runs its
-    full function): a public function outside the group table whose op has its semantics."""
-    ops = _eager_ops(x)
-    if ops is not None:
-        try:
-            return ops[op](x)
-        except RuntimeError:
-            pass
-    return None
 
 
 def _direct_two(op: str, full: Callable, one_batch: Callable[[Tensor, Tensor], bool]) -> Callable:

@@ -33,7 +33,7 @@ from typing import Optional, Tuple
 import torch
 from torch import nn
 
-from . import _backend, _group
+from . import _group
 from . import _common as _c
 from . import se2, se3, so2, so3
 from ._common import Tensor, skew3, skew3_dual
@@ -293,7 +293,7 @@ def _chordal_forward(R1: Tensor, R2: Tensor) -> Tensor:
     return (_c.poison(R1, 2) - _c.poison(R2, 2)).pow(2).sum((-1, -2))
 
 
-_eager_ops, _FULL = _backend.eager_ops, _c._FULL_SET
+_FULL = _c._FULL_SET
 _angle_op = ElementOp("so3_angle", ("R",), ((3, 3),), (), _angle_forward)
 _relative_angle_op = ElementOp("so3_relative_angle", ("R1", "R2"), ((3, 3), (3, 3)), (), _relative_angle_forward,
                                loss=True)
@@ -304,12 +304,11 @@ def _loss(fn: str, op: ElementOp, X: Tensor, Y: Tensor, names: Tuple[str, str], 
     """A loss of two rotations: checked, broadcast to one batch shape, computed in float32 or float64, reduced.
     Float32 and float64 inputs of one shape go straight to the op (the direct path, torchlie/_group.py), which
     checks them itself."""
-    ops = _eager_ops(X) if reduction in ("mean", "sum") else None
-    if ops is not None and isinstance(Y, Tensor) and X.shape == Y.shape and X.dtype in _FULL:
-        try:
-            return ops[op.name + "_reduce"](X, Y, reduction == "mean")
-        except RuntimeError:
-            pass
+    if (reduction in ("mean", "sum") and isinstance(X, Tensor) and isinstance(Y, Tensor) and X.shape == Y.shape
+            and X.dtype in _FULL):
+        out = _group.try_direct(op.name + "_reduce", X, Y, reduction == "mean")
+        if out is not None:
+            return out
     _c.check_shape(fn, X, (3, 3), names[0])
     _c.check_shape(fn, Y, (3, 3), names[1])
     if X.shape != Y.shape or X.dtype != Y.dtype or X.device != Y.device:
