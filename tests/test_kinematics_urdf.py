@@ -187,3 +187,94 @@ def test_mimic_tags_inline_and_their_errors():
         kin.ForwardKinematics.from_urdf(3)
     with pytest.raises(ValueError, match=r"q must have shape \(\.\.\., 2\) for the joints \['j1', 'j3'\]"):
         fk(torch.zeros(1, 3, dtype=torch.float64))
+
+
+def test_what_fk_does_not_read_cannot_fail_the_parse():
+    """Geometry pk's parser rejects, blocks FK has no use for, an XML declaration lxml rejects after blank
+    lines, and a trailing NUL (all found in pybullet_data's files): the model is the clean file's, exactly."""
+    messy = MIMIC.replace('<link name="a"/>', '<link name="a"><visual><geometry><cdf filename="x"/></geometry>'
+                          '</visual><collision><geometry><plane normal="0 0 1"/></geometry></collision>'
+                          '<inertial><mass value="1"/></inertial><contact/></link>')
+    messy = ("\n\n<?xml version=\"0.0\" ?>\n" + messy.replace("</robot>", "<gazebo/><material name='w'/></robot>")
+             + "\n\x00").format(master="j1", mimic3="")
+    clean = MIMIC.format(master="j1", mimic3="")
+    fk, ref = (kin.ForwardKinematics.from_urdf(text, dtype=torch.float64) for text in (messy, clean))
+    assert fk.frame_names == ref.frame_names and fk.mimic == ref.mimic
+    q = torch.tensor([[0.3, 0.05], [-0.7, 0.01]], dtype=torch.float64)
+    assert torch.equal(fk(q), ref(q))
+    with pytest.raises(ValueError, match=r"from_urdf: the URDF is not well-formed XML"):
+        kin.ForwardKinematics.from_urdf(clean.replace("</robot>", "</link></robot>"))
+    with pytest.raises(ValueError, match=r"from_urdf: the text has no <robot> element"):
+        kin.ForwardKinematics.from_urdf(b"<model/>")
+
+
+@pytest.mark.parametrize("urdf", [
+    '<robot name="r"><link name="only"><visual><geometry><sphere radius="1"/></geometry></visual></link></robot>',
+    '<robot name="r"><link name="world"/><link name="base"/><joint name="w" type="fixed"><parent link="world"/>'
+    '<child link="base"/><origin xyz="0.1 0.2 0.3" rpy="0.1 0.2 0.3"/></joint></robot>',
+], ids=["one link", "fixed joints only"])
+@pytest.mark.parametrize("batch", [3, 5000], ids=["batch 3", "structure-of-arrays batch"])
+def test_a_model_without_joints(urdf, batch):
+    """A URDF without movable joints (a single object, a fixed base): q is (..., 0); FK gives the static
+    frames, the Jacobians and gradients are empty, IK converges at once."""
+    fk = kin.ForwardKinematics.from_urdf(urdf, dtype=torch.float64)
+    assert fk.n_joints == 0 and fk.joint_names == []
+    q = torch.zeros(batch, 0, dtype=torch.float64, requires_grad=True)
+    T = fk(q)
+    assert T.shape == (batch, len(fk.frame_names), 4, 4)
+    assert torch.equal(T, T[:1].expand_as(T)) and torch.equal(T[0, 0], torch.eye(4, dtype=torch.float64))
+    if len(fk.frame_names) == 2:
+        assert torch.allclose(T[0, 1], _direct_fk(_robot(urdf), "base", None), atol=1e-15)
+    for kind in ("space", "body", "pk"):
+        assert fk.jacobian(q, fk.frame_names[-1], kind=kind).shape == (batch, 6, 0)
+    (g,) = torch.autograd.grad(T.sum(), q)
+    assert g.shape == (batch, 0)
+    res = kin.solve_ik(fk, {fk.frame_names[-1]: T[:2, -1].detach()})
+    assert res.converged.all() and res.q.shape == (2, 0)
+
+
+def test_a_urdf_without_a_tree_is_a_value_error():
+    with pytest.raises(ValueError, match=r"from_urdf: the URDF has 2 links and no joints; expected joints"):
+        kin.ForwardKinematics.from_urdf('<robot name="r"><link name="a"/><link name="b"/></robot>')
+    two = '<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="{}"><parent link="a"/><child link="b"/></joint></robot>'
+    with pytest.raises(ValueError, match=r"from_urdf: joint 'j' has type 'floating'; supported types are fixed, revolute"):
+        kin.ForwardKinematics.from_urdf(two.format("floating"))
+    with pytest.raises(ValueError, match=r"from_urdf: end_link 'c' is not a link of the URDF; expected one of \['a', 'b'\]"):
+        kin.ForwardKinematics.from_urdf(two.format("revolute"), end_link="c")
+    with pytest.raises(ValueError, match=r"(?s)from_urdf: could not read the URDF \(ParseError: .*origin\[@xyz\].*could not convert"):
+        kin.ForwardKinematics.from_urdf(two.format("revolute").replace("<parent", '<origin xyz="0.1, 0 0"/><parent'))
+
+
+def _pybullet_urdfs():
+    import glob
+
+    return sorted(os.path.relpath(p, D) for p in glob.glob(os.path.join(D, "**", "*.urdf"), recursive=True)
+                  if os.sep + "random_urdfs" + os.sep not in p)
+
+
+# what these files hold that from_urdf rejects: a spherical joint, "$(optenv …)" xacro, a four-number rpy,
+# "0.07," and "-1.57." as numbers, a <deformable> instead of links
+_MALFORMED = {"bicycle/bike.urdf": "origin", "biped/biped2d_pybullet.urdf": "limit", "humanoid/humanoid.urdf":
+              "spherical", "husky/husky.urdf": "rpy", "quadruped/microtaur/microtaur.urdf": "rpy",
+              "spherical_joint_limit.urdf": "limit", "torus_deform.urdf": "0 links"}
+
+
+@pytest.mark.parametrize("name", _pybullet_urdfs())
+def test_every_pybullet_urdf_loads_or_raises_a_value_error(name):
+    """Robots and objects from another source than ours: a model whose C++ FK, Jacobian and gradient equal the
+    Python reference's, or, for the malformed files, a ValueError naming what is wrong."""
+    path = os.path.join(D, name)
+    if name.replace(os.sep, "/") in _MALFORMED:
+        with pytest.raises(ValueError, match=r"^torchlie\.kinematics\.from_urdf: (?s:.*)" + _MALFORMED[name.replace(os.sep, "/")]):
+            kin.ForwardKinematics.from_urdf(path)
+        return
+    fk = kin.ForwardKinematics.from_urdf(path, dtype=torch.float64)
+    q = random_q(fk, 2, seed=0).requires_grad_()
+    out = {}
+    for backend in ("cpp", "python"):
+        with tl.use_backend(backend):
+            T = fk(q)
+            (g,) = torch.autograd.grad((T * torch.linspace(-1, 1, T.numel(), dtype=T.dtype).view_as(T)).sum(), q)
+            out[backend] = (T, fk.jacobian(q.detach(), fk.frame_names[-1]), g)
+    for a, b in zip(out["cpp"], out["python"]):
+        assert a.shape == b.shape and torch.allclose(a, b, rtol=0, atol=1e-12)

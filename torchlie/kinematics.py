@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import os
-import re
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from typing import List, Mapping, Optional, Sequence, Tuple, Union
 
@@ -52,9 +52,7 @@ def _tree_parts(tree):
 
 
 def _read_urdf(urdf) -> bytes:
-    """A URDF's text (UTF-8 bytes, which the XML parser needs when the file declares its encoding) from a
-    path or from the text itself; without its <transmission> blocks (pk's parser fails on some, and FK does
-    not need them)."""
+    """A URDF's kinematic part as UTF-8 bytes, from a path or from the text itself (see _kinematic_part)."""
     if isinstance(urdf, bytes):
         text = urdf.decode("utf-8")
     elif isinstance(urdf, str) and "<robot" in urdf:
@@ -66,7 +64,43 @@ def _read_urdf(urdf) -> bytes:
             text = fh.read()
     else:
         raise ValueError(f"torchlie.kinematics.from_urdf: urdf must be a path, str or bytes, got {type(urdf).__name__}")
-    return re.sub(r"<transmission.*?</transmission>", "", text, flags=re.S).encode("utf-8")
+    return _kinematic_part(text)
+
+
+_KINEMATIC_TAGS = {"robot": ("link", "joint"), "link": ("origin",)}  # the children FK reads; the rest is dropped
+
+
+def _kinematic_part(text: str) -> bytes:
+    """The ``<robot>`` element with only what FK reads: its links (name, ``<origin>``) and joints, whole.
+
+    Dropped: visual, collision and inertial blocks (geometry pk's parser rejects, e.g. ``cdf`` or ``plane``
+    shapes, and none of which FK needs), ``<transmission>``, ``<gazebo>`` and ``<material>`` blocks, and
+    whatever lies outside ``<robot>…</robot>`` (an XML declaration the parser rejects, such as
+    ``version="0.0"`` or one after blank lines, and trailing bytes such as a NUL)."""
+    start, end = text.find("<robot"), text.rfind("</robot>")
+    if start < 0:
+        raise ValueError("torchlie.kinematics.from_urdf: the text has no <robot> element")
+    text = text[start:] if end < start else text[start:end + len("</robot>")]
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as e:
+        raise ValueError(f"torchlie.kinematics.from_urdf: the URDF is not well-formed XML ({e})") from e
+    for element in [root, *root.findall("link")]:
+        keep = _KINEMATIC_TAGS[element.tag]
+        for child in [c for c in element if c.tag not in keep]:
+            element.remove(child)
+    return ET.tostring(root, encoding="utf-8")
+
+
+def _one_link_chain(robot):
+    """The chain of a URDF with no joints (pk's builder needs one): its single link as the root frame."""
+    import pytorch_kinematics as pk
+
+    if len(robot.links) != 1:
+        raise ValueError(f"torchlie.kinematics.from_urdf: the URDF has {len(robot.links)} links and no joints;"
+                         " expected joints connecting its links into one tree")
+    name = robot.links[0].name
+    return pk.Chain(pk.Frame(name, link=pk.Link(name), joint=pk.Joint()))
 
 
 def _origin_matrix(origin) -> Tensor:
@@ -278,10 +312,10 @@ def _fk_forward(q: Tensor, terms: Tensor, screws: Tensor, tree) -> Tensor:
     if _use_soa(q, q.numel() // max(q.shape[-1], 1)):
         return _fk_forward_soa(q, terms, tree)
     parents, frame_joint, revolute = _tree_parts(tree)
-    rev = torch.tensor(revolute, device=q.device)
+    rev = torch.tensor(revolute, dtype=torch.bool, device=q.device)
     a = torch.where(rev, torch.sin(q), q)
     b = torch.where(rev, 1.0 - torch.cos(q), torch.zeros_like(q))
-    zero = torch.zeros_like(q[..., :1])
+    zero = q.new_zeros(q.shape[:-1] + (1,))  # (q[..., :1] is empty for a model without joints)
     a, b = torch.cat([a, zero], -1), torch.cat([b, zero], -1)  # index −1 (fixed frames) → 0
     fj = list(frame_joint)
     local = terms[0] + a[..., fj, None, None] * terms[1] + b[..., fj, None, None] * terms[2]  # (..., F, 3, 4)
@@ -327,6 +361,8 @@ def _fk_vjp(G: Tensor, T: Tensor, screws: Tensor, tree) -> Tensor:
     one pass up the tree (the dual of the pairing ⟨M, hat(ξ)⟩ is [M₀₃, vee(M − Mᵀ)]).
     """
     parents, frame_joint, _ = _tree_parts(tree)
+    if screws.shape[0] == 0:  # a model without joints
+        return G.new_zeros(G.shape[:-3] + (0,))
     if _use_soa(T, T[..., 0, 0, 0].numel()):
         return _fk_backward_soa(G, T, screws, tree)
     # top rows of M = Ḡ·Tᵀ (the bottom row of T is constant), as multiply-adds
@@ -392,7 +428,15 @@ class ForwardKinematics(nn.Module):
         the independent joints (``fk.joint_names``), a mimic joint's value is multiplier·q_master + offset
         (default 1 and 0; a mimic of a mimic composes), and FK, its derivatives, the Jacobians and IK follow
         (a master's Jacobian column sums its own and its mimics', times their multipliers). A mimic joint's own
-        limits are not enforced. ``<transmission>`` blocks are ignored (FK does not need them).
+        limits are not enforced.
+
+        Only the links' names and ``<origin>`` and the joints are read: visual, collision and inertial
+        blocks, ``<transmission>``, ``<gazebo>`` and ``<material>`` are dropped before parsing (so geometry
+        the parser rejects cannot fail the load), as is anything outside ``<robot>…</robot>`` (an XML
+        declaration, trailing bytes). A URDF without movable joints (one link, or fixed joints only) gives a
+        model with ``n_joints == 0``: ``q`` is ``(..., 0)`` and FK returns the static frames. Malformed input
+        (not XML, a joint type other than fixed, revolute, continuous or prismatic, numbers that do not parse)
+        is a ``ValueError`` naming the element.
         """
         import pytorch_kinematics as pk
         from pytorch_kinematics.urdf_parser_py.urdf import URDF
@@ -400,11 +444,18 @@ class ForwardKinematics(nn.Module):
         text = _read_urdf(urdf)
         try:
             robot = URDF.from_xml_string(text)
-            chain = pk.build_chain_from_urdf(text)
-            if end_link is not None:
-                chain = pk.SerialChain(chain, end_link, "")
         except Exception as e:  # noqa: BLE001 - the parser's errors, with the function named
             raise ValueError(f"torchlie.kinematics.from_urdf: could not read the URDF ({type(e).__name__}: {e})") from e
+        for j in robot.joints:
+            if j.type not in (*_SUPPORTED, "continuous"):
+                raise ValueError(f"torchlie.kinematics.from_urdf: joint {j.name!r} has type {j.type!r}; supported"
+                                 f" types are {', '.join(_SUPPORTED)} and continuous")
+        chain = pk.build_chain_from_urdf(text) if robot.joints else _one_link_chain(robot)
+        if end_link is not None:
+            if end_link not in robot.link_map:
+                raise ValueError(f"torchlie.kinematics.from_urdf: end_link {end_link!r} is not a link of the URDF;"
+                                 f" expected one of {sorted(robot.link_map)}")
+            chain = pk.SerialChain(chain, end_link, "")
         chain = chain.to(dtype=dtype, device=device if device is not None else "cpu")
         movable = set(chain.get_joint_parameter_names())
         robot_movable = sorted(jj.name for jj in robot.joints if jj.type != "fixed")
@@ -614,7 +665,7 @@ def _frame_jacobian(Ts: List[Tensor], screws: Tensor, tree, f: int, kind: str) -
         j = tree[3 * g + 1]
         if j >= 0:
             cols[j] = (se3.adjoint(Ts[g]) @ screws[j][:, None])[..., 0]
-    J = torch.stack(cols, -1)  # (..., 6, n_joints)
+    J = torch.stack(cols, -1) if cols else zero[..., None][..., :0]  # (..., 6, n_joints)
     if kind == "space":
         return J
     T = Ts[f]
