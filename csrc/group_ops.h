@@ -662,16 +662,12 @@ TORCHLIE_JET_BACKWARD(so3_jac_right, 3, 9)
 TORCHLIE_JET_BACKWARD(so3_jac_right_inv, 3, 9)
 TORCHLIE_JET_BACKWARD(se2_jac_right, 3, 9)
 TORCHLIE_JET_BACKWARD(se2_jac_right_inv, 3, 9)
-TORCHLIE_JET_BACKWARD(sim3_jac_right, 7, 49)
-TORCHLIE_JET_BACKWARD(sim3_jac_right_inv, 7, 49)
 TORCHLIE_JET_BACKWARD(so2_jac_left, 1, 1)
 TORCHLIE_JET_BACKWARD(so2_jac_left_inv, 1, 1)
 TORCHLIE_JET_BACKWARD(so3_jac_left, 3, 9)
 TORCHLIE_JET_BACKWARD(so3_jac_left_inv, 3, 9)
 TORCHLIE_JET_BACKWARD(se2_jac_left, 3, 9)
 TORCHLIE_JET_BACKWARD(se2_jac_left_inv, 3, 9)
-TORCHLIE_JET_BACKWARD(sim3_jac_left, 7, 49)
-TORCHLIE_JET_BACKWARD(sim3_jac_left_inv, 7, 49)
 TORCHLIE_JET_BACKWARD(so3_to_quaternion, 9, 4)
 
 // SE(3)'s Jacobians by blocks: the cotangents of the blocks Jr(φ) (or Jr(φ)⁻¹) and Q(−ρ, −φ) from G's blocks in
@@ -809,6 +805,260 @@ C10_HOST_DEVICE inline void se3_jac_right_inv_backward(const T* G, const T* xi, 
   }
 TORCHLIE_AT_MINUS_BACKWARD(se3_jac_left, se3_jac_right, 6)
 TORCHLIE_AT_MINUS_BACKWARD(se3_jac_left_inv, se3_jac_right_inv, 6)
+
+// ------------------------------------------------------------------------------------------------
+// Sim(3)'s Jacobians' backward passes in closed form (the forward formulas above, sim3_jac_right and
+// sim3_jac_right_inv, differentiated by hand), rather than all 49 outputs on jets of the 7 tangent entries.
+// The products with R = exp(φ), Jr(φ)^{±1} and W^{±1} pass their cotangents to their factors; R's and
+// Jr(φ)^{±1}'s go through SO(3)'s backward passes; the polynomials in ρ and φ of W, ∂(Wρ)/∂φ and (∂W/∂σ)·ρ are
+// differentiated below with their coefficients held; and the coefficients, which depend on σ and θ² = |φ|²
+// alone, take their derivatives from Sim3W (and Sim3WInv) on jets of (σ, θ²).
+// ------------------------------------------------------------------------------------------------
+// The cotangents of Sim3W's coefficients (and of W⁻¹'s α, β, γ, in a, b, c)
+template <typename T>
+struct Sim3WBar {
+  T a, b, c, da, b_s, c_s, b_sigma, c_sigma;
+  C10_HOST_DEVICE Sim3WBar()
+      : a(T(0)), b(T(0)), c(T(0)), da(T(0)), b_s(T(0)), c_s(T(0)), b_sigma(T(0)), c_sigma(T(0)) {}
+};
+
+// Sim3W's coefficients and their derivatives in σ (d[0]) and θ² (d[1])
+template <typename T>
+C10_HOST_DEVICE inline Sim3W<Jet<T, 2>> sim3_w_jets(T sigma, T s) {
+  Jet<T, 2> sj(sigma), tj(s);
+  sj.d[0] = T(1);
+  tj.d[1] = T(1);
+  return Sim3W<Jet<T, 2>>(sj, Coefs<Jet<T, 2>>(tj), true);
+}
+
+template <typename T>
+C10_HOST_DEVICE inline Sim3W<T> sim3_w_values(const Sim3W<Jet<T, 2>>& j) {
+  Sim3W<T> w;
+  w.E = j.E.v; w.a = j.a.v; w.b = j.b.v; w.c = j.c.v;
+  w.da = j.da.v; w.b_s = j.b_s.v; w.c_s = j.c_s.v; w.b_sigma = j.b_sigma.v; w.c_sigma = j.c_sigma.v;
+  return w;
+}
+
+// The chain rule through the coefficients: adds Σ_k c̄_k·∂c_k/∂σ to *g_sigma and 2·(Σ_k c̄_k·∂c_k/∂θ²)·φ to g_phi
+template <typename T>
+C10_HOST_DEVICE inline void sim3_w_bar_chain(const Sim3W<Jet<T, 2>>& j, const Sim3WBar<T>& wb, const T* phi,
+                                             T* g_phi, T* g_sigma) {
+  T d[2];
+  for (int k = 0; k < 2; ++k)
+    d[k] = wb.a * j.a.d[k] + wb.b * j.b.d[k] + wb.c * j.c.d[k] + wb.da * j.da.d[k] + wb.b_s * j.b_s.d[k] +
+           wb.c_s * j.c_s.d[k] + wb.b_sigma * j.b_sigma.d[k] + wb.c_sigma * j.c_sigma.d[k];
+  *g_sigma = *g_sigma + d[0];
+  for (int i = 0; i < 3; ++i) g_phi[i] = g_phi[i] + T(2) * d[1] * phi[i];
+}
+
+// ⟨G, a·I + b·φ^ + c·φ^²⟩ (sim3_w_matrix), with φ^² = φφᵀ − θ²I: adds its gradient in φ to g_phi and in
+// (a, b, c) to the cotangents *ga, *gb, *gc
+template <typename T>
+C10_HOST_DEVICE inline void sim3_w_matrix_backward(const T* G, const T* phi, T a, T b, T c, T* g_phi, T* ga, T* gb,
+                                                   T* gc) {
+  (void)a;
+  T v[3], Gp[3], Gtp[3];
+  skew3_dual(G, v);  // ⟨G, φ^⟩ = φ·v
+  for (int i = 0; i < 3; ++i) {
+    Gp[i] = G[3 * i] * phi[0] + G[3 * i + 1] * phi[1] + G[3 * i + 2] * phi[2];
+    Gtp[i] = G[i] * phi[0] + G[3 + i] * phi[1] + G[6 + i] * phi[2];
+  }
+  const T tr = G[0] + G[4] + G[8];
+  *ga = *ga + tr;
+  *gb = *gb + dot3(phi, v);
+  *gc = *gc + dot3(phi, Gp) - norm2(phi) * tr;
+  for (int i = 0; i < 3; ++i) g_phi[i] = g_phi[i] + b * v[i] + c * (Gp[i] + Gtp[i] - T(2) * tr * phi[i]);
+}
+
+// ⟨G, ∂(Wρ)/∂φ⟩ + g·((∂W/∂σ)·ρ) (sim3_w_derivatives), with pr = φ×ρ, ppr = φ×(φ×ρ) = (φ·ρ)φ − θ²ρ, u = G·φ:
+//   −b·ρ·v(G) + c·((φ·ρ)·tr G + φᵀGρ − 2ρᵀGφ) + 2b_s·pr·u + 2c_s·ppr·u + a'·g·ρ + b_σ·g·pr + c_σ·g·ppr;
+// adds its gradients in ρ and φ to g_rho and g_phi and in the coefficients to wb
+template <typename T>
+C10_HOST_DEVICE inline void sim3_w_derivatives_backward(const T* G, const T* g, const T* rho, const T* phi,
+                                                        const Sim3W<T>& w, T* g_rho, T* g_phi, Sim3WBar<T>& wb) {
+  T pr[3], ppr[3], v[3], u[3], Gtp[3], Gr[3], Gtr[3], Gtpr[3], Gtppr[3], ux[3], ru[3], gx[3], rg[3];
+  cross(phi, rho, pr);
+  cross(phi, pr, ppr);
+  skew3_dual(G, v);
+  for (int i = 0; i < 3; ++i) {
+    u[i] = G[3 * i] * phi[0] + G[3 * i + 1] * phi[1] + G[3 * i + 2] * phi[2];
+    Gr[i] = G[3 * i] * rho[0] + G[3 * i + 1] * rho[1] + G[3 * i + 2] * rho[2];
+    Gtp[i] = G[i] * phi[0] + G[3 + i] * phi[1] + G[6 + i] * phi[2];
+    Gtr[i] = G[i] * rho[0] + G[3 + i] * rho[1] + G[6 + i] * rho[2];
+    Gtpr[i] = G[i] * pr[0] + G[3 + i] * pr[1] + G[6 + i] * pr[2];
+    Gtppr[i] = G[i] * ppr[0] + G[3 + i] * ppr[1] + G[6 + i] * ppr[2];
+  }
+  cross(u, phi, ux);   // ∂(pr·u)/∂ρ
+  cross(rho, u, ru);   // ∂(pr·u)/∂φ with u held
+  cross(g, phi, gx);   // ∂(g·pr)/∂ρ
+  cross(rho, g, rg);   // ∂(g·pr)/∂φ
+  const T tr = G[0] + G[4] + G[8], s = norm2(phi);
+  const T phi_rho = dot3(phi, rho), phi_u = dot3(phi, u), rho_u = dot3(rho, u);
+  const T g_rho_dot = dot3(g, rho), g_phi_dot = dot3(g, phi);
+  wb.b = wb.b - dot3(rho, v);
+  wb.c = wb.c + phi_rho * tr + dot3(phi, Gr) - T(2) * rho_u;
+  wb.b_s = wb.b_s + T(2) * dot3(pr, u);
+  wb.c_s = wb.c_s + T(2) * dot3(ppr, u);
+  wb.da = wb.da + g_rho_dot;
+  wb.b_sigma = wb.b_sigma + dot3(g, pr);
+  wb.c_sigma = wb.c_sigma + dot3(g, ppr);
+  const T bs2 = T(2) * w.b_s, cs2 = T(2) * w.c_s;
+  for (int i = 0; i < 3; ++i) {
+    g_rho[i] = g_rho[i] - w.b * v[i] + w.c * (tr * phi[i] + Gtp[i] - T(2) * u[i]) + bs2 * ux[i] +
+               cs2 * (phi_u * phi[i] - s * u[i]) + w.da * g[i] + w.b_sigma * gx[i] +
+               w.c_sigma * (g_phi_dot * phi[i] - s * g[i]);
+    g_phi[i] = g_phi[i] + w.c * (tr * rho[i] + Gr[i] - T(2) * Gtr[i]) + bs2 * (ru[i] + Gtpr[i]) +
+               cs2 * (phi_u * rho[i] + phi_rho * u[i] - T(2) * rho_u * phi[i] + Gtppr[i]) + w.b_sigma * rg[i] +
+               w.c_sigma * (phi_rho * g[i] + g_phi_dot * rho[i] - T(2) * g_rho_dot * phi[i]);
+  }
+}
+
+// The blocks of a 3×7 row-major top (the Jacobian's first rows): two 3×3 blocks and the last column
+template <typename T>
+C10_HOST_DEVICE inline void sim3_top_blocks(const T* top, T* B1, T* B2, T* b3) {
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      B1[3 * i + j] = top[7 * i + j];
+      B2[3 * i + j] = top[7 * i + 3 + j];
+    }
+    b3[i] = top[7 * i + 6];
+  }
+}
+
+// The middle block of a 7×7 (the cotangent of Jr(φ)^{±1})
+template <typename T>
+C10_HOST_DEVICE inline void sim3_phi_block(const T* G, T* G_phi) {
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) G_phi[3 * i + j] = G[7 * (3 + i) + 3 + j];
+}
+
+// R̄ → φ̄ (so3_exp_backward with R at hand): adds Jr(φ)ᵀ·skew3_dual(Rᵀ·R̄) to g_phi
+template <typename T>
+C10_HOST_DEVICE inline void sim3_rotation_backward(const T* GR, const T* R, const T* phi, const Coefs<T>& k, T* g_phi) {
+  T M[9], u[3], g[3];
+  tmatmul3(R, 3, GR, 3, M);
+  skew3_dual(M, u);
+  jac_apply(phi, k.B(), k.C(), u, g);
+  for (int i = 0; i < 3; ++i) g_phi[i] = g_phi[i] + g[i];
+}
+
+// top = e^{−σ}Rᵀ·M with M = [W, ∂(Wρ)/∂φ, (∂W/∂σ)·ρ] (3×7): M's cotangent e^{−σ}R·Ḡ_top, R's e^{−σ}M·Ḡ_topᵀ,
+// σ's −⟨Ḡ_top, top⟩; the block Jr(φ) by so3_jac_right_backward
+template <typename T>
+C10_HOST_DEVICE inline void sim3_jac_right_backward(const T* G, const T* xi, T* gx) {
+  const T* rho = xi;
+  const T* phi = xi + 3;
+  const T sigma = xi[6], s = norm2(phi);
+  const Coefs<T> k(s);
+  const Sim3W<Jet<T, 2>> wj = sim3_w_jets(sigma, s);
+  const Sim3W<T> w = sim3_w_values(wj);
+  T R[9], M[21], W[9], D[9], ds[3];
+  so3_exp_rs(phi, k, R, 3);
+  sim3_w_matrix(w.a, w.b, w.c, phi, W);
+  sim3_w_derivatives(rho, phi, w, D, ds);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      M[7 * i + j] = W[3 * i + j];
+      M[7 * i + 3 + j] = D[3 * i + j];
+    }
+    M[7 * i + 6] = ds[i];
+  }
+  const T inv = exp_(-sigma);
+  T GM[21], GR[9], G_phi[9];
+  T f = T(0);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 7; ++j) {
+      GM[7 * i + j] = inv * (R[3 * i] * G[j] + R[3 * i + 1] * G[7 + j] + R[3 * i + 2] * G[14 + j]);
+      f = f + GM[7 * i + j] * M[7 * i + j];
+    }
+  for (int i = 0; i < 3; ++i)
+    for (int l = 0; l < 3; ++l) {
+      T acc = T(0);
+      for (int j = 0; j < 7; ++j) acc = acc + M[7 * i + j] * G[7 * l + j];
+      GR[3 * i + l] = inv * acc;
+    }
+  T GW[9], GD[9], gs[3];
+  sim3_top_blocks(GM, GW, GD, gs);
+  sim3_phi_block(G, G_phi);
+  T g_rho[3] = {T(0), T(0), T(0)}, g_phi[3], g_sigma = -f;
+  so3_jac_right_backward(G_phi, phi, g_phi);
+  sim3_rotation_backward(GR, R, phi, k, g_phi);
+  Sim3WBar<T> wb;
+  sim3_w_matrix_backward(GW, phi, w.a, w.b, w.c, g_phi, &wb.a, &wb.b, &wb.c);
+  sim3_w_derivatives_backward(GD, gs, rho, phi, w, g_rho, g_phi, wb);
+  sim3_w_bar_chain(wj, wb, phi, g_phi, &g_sigma);
+  for (int i = 0; i < 3; ++i) {
+    gx[i] = g_rho[i];
+    gx[3 + i] = g_phi[i];
+  }
+  gx[6] = g_sigma;
+}
+
+// top = [E·W⁻¹R, −W⁻¹·D·Ji, −W⁻¹·ds] (D = ∂(Wρ)/∂φ, ds = (∂W/∂σ)·ρ, Ji = Jr(φ)⁻¹, also the middle block): the
+// cotangents of W⁻¹ (E·Ḡ₁Rᵀ − Ḡ₂(D·Ji)ᵀ − ḡ₃dsᵀ), R (E·W⁻ᵀḠ₁), E (⟨Ḡ₁, W⁻¹R⟩), D (−W⁻ᵀḠ₂Jiᵀ), Ji
+// (−(W⁻¹D)ᵀḠ₂ + Ḡ_φ) and ds (−W⁻ᵀḡ₃); W⁻¹'s α, β, γ from Sim3WInv on the same jets
+template <typename T>
+C10_HOST_DEVICE inline void sim3_jac_right_inv_backward(const T* G, const T* xi, T* gx) {
+  const T* rho = xi;
+  const T* phi = xi + 3;
+  const T sigma = xi[6], s = norm2(phi);
+  const Coefs<T> k(s);
+  Jet<T, 2> tj(s);
+  tj.d[1] = T(1);
+  const Sim3W<Jet<T, 2>> wj = sim3_w_jets(sigma, s);
+  const Sim3WInv<Jet<T, 2>> wij(wj, tj);
+  const Sim3W<T> w = sim3_w_values(wj);
+  const T E = w.E;
+  T R[9], Wi[9], D[9], ds[3], Ji[9], WiD[9], DJi[9], G1[9], G2[9], g3[3], G_phi[9];
+  so3_exp_rs(phi, k, R, 3);
+  sim3_w_matrix(wij.alpha.v, wij.beta.v, wij.gamma.v, phi, Wi);
+  sim3_w_derivatives(rho, phi, w, D, ds);
+  so3_jacobian_form(phi, T(0.5), k.D(), Ji, 3);
+  matmul3(Wi, D, WiD);
+  matmul3(D, Ji, DJi);
+  sim3_top_blocks(G, G1, G2, g3);
+  sim3_phi_block(G, G_phi);
+  T GWi[9], GR[9], GD[9], GJi[9], gds[3];
+  T gE = T(0);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      T wi = T(0), r = T(0), d = T(0), ji = T(0), e = T(0);
+      for (int l = 0; l < 3; ++l) {
+        wi = wi + E * G1[3 * i + l] * R[3 * j + l] - G2[3 * i + l] * DJi[3 * j + l];
+        r = r + Wi[3 * l + i] * G1[3 * l + j];
+        d = d + Wi[3 * l + i] * G2[3 * l + j];  // (W⁻ᵀḠ₂)[i, j]; times Jiᵀ below
+        ji = ji + WiD[3 * l + i] * G2[3 * l + j];
+        e = e + Wi[3 * i + l] * R[3 * l + j];
+      }
+      GWi[3 * i + j] = wi - g3[i] * ds[j];
+      GR[3 * i + j] = E * r;
+      GD[3 * i + j] = d;
+      GJi[3 * i + j] = G_phi[3 * i + j] - ji;
+      gE = gE + G1[3 * i + j] * e;
+    }
+  T WtG2Jt[9];
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      WtG2Jt[3 * i + j] = -(GD[3 * i] * Ji[3 * j] + GD[3 * i + 1] * Ji[3 * j + 1] + GD[3 * i + 2] * Ji[3 * j + 2]);
+  for (int i = 0; i < 3; ++i) gds[i] = -(Wi[i] * g3[0] + Wi[3 + i] * g3[1] + Wi[6 + i] * g3[2]);
+  T g_rho[3] = {T(0), T(0), T(0)}, g_phi[3], g_sigma = gE * E;
+  so3_jac_right_inv_backward(GJi, phi, g_phi);
+  sim3_rotation_backward(GR, R, phi, k, g_phi);
+  Sim3WBar<T> wb, wib;  // wib: W⁻¹'s α, β, γ in its a, b, c
+  sim3_w_matrix_backward(GWi, phi, wij.alpha.v, wij.beta.v, wij.gamma.v, g_phi, &wib.a, &wib.b, &wib.c);
+  sim3_w_derivatives_backward(WtG2Jt, gds, rho, phi, w, g_rho, g_phi, wb);
+  sim3_w_bar_chain(wj, wb, phi, g_phi, &g_sigma);
+  T d[2];
+  for (int k2 = 0; k2 < 2; ++k2) d[k2] = wib.a * wij.alpha.d[k2] + wib.b * wij.beta.d[k2] + wib.c * wij.gamma.d[k2];
+  g_sigma = g_sigma + d[0];
+  for (int i = 0; i < 3; ++i) {
+    gx[i] = g_rho[i];
+    gx[3 + i] = g_phi[i] + T(2) * d[1] * phi[i];
+  }
+  gx[6] = g_sigma;
+}
+TORCHLIE_AT_MINUS_BACKWARD(sim3_jac_left, sim3_jac_right, 7)
+TORCHLIE_AT_MINUS_BACKWARD(sim3_jac_left_inv, sim3_jac_right_inv, 7)
 
 // ------------------------------------------------------------------------------------------------
 // Op table (torchlie/_elementwise.py; the non-finite rule as for the rotation ops)

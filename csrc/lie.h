@@ -46,6 +46,9 @@ C10_HOST_DEVICE inline double atan2_(double y, double x) { return atan2(y, x); }
 template <typename T>
 C10_HOST_DEVICE inline T select(bool m, T a, T b) { return m ? a : b; }
 
+// whether any lane of a mask is set (a scalar's bool: itself; simd.h has the packs')
+C10_HOST_DEVICE inline bool any_lane(bool m) { return m; }
+
 // ------------------------------------------------------------------------------------------------
 // Coefficient functions of s = θ² (torchlie/_common.py: Coefficients, _ClosedForms; docs/theory.md eq. 4):
 //   A = sin θ/θ, B = (1 − cos θ)/θ², C = (θ − sin θ)/θ³, D = (1 − (θ/2)cot(θ/2))/θ²,

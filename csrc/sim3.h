@@ -50,6 +50,7 @@ struct Sim3W {
   T a, b, c;  // W = a·I + b·φ^ + c·φ^²
   T da, b_s, c_s, b_sigma, c_sigma;  // with `derivatives` only
 
+  Sim3W() = default;
   C10_HOST_DEVICE Sim3W(T sigma, const Coefs<T>& k, bool derivatives = false) {
     const T small = T(Sim3Threshold<typename Real<T>::type>::small);
     const T s = k.s, sigma2 = sigma * sigma, zeta = sigma2 + s;
@@ -60,22 +61,36 @@ struct Sim3W {
     const T ss = select(near, s, T(0)), sn = select(near_sigma, sigma, T(0));
     const T sigma_c = select(near_sigma, T(2) * small, sigma), zeta_c = select(near, T(2) * small, zeta);
     const T A = k.A(), B = k.B();
+    // the series only where some lane needs them: a lane's value depends on that lane alone, and a pack far from
+    // σ = θ = 0 (or a scalar) skips them
+    const bool series = any_lane(near), series_sigma = any_lane(near_sigma);
     E = exp_(sigma);
-    a = select(near_sigma, sim3_series_a(sn), expm1_(sigma_c) / sigma_c);
-    b = select(near, sim3_series_b(sn, ss), (sigma * E * A - expm1_(sigma) + E * B * s) / zeta_c);
-    c = select(near, sim3_series_c(sn, ss), (sigma * E * B + a - E * A) / zeta_c);
+    a = expm1_(sigma_c) / sigma_c;
+    if (series_sigma) a = select(near_sigma, sim3_series_a(sn), a);
+    b = (sigma * E * A - expm1_(sigma) + E * B * s) / zeta_c;
+    c = (sigma * E * B + a - E * A) / zeta_c;
+    if (series) {
+      b = select(near, sim3_series_b(sn, ss), b);
+      c = select(near, sim3_series_c(sn, ss), c);
+    }
     if (!derivatives) {
       da = b_s = c_s = b_sigma = c_sigma = T(0);
       return;
     }
     const T dA = coefs_dA(k), dB = coefs_dB(k);
     const T cos = T(1) - B * s;
-    da = select(near_sigma, sim3_series_da(sn), (exp_(sigma_c) - a) / sigma_c);
-    b_s = select(near, sim3_series_b_s(sn, ss), (E * (sigma * dA + B + s * dB) - b) / zeta_c);
-    c_s = select(near, sim3_series_c_s(sn, ss), (E * (sigma * dB - dA) - c) / zeta_c);
-    b_sigma = select(near, sim3_series_b_sigma(sn, ss), (E * ((T(1) + sigma) * A - cos) - T(2) * sigma * b) / zeta_c);
-    c_sigma = select(near, sim3_series_c_sigma(sn, ss),
-                     (E * ((T(1) + sigma) * B - A) + da - T(2) * sigma * c) / zeta_c);
+    da = (exp_(sigma_c) - a) / sigma_c;
+    if (series_sigma) da = select(near_sigma, sim3_series_da(sn), da);
+    b_s = (E * (sigma * dA + B + s * dB) - b) / zeta_c;
+    c_s = (E * (sigma * dB - dA) - c) / zeta_c;
+    b_sigma = (E * ((T(1) + sigma) * A - cos) - T(2) * sigma * b) / zeta_c;
+    c_sigma = (E * ((T(1) + sigma) * B - A) + da - T(2) * sigma * c) / zeta_c;
+    if (series) {
+      b_s = select(near, sim3_series_b_s(sn, ss), b_s);
+      c_s = select(near, sim3_series_c_s(sn, ss), c_s);
+      b_sigma = select(near, sim3_series_b_sigma(sn, ss), b_sigma);
+      c_sigma = select(near, sim3_series_c_sigma(sn, ss), c_sigma);
+    }
   }
 };
 

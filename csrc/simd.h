@@ -74,6 +74,13 @@ inline Pack<S, I, N> select(Mask<I, N> m, Pack<S, I, N> a, Pack<S, I, N> b) {
   return {m.m ? a.x : b.x};
 }
 
+template <typename I, int N>
+inline bool any_lane(Mask<I, N> m) {
+  I bits = 0;
+  for (int l = 0; l < N; ++l) bits |= m.m[l];
+  return bits != 0;
+}
+
 template <typename S, typename I, int N>
 inline Pack<S, I, N> sqrt_(Pack<S, I, N> a) {
   Pack<S, I, N> r;
