@@ -807,8 +807,9 @@ TORCHLIE_AT_MINUS_BACKWARD(se3_jac_left, se3_jac_right, 6)
 TORCHLIE_AT_MINUS_BACKWARD(se3_jac_left_inv, se3_jac_right_inv, 6)
 
 // ------------------------------------------------------------------------------------------------
-// Sim(3)'s Jacobians' backward passes in closed form (the forward formulas above, sim3_jac_right and
-// sim3_jac_right_inv, differentiated by hand), rather than all 49 outputs on jets of the 7 tangent entries.
+// Sim(3)'s Jacobians' backward passes in closed form (docs/theory.md eq. 27d: the forward formulas above,
+// sim3_jac_right and sim3_jac_right_inv, differentiated by hand), rather than all 49 outputs on jets of the 7
+// tangent entries.
 // The products with R = exp(φ), Jr(φ)^{±1} and W^{±1} pass their cotangents to their factors; R's and
 // Jr(φ)^{±1}'s go through SO(3)'s backward passes; the polynomials in ρ and φ of W, ∂(Wρ)/∂φ and (∂W/∂σ)·ρ are
 // differentiated below with their coefficients held; and the coefficients, which depend on σ and θ² = |φ|²
