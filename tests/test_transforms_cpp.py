@@ -186,3 +186,45 @@ def test_vmap_rule_of_a_loss_reduction_reduces_each_entry():
         assert torch.allclose(got, torch.stack([op(R1[i], R2[i], mean) for i in range(4)]), rtol=1e-15, atol=0)
         got = func.vmap(op, in_dims=(1, None, None))(R1, R2[:, 0], mean)
         assert torch.allclose(got, torch.stack([op(R1[:, j], R2[:, 0], mean) for j in range(6)]), rtol=1e-15, atol=0)
+
+
+def _vmap_alone(fn, *args):
+    """fn under vmap alone with a gradient taken outside it: (values, input gradients, torchlie ops, other
+    events) of each backend; the C++ run's events from the profiler."""
+    out = {}
+    for backend in ("cpp", "python"):
+        leaves = [a.detach().clone().requires_grad_() for a in args]
+        with tl.use_backend(backend), torch.profiler.profile() as prof:
+            y = func.vmap(fn)(*leaves)
+            w = torch.linspace(-1, 1, y.numel(), dtype=y.dtype).view_as(y)
+            grads = torch.autograd.grad((y * w).sum(), leaves)
+        names = {e.name for e in prof.events()}
+        out[backend] = (y, grads, {n.split("::")[1] for n in names if n.startswith("torchlie::")}, names)
+    return out
+
+
+@each_cpp_group
+def test_vmap_alone_calls_the_ops_through_their_rules_and_autograd_records_outside(g):
+    """Under vmap alone the public maps call the ops, batched by their vmap rules, with no Function around them
+    (functorch's generated rule for one costs more than the kernel at 10⁵); a gradient taken outside vmap goes
+    through the ops' own autograd kernels on the unbatched tensors and equals the Python backend's."""
+    name = g.__name__.split(".")[-1]
+    xi = _sweep(g)
+    with tl.use_backend("python"):
+        X = g.exp(xi)
+    for fn, arg, ops in ((g.exp, xi, {f"{name}_exp", f"{name}_exp_backward"}),
+                         (g.log, X, {f"{name}_log", f"{name}_log_backward"})):
+        runs = _vmap_alone(fn, arg[None].expand(2, *arg.shape))  # a vmapped dim of 2 over the sweep's batch
+        (y, (gx,), got_ops, events), (ref, (gref,), _, _) = runs["cpp"], runs["python"]
+        assert ops <= got_ops, (ops, got_ops)
+        assert not any(e.startswith("Vmapped") for e in events), sorted(e for e in events if "Vmapped" in e)
+        assert _rel(y, ref) <= 1e-12 and _rel(gx, gref) <= 1e-12, (_rel(y, ref), _rel(gx, gref))
+
+
+def test_a_loss_under_vmap_alone_reduces_each_entry_with_the_gradient_outside():
+    R1, R2 = tl.so3.rand(3, 5, dtype=torch.float64), tl.so3.rand(3, 5, dtype=torch.float64)
+    for loss in (tl.nn.geodesic_loss, tl.nn.chordal_loss):
+        runs = _vmap_alone(loss, R1, R2)
+        (y, grads, ops, _), (ref, ref_grads, _, _) = runs["cpp"], runs["python"]
+        assert y.shape == (3,) and any(op.endswith("_reduce") for op in ops), ops
+        assert _rel(y, ref) <= 1e-12 and all(_rel(a, b) <= 1e-12 for a, b in zip(grads, ref_grads))

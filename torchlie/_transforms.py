@@ -22,7 +22,10 @@ batches their bodies through those rules.
 
 Which implementation a call gets (:func:`table`, asked by ``_backend.cpp_ops``):
 
-- only ``vmap`` and reverse-mode levels (``grad``, ``vjp``, ``jacrev``, and any nesting of them): every op
+- only ``vmap`` levels: the ops themselves, batched by their vmap rules (a Function around each would add
+  functorch's generated vmap rule, ~0.3 ms a call here, and nothing else: a gradient outside vmap is
+  recorded by the ops' autograd kernels on the unbatched tensors);
+- ``vmap`` and reverse-mode levels (``grad``, ``vjp``, ``jacrev``, and any nesting of them): every op
   through its Function;
 - one forward-mode level (``jvp``, ``jacfwd``, ``hessian``, a dual level), with any vmap and reverse-mode
   levels: exp, log and the element ops with a jvp op (``jets``: the Jacobians, adjoints, products, inverses,
@@ -44,7 +47,7 @@ from torch.autograd import forward_ad as _forward_ad
 from . import _elementwise, _group
 from ._common import Tensor, _Saved
 
-_TABLES: Dict[str, Dict[str, Callable]] = {"reverse": {}, "forward": {}}
+_TABLES: Dict[str, Dict[str, Callable]] = {"reverse": {}, "forward": {}, "vmap": {}}
 _REVERSE_KINDS = (TransformType.Grad, TransformType.Vmap)
 _GROUP_KINDS = ("exp", "log", "exp_backward", "log_backward", "exp_backward_vjp", "log_backward_vjp", "exp_jvp",
                 "log_jvp")  # every op of a group
@@ -69,6 +72,8 @@ def table() -> Optional[Dict[str, Callable]]:
     levels = _forward_levels()
     if levels is None or levels > 1:
         return None
+    if not levels and all(i.key() == TransformType.Vmap for i in retrieve_all_functorch_interpreters()):
+        return _TABLES["vmap"]
     return _TABLES["forward" if levels else "reverse"]
 
 
@@ -125,6 +130,7 @@ def _group_functions(g, ops) -> None:
     log = _function(f"{name}_log", op["log"], log_backward, log_jvp, save_output=True)
     for key, fn in ((f"{name}_exp", exp), (f"{name}_log", log)):
         _TABLES["reverse"][key] = _TABLES["forward"][key] = fn
+    _TABLES["vmap"][f"{name}_exp"], _TABLES["vmap"][f"{name}_log"] = op["exp"], op["log"]
 
 
 def _element_functions(e, ops) -> None:
@@ -154,6 +160,9 @@ def _element_functions(e, ops) -> None:
 
         _TABLES["reverse"][e.name + "_reduce"] = reduce
         _TABLES["forward"][e.name + "_reduce"] = reduce if e.jets else e.reduce_reference
+    _TABLES["vmap"][e.name] = op
+    if e.loss:
+        _TABLES["vmap"][e.name + "_reduce"] = getattr(ops, e.name + "_reduce").default
 
 
 # --------------------------------------------------------------------------------------------------
