@@ -17,8 +17,9 @@ each op, a ``torch.autograd.Function`` made here:
   (:func:`register`).
 
 Every op gets a vmap rule (:func:`register`): the kernels take any leading batch dims, so the vmapped dim
-moves to the front (an unbatched input is expanded to it), and the Functions' ``generate_vmap_rule``
-batches their bodies through those rules.
+moves to the front (an unbatched input is expanded to it), and the Functions' own vmap rules do the same
+and call the Function once on the batch (functorch's ``generate_vmap_rule`` would trace their bodies through
+the ops' rules, at several times the cost).
 
 Which implementation a call gets (:func:`table`, asked by ``_backend.cpp_ops``):
 
@@ -93,16 +94,23 @@ def _function(name: str, forward: Callable, backward: Callable, jvp: Optional[Ca
         if jvp is not None:
             ctx.save_for_forward(*saved)
 
+    def vmap(info, in_dims, *args):  # the op takes any leading batch dims: the vmapped dim first, one call
+        if all(d is None for d in in_dims):
+            return fn.apply(*args), None
+        out = fn.apply(*(_front(a, d, info.batch_size) for a, d in zip(args, in_dims)))
+        return out, (tuple(0 for _ in out) if isinstance(out, tuple) else 0)
+
     attrs = dict(
         forward=staticmethod(forward),
         setup_context=staticmethod(setup_context),
         backward=staticmethod(lambda ctx, grad: backward(grad, *ctx.saved_tensors)),
-        generate_vmap_rule=True,
+        vmap=staticmethod(vmap),  # functorch's generated rule (generate_vmap_rule) cost ~0.5 ms a call at 10⁵
         __module__="torchlie",
     )
     if jvp is not None:
         attrs["jvp"] = staticmethod(lambda ctx, *tangents: jvp(*ctx.saved_tensors, *tangents))
-    return type(name, (torch.autograd.Function,), attrs).apply
+    fn = type(name, (torch.autograd.Function,), attrs)
+    return fn.apply
 
 
 def _backward_function(name: str, backward_op: Callable, vjp_op: Callable) -> Callable:
@@ -231,6 +239,9 @@ def reference_vjp(reference: Callable) -> Callable:
     """
 
     def vjp(grad, *inputs):
+        # dense inputs: a Function's vmap rule expands an unvmapped input (a view with overlapping entries), and
+        # the forward-mode references (jvp_reference) cannot make such a tensor dual
+        inputs = tuple(a.contiguous() if isinstance(a, Tensor) else a for a in inputs)
         _, pullback = torch.func.vjp(reference, *inputs)
         return pullback(grad)
 
