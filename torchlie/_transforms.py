@@ -84,9 +84,11 @@ def _in_forward_mode() -> bool:
 
 
 def _function(name: str, forward: Callable, backward: Callable, jvp: Optional[Callable] = None,
-              save_output: bool = False) -> Callable:
+              save_output: bool = False, own_vmap: bool = True) -> Callable:
     """A Function's ``apply``: ``forward(*inputs)``; ``backward(grad, *saved)`` and ``jvp(*saved, *tangents)``
-    on the saved inputs (and the output, with ``save_output``)."""
+    on the saved inputs (and the output, with ``save_output``). Its vmap rule moves the vmapped dims first and
+    calls it once on the batch; with ``own_vmap=False``, functorch's generated rule, which runs ``forward``
+    through the op's own vmap rule (the log_jvp ops' rule gains from seeing which inputs are not vmapped)."""
 
     def setup_context(ctx, inputs, output):
         saved = tuple(inputs) + ((output,) if save_output else ())
@@ -104,9 +106,12 @@ def _function(name: str, forward: Callable, backward: Callable, jvp: Optional[Ca
         forward=staticmethod(forward),
         setup_context=staticmethod(setup_context),
         backward=staticmethod(lambda ctx, grad: backward(grad, *ctx.saved_tensors)),
-        vmap=staticmethod(vmap),  # functorch's generated rule (generate_vmap_rule) cost ~0.5 ms a call at 10⁵
         __module__="torchlie",
     )
+    if own_vmap:  # functorch's generated rule (generate_vmap_rule) cost ~0.5 ms a call at 10⁵
+        attrs["vmap"] = staticmethod(vmap)
+    else:
+        attrs["generate_vmap_rule"] = True
     if jvp is not None:
         attrs["jvp"] = staticmethod(lambda ctx, *tangents: jvp(*ctx.saved_tensors, *tangents))
     fn = type(name, (torch.autograd.Function,), attrs)
@@ -126,7 +131,7 @@ def _group_functions(g, ops) -> None:
     # the jvp ops as Functions whose backward (reverse over forward) is the Python reference's
     refs = maps.references()
     exp_jvp = _function(f"{name}_exp_jvp", op["exp_jvp"], reference_vjp(refs["exp_jvp"]))
-    log_jvp = _function(f"{name}_log_jvp", op["log_jvp"], reference_vjp(refs["log_jvp"]))
+    log_jvp = _function(f"{name}_log_jvp", op["log_jvp"], reference_vjp(refs["log_jvp"]), own_vmap=False)
 
     def exp_backward(grad, x, X):  # under forward mode the formula on the saved X (the reference recomputes it)
         return maps.exp_backward(_Saved((x, X)), grad) if _in_forward_mode() else exp_bwd(grad, x)
