@@ -68,7 +68,8 @@ def _transforms(g):
         ("vmap jacrev exp", lambda x, X: func.vmap(func.jacrev(g.exp))(x), {exp, exp_b}),
         ("vmap jacrev log", lambda x, X: func.vmap(func.jacrev(g.log))(X), {log, log_b}),
         ("vmap jacfwd exp", lambda x, X: func.vmap(func.jacfwd(g.exp))(x), {exp, exp_j}),
-        ("vmap jacfwd log", lambda x, X: func.vmap(func.jacfwd(g.log))(X), {log, log_j}),
+        # log_jvp's rule: each element's rows of J once, by log_backward (X is not vmapped over the directions)
+        ("vmap jacfwd log", lambda x, X: func.vmap(func.jacfwd(g.log))(X), {log, log_j, log_b}),
         ("dual level exp", lambda x, X: _dual_jvp(g.exp)(x, torch.ones_like(x)), {exp, exp_j}),
         ("dual level log", lambda x, X: _dual_jvp(g.log)(X, X.flip(-1)), {log, log_j}),
         ("vmap hessian", lambda x, X: func.vmap(func.hessian(scalar))(x), {exp, log, exp_j, log_j}),
