@@ -840,7 +840,15 @@ C10_HOST_DEVICE inline Sim3W<T> sim3_w_values(const Sim3W<Jet<T, 2>>& j) {
   return w;
 }
 
-// The chain rule through the coefficients: adds Σ_k c̄_k·∂c_k/∂σ to *g_sigma and 2·(Σ_k c̄_k·∂c_k/∂θ²)·φ to g_phi
+// The chain rule through coefficients of (σ, θ²) with cotangent derivative d = (Σ_k c̄_k·∂c_k/∂σ, Σ_k c̄_k·∂c_k/∂θ²):
+// adds d[0] to *g_sigma and 2·d[1]·φ to g_phi
+template <typename T>
+C10_HOST_DEVICE inline void sim3_coefficients_chain(const T* d, const T* phi, T* g_phi, T* g_sigma) {
+  *g_sigma = *g_sigma + d[0];
+  for (int i = 0; i < 3; ++i) g_phi[i] = g_phi[i] + T(2) * d[1] * phi[i];
+}
+
+// ... for Sim3W's coefficients
 template <typename T>
 C10_HOST_DEVICE inline void sim3_w_bar_chain(const Sim3W<Jet<T, 2>>& j, const Sim3WBar<T>& wb, const T* phi,
                                              T* g_phi, T* g_sigma) {
@@ -848,22 +856,18 @@ C10_HOST_DEVICE inline void sim3_w_bar_chain(const Sim3W<Jet<T, 2>>& j, const Si
   for (int k = 0; k < 2; ++k)
     d[k] = wb.a * j.a.d[k] + wb.b * j.b.d[k] + wb.c * j.c.d[k] + wb.da * j.da.d[k] + wb.b_s * j.b_s.d[k] +
            wb.c_s * j.c_s.d[k] + wb.b_sigma * j.b_sigma.d[k] + wb.c_sigma * j.c_sigma.d[k];
-  *g_sigma = *g_sigma + d[0];
-  for (int i = 0; i < 3; ++i) g_phi[i] = g_phi[i] + T(2) * d[1] * phi[i];
+  sim3_coefficients_chain(d, phi, g_phi, g_sigma);
 }
 
-// ⟨G, a·I + b·φ^ + c·φ^²⟩ (sim3_w_matrix), with φ^² = φφᵀ − θ²I: adds its gradient in φ to g_phi and in
-// (a, b, c) to the cotangents *ga, *gb, *gc
+// ⟨G, a·I + b·φ^ + c·φ^²⟩ (sim3_w_matrix), with φ^² = φφᵀ − θ²I: adds its gradient in φ to g_phi (a does
+// not enter it) and in (a, b, c) to the cotangents *ga, *gb, *gc
 template <typename T>
-C10_HOST_DEVICE inline void sim3_w_matrix_backward(const T* G, const T* phi, T a, T b, T c, T* g_phi, T* ga, T* gb,
+C10_HOST_DEVICE inline void sim3_w_matrix_backward(const T* G, const T* phi, T b, T c, T* g_phi, T* ga, T* gb,
                                                    T* gc) {
-  (void)a;
   T v[3], Gp[3], Gtp[3];
   skew3_dual(G, v);  // ⟨G, φ^⟩ = φ·v
-  for (int i = 0; i < 3; ++i) {
-    Gp[i] = G[3 * i] * phi[0] + G[3 * i + 1] * phi[1] + G[3 * i + 2] * phi[2];
-    Gtp[i] = G[i] * phi[0] + G[3 + i] * phi[1] + G[6 + i] * phi[2];
-  }
+  mv3(G, phi, Gp);
+  tmv3(G, phi, Gtp);
   const T tr = G[0] + G[4] + G[8];
   *ga = *ga + tr;
   *gb = *gb + dot3(phi, v);
@@ -881,14 +885,12 @@ C10_HOST_DEVICE inline void sim3_w_derivatives_backward(const T* G, const T* g, 
   cross(phi, rho, pr);
   cross(phi, pr, ppr);
   skew3_dual(G, v);
-  for (int i = 0; i < 3; ++i) {
-    u[i] = G[3 * i] * phi[0] + G[3 * i + 1] * phi[1] + G[3 * i + 2] * phi[2];
-    Gr[i] = G[3 * i] * rho[0] + G[3 * i + 1] * rho[1] + G[3 * i + 2] * rho[2];
-    Gtp[i] = G[i] * phi[0] + G[3 + i] * phi[1] + G[6 + i] * phi[2];
-    Gtr[i] = G[i] * rho[0] + G[3 + i] * rho[1] + G[6 + i] * rho[2];
-    Gtpr[i] = G[i] * pr[0] + G[3 + i] * pr[1] + G[6 + i] * pr[2];
-    Gtppr[i] = G[i] * ppr[0] + G[3 + i] * ppr[1] + G[6 + i] * ppr[2];
-  }
+  mv3(G, phi, u);
+  mv3(G, rho, Gr);
+  tmv3(G, phi, Gtp);
+  tmv3(G, rho, Gtr);
+  tmv3(G, pr, Gtpr);
+  tmv3(G, ppr, Gtppr);
   cross(u, phi, ux);   // ∂(pr·u)/∂ρ
   cross(rho, u, ru);   // ∂(pr·u)/∂φ with u held
   cross(g, phi, gx);   // ∂(g·pr)/∂ρ
@@ -933,13 +935,11 @@ C10_HOST_DEVICE inline void sim3_phi_block(const T* G, T* G_phi) {
     for (int j = 0; j < 3; ++j) G_phi[3 * i + j] = G[7 * (3 + i) + 3 + j];
 }
 
-// R̄ → φ̄ (so3_exp_backward with R at hand): adds Jr(φ)ᵀ·skew3_dual(Rᵀ·R̄) to g_phi
+// R̄ → φ̄: adds so3_exp_backward's Jr(φ)ᵀ·skew3_dual(Rᵀ·R̄) to g_phi
 template <typename T>
 C10_HOST_DEVICE inline void sim3_rotation_backward(const T* GR, const T* R, const T* phi, const Coefs<T>& k, T* g_phi) {
-  T M[9], u[3], g[3];
-  tmatmul3(R, 3, GR, 3, M);
-  skew3_dual(M, u);
-  jac_apply(phi, k.B(), k.C(), u, g);
+  T g[3];
+  so3_exp_backward_at(GR, phi, R, k, g);
   for (int i = 0; i < 3; ++i) g_phi[i] = g_phi[i] + g[i];
 }
 
@@ -985,7 +985,7 @@ C10_HOST_DEVICE inline void sim3_jac_right_backward(const T* G, const T* xi, T* 
   so3_jac_right_backward(G_phi, phi, g_phi);
   sim3_rotation_backward(GR, R, phi, k, g_phi);
   Sim3WBar<T> wb;
-  sim3_w_matrix_backward(GW, phi, w.a, w.b, w.c, g_phi, &wb.a, &wb.b, &wb.c);
+  sim3_w_matrix_backward(GW, phi, w.b, w.c, g_phi, &wb.a, &wb.b, &wb.c);
   sim3_w_derivatives_backward(GD, gs, rho, phi, w, g_rho, g_phi, wb);
   sim3_w_bar_chain(wj, wb, phi, g_phi, &g_sigma);
   for (int i = 0; i < 3; ++i) {
@@ -1041,20 +1041,21 @@ C10_HOST_DEVICE inline void sim3_jac_right_inv_backward(const T* G, const T* xi,
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j)
       WtG2Jt[3 * i + j] = -(GD[3 * i] * Ji[3 * j] + GD[3 * i + 1] * Ji[3 * j + 1] + GD[3 * i + 2] * Ji[3 * j + 2]);
-  for (int i = 0; i < 3; ++i) gds[i] = -(Wi[i] * g3[0] + Wi[3 + i] * g3[1] + Wi[6 + i] * g3[2]);
+  tmv3(Wi, g3, gds);
+  for (int i = 0; i < 3; ++i) gds[i] = -gds[i];
   T g_rho[3] = {T(0), T(0), T(0)}, g_phi[3], g_sigma = gE * E;
   so3_jac_right_inv_backward(GJi, phi, g_phi);
   sim3_rotation_backward(GR, R, phi, k, g_phi);
   Sim3WBar<T> wb, wib;  // wib: W⁻¹'s α, β, γ in its a, b, c
-  sim3_w_matrix_backward(GWi, phi, wij.alpha.v, wij.beta.v, wij.gamma.v, g_phi, &wib.a, &wib.b, &wib.c);
+  sim3_w_matrix_backward(GWi, phi, wij.beta.v, wij.gamma.v, g_phi, &wib.a, &wib.b, &wib.c);
   sim3_w_derivatives_backward(WtG2Jt, gds, rho, phi, w, g_rho, g_phi, wb);
   sim3_w_bar_chain(wj, wb, phi, g_phi, &g_sigma);
   T d[2];
   for (int k2 = 0; k2 < 2; ++k2) d[k2] = wib.a * wij.alpha.d[k2] + wib.b * wij.beta.d[k2] + wib.c * wij.gamma.d[k2];
-  g_sigma = g_sigma + d[0];
+  sim3_coefficients_chain(d, phi, g_phi, &g_sigma);
   for (int i = 0; i < 3; ++i) {
     gx[i] = g_rho[i];
-    gx[3 + i] = g_phi[i] + T(2) * d[1] * phi[i];
+    gx[3 + i] = g_phi[i];
   }
   gx[6] = g_sigma;
 }

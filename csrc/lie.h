@@ -125,6 +125,17 @@ C10_HOST_DEVICE inline void matmul3(const T* X, const T* Y, T* out) {
   for (int k = 0; k < 9; ++k) out[k] = tmp[k];
 }
 
+// M·v and Mᵀ·v for a 3×3 row-major M
+template <typename T>
+C10_HOST_DEVICE inline void mv3(const T* M, const T* v, T* out) {
+  for (int i = 0; i < 3; ++i) out[i] = M[3 * i] * v[0] + M[3 * i + 1] * v[1] + M[3 * i + 2] * v[2];
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void tmv3(const T* M, const T* v, T* out) {
+  for (int i = 0; i < 3; ++i) out[i] = M[i] * v[0] + M[3 + i] * v[1] + M[6 + i] * v[2];
+}
+
 // Rᵀ·G for 3×3 blocks with row strides rs (R) and gs (G): R and G may be blocks of 4×4 matrices
 template <typename T>
 C10_HOST_DEVICE inline void tmatmul3(const T* R, int rs, const T* G, int gs, T* out) {
@@ -239,15 +250,22 @@ C10_HOST_DEVICE inline void so3_log_rs(const T* R, int rs, T* w) {
 template <typename T>
 C10_HOST_DEVICE inline void so3_log(const T* R, T* w) { so3_log_rs(R, 3, w); }
 
-// ω̄ = Jr(ω)ᵀ·skew3_dual(RᵀḠ), Jr(ω)ᵀ = I + B·ω^ + C·ω^² (exp_log_functions: exp_backward)
+// ω̄ = Jr(ω)ᵀ·skew3_dual(RᵀḠ), Jr(ω)ᵀ = I + B·ω^ + C·ω^² (exp_log_functions: exp_backward), with R = exp(ω)
+// and ω's coefficients at hand
 template <typename T>
-C10_HOST_DEVICE inline void so3_exp_backward(const T* G, const T* w, T* gw) {
-  T R[9], M[9], u[3];
-  Coefs<T> k(norm2(w));
-  so3_exp_rs(w, k, R, 3);
+C10_HOST_DEVICE inline void so3_exp_backward_at(const T* G, const T* w, const T* R, const Coefs<T>& k, T* gw) {
+  T M[9], u[3];
   tmatmul3(R, 3, G, 3, M);
   skew3_dual(M, u);
   jac_apply(w, k.B(), k.C(), u, gw);
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void so3_exp_backward(const T* G, const T* w, T* gw) {
+  T R[9];
+  Coefs<T> k(norm2(w));
+  so3_exp_rs(w, k, R, 3);
+  so3_exp_backward_at(G, w, R, k, gw);
 }
 
 // R̄ = R·hat(u/2), u = Jr(ω)⁻ᵀ·ḡ, Jr(ω)⁻ᵀ = I − ½ω^ + D·ω^² (exp_log_functions: log_backward)

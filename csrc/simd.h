@@ -272,7 +272,6 @@ typedef int64_t i4 __attribute__((vector_size(32)));
 
 inline i4 bits(D4 a) { return reinterpret_cast<const i4&>(a.x); }
 inline D4 from_bits(i4 b) { return {reinterpret_cast<const D4::v&>(b)}; }
-inline bool any(M4 m) { return (m.m[0] | m.m[1] | m.m[2] | m.m[3]) != 0; }
 
 inline D4 abs(D4 a) { return from_bits(bits(a) & 0x7fffffffffffffffLL); }
 
@@ -323,7 +322,7 @@ inline void sincos(D4 x_in, D4* s, D4* c) {
   const M4 swap{(q & 1) != 0};
   *s = flip_sign(select(swap, cp, sp), (q & 2) << 62);
   *c = flip_sign(select(swap, sp, cp), ((q + 1) & 2) << 62);
-  if (any(large))  // each lane's result depends on that lane only, whatever its neighbours hold
+  if (any_lane(large))  // each lane's result depends on that lane only, whatever its neighbours hold
     for (int l = 0; l < 4; ++l)
       if (large.m[l]) s->x[l] = __builtin_sin(x_in.x[l]), c->x[l] = __builtin_cos(x_in.x[l]);
 }
