@@ -55,7 +55,9 @@ IMPLS = ("torchlie C++", "torchlie compiled", "torchlie Python", "pk eager", "pk
 
 def add_urdf(spec):
     """``--urdf PATH[:END_LINK]``: a robot of the user's, named by its file; without END_LINK, its whole tree."""
-    path, end = (spec.rsplit(":", 1) + [None])[:2] if not os.path.isfile(spec) else (spec, None)
+    path, end = spec, None
+    if not os.path.isfile(spec) and ":" in spec:
+        path, end = spec.rsplit(":", 1)
     if not os.path.isfile(path):
         raise SystemExit(f"--urdf {spec!r}: expected PATH or PATH:END_LINK with an existing file")
     name = os.path.splitext(os.path.basename(path))[0] + ("" if end else " (tree)")

@@ -17,15 +17,15 @@ each op, a ``torch.autograd.Function`` made here:
   (:func:`register`).
 
 Every op gets a vmap rule (:func:`register`): the kernels take any leading batch dims, so the vmapped dim
-moves to the front (an unbatched input is expanded to it), and the Functions' own vmap rules do the same
-and call the Function once on the batch (functorch's ``generate_vmap_rule`` would trace their bodies through
-the ops' rules, at several times the cost).
+moves to the front (an unbatched input is expanded to it), and the Functions take the same rule, calling the
+Function once on the batch (functorch's ``generate_vmap_rule`` would trace their bodies through the ops'
+rules, at several times the cost).
 
 Which implementation a call gets (:func:`table`, asked by ``_backend.cpp_ops``):
 
 - only ``vmap`` levels: the ops themselves, batched by their vmap rules (a Function around each would add
-  functorch's generated vmap rule, ~0.3 ms a call here, and nothing else: a gradient outside vmap is
-  recorded by the ops' autograd kernels on the unbatched tensors);
+  its own cost and nothing else: a gradient outside vmap is recorded by the ops' autograd kernels on the
+  unbatched tensors);
 - ``vmap`` and reverse-mode levels (``grad``, ``vjp``, ``jacrev``, and any nesting of them): every op
   through its Function;
 - one forward-mode level (``jvp``, ``jacfwd``, ``hessian``, a dual level), with any vmap and reverse-mode
@@ -86,9 +86,10 @@ def _in_forward_mode() -> bool:
 def _function(name: str, forward: Callable, backward: Callable, jvp: Optional[Callable] = None,
               save_output: bool = False, own_vmap: bool = True) -> Callable:
     """A Function's ``apply``: ``forward(*inputs)``; ``backward(grad, *saved)`` and ``jvp(*saved, *tangents)``
-    on the saved inputs (and the output, with ``save_output``). Its vmap rule moves the vmapped dims first and
-    calls it once on the batch; with ``own_vmap=False``, functorch's generated rule, which runs ``forward``
-    through the op's own vmap rule (the log_jvp ops' rule gains from seeing which inputs are not vmapped)."""
+    on the saved inputs (and the output, with ``save_output``). Its vmap rule is the ops' (:func:`_batch_rule`:
+    the vmapped dims first, one call on the batch); with ``own_vmap=False``, functorch's generated rule, which
+    traces ``forward`` through the op's own vmap rule at ~0.4–0.6 ms more a call at 10⁵ here (the log_jvp ops'
+    rule gains from seeing which inputs are not vmapped)."""
 
     def setup_context(ctx, inputs, output):
         saved = tuple(inputs) + ((output,) if save_output else ())
@@ -96,25 +97,19 @@ def _function(name: str, forward: Callable, backward: Callable, jvp: Optional[Ca
         if jvp is not None:
             ctx.save_for_forward(*saved)
 
-    def vmap(info, in_dims, *args):  # the op takes any leading batch dims: the vmapped dim first, one call
-        if all(d is None for d in in_dims):
-            return fn.apply(*args), None
-        out = fn.apply(*(_front(a, d, info.batch_size) for a, d in zip(args, in_dims)))
-        return out, (tuple(0 for _ in out) if isinstance(out, tuple) else 0)
-
     attrs = dict(
         forward=staticmethod(forward),
         setup_context=staticmethod(setup_context),
         backward=staticmethod(lambda ctx, grad: backward(grad, *ctx.saved_tensors)),
         __module__="torchlie",
     )
-    if own_vmap:  # functorch's generated rule (generate_vmap_rule) cost ~0.5 ms a call at 10⁵
-        attrs["vmap"] = staticmethod(vmap)
-    else:
-        attrs["generate_vmap_rule"] = True
     if jvp is not None:
         attrs["jvp"] = staticmethod(lambda ctx, *tangents: jvp(*ctx.saved_tensors, *tangents))
     fn = type(name, (torch.autograd.Function,), attrs)
+    if own_vmap:  # the ops' rule around the Function (functorch skips a rule when nothing is vmapped)
+        fn.vmap = staticmethod(_batch_rule(fn.apply))
+    else:
+        fn.generate_vmap_rule = True
     return fn.apply
 
 

@@ -665,7 +665,7 @@ def _frame_jacobian(Ts: List[Tensor], screws: Tensor, tree, f: int, kind: str) -
         j = tree[3 * g + 1]
         if j >= 0:
             cols[j] = (se3.adjoint(Ts[g]) @ screws[j][:, None])[..., 0]
-    J = torch.stack(cols, -1) if cols else zero[..., None][..., :0]  # (..., 6, n_joints)
+    J = torch.stack(cols, -1) if cols else zero.new_zeros(zero.shape + (0,))  # (..., 6, n_joints)
     if kind == "space":
         return J
     T = Ts[f]
