@@ -27,13 +27,20 @@ constexpr int64_t kGrain = 1024;  // ~20–200 ns per element: chunks of 1024 el
 
 template <typename Op, typename T>
 void cpu_loop(int64_t n, const Arg* args, T* out) {
+  constexpr int K1 = FirstOutput<Op>::k, K2 = Op::kout - K1;
   at::parallel_for(0, n, kGrain, [&](int64_t begin, int64_t end) {
-    T b0[Op::k0 > 0 ? Op::k0 : 1], b1[Op::k1 > 0 ? Op::k1 : 1], b2[Op::k2 > 0 ? Op::k2 : 1];
+    T b0[Op::k0 > 0 ? Op::k0 : 1], b1[Op::k1 > 0 ? Op::k1 : 1], b2[Op::k2 > 0 ? Op::k2 : 1], y[Op::kout];
     for (int64_t i = begin; i < end; ++i) {
       const T* x0 = element<T, Op::k0>(args[0], i, b0);
       const T* x1 = Op::nin > 1 ? element<T, Op::k1>(args[1], i, b1) : nullptr;
       const T* x2 = Op::nin > 2 ? element<T, Op::k2>(args[2], i, b2) : nullptr;
-      Op::template apply<T>(x0, x1, x2, out + i * Op::kout);
+      if constexpr (K2 == 0) {
+        Op::template apply<T>(x0, x1, x2, out + i * Op::kout);
+      } else {  // two outputs: the first's N elements, then the second's
+        Op::template apply<T>(x0, x1, x2, y);
+        for (int k = 0; k < K1; ++k) out[i * K1 + k] = y[k];
+        for (int k = 0; k < K2; ++k) out[n * K1 + i * K2 + k] = y[K1 + k];
+      }
     }
   });
 }
@@ -160,9 +167,29 @@ TORCHLIE_INLINE void load_packs(const Arg& a, int64_t i, int m, P* packs) {
   }
 }
 
+// lanes l < m of the K packs y as the rows of K entries of elements i + l, at o
+template <int K, typename P>
+TORCHLIE_INLINE void store_packs(const P* y, int m, typename Real<P>::type* o) {
+  constexpr int L = kLanes<P>;
+  if (m == L) {
+#ifdef __AVX2__
+    if constexpr (K > 1) {
+      packs_to_rows<K, P>(y, o);
+      return;
+    }
+#endif
+    for (int l = 0; l < L; ++l)
+      for (int k = 0; k < K; ++k) o[l * K + k] = y[k].x[l];
+  } else {
+    for (int l = 0; l < m; ++l)
+      for (int k = 0; k < K; ++k) o[l * K + k] = y[k].x[l];
+  }
+}
+
 template <typename Op, typename P>
 void cpu_loop_simd(int64_t n, const Arg* args, typename Real<P>::type* out) {
   constexpr int L = kLanes<P>;
+  constexpr int K1 = FirstOutput<Op>::k, K2 = Op::kout - K1;
   at::parallel_for(0, n, kGrain, [&](int64_t begin, int64_t end) {
     P x0[Op::k0 > 0 ? Op::k0 : 1], x1[Op::k1 > 0 ? Op::k1 : 1], x2[Op::k2 > 0 ? Op::k2 : 1], y[Op::kout];
     for (int64_t i = begin; i < end; i += L) {
@@ -171,20 +198,8 @@ void cpu_loop_simd(int64_t n, const Arg* args, typename Real<P>::type* out) {
       load_packs<(Op::nin > 1 ? Op::k1 : 0)>(args[1], i, m, x1);
       load_packs<(Op::nin > 2 ? Op::k2 : 0)>(args[2], i, m, x2);
       Op::template apply<P>(x0, x1, x2, y);
-      auto* o = out + i * Op::kout;
-      if (m == L) {
-#ifdef __AVX2__
-        if constexpr (Op::kout > 1) {
-          packs_to_rows<Op::kout, P>(y, o);
-          continue;
-        }
-#endif
-        for (int l = 0; l < L; ++l)
-          for (int k = 0; k < Op::kout; ++k) o[l * Op::kout + k] = y[k].x[l];
-      } else {
-        for (int l = 0; l < m; ++l)
-          for (int k = 0; k < Op::kout; ++k) o[l * Op::kout + k] = y[k].x[l];
-      }
+      store_packs<K1, P>(y, m, out + i * K1);
+      if constexpr (K2 > 0) store_packs<K2, P>(y + K1, m, out + n * K1 + i * K2);  // two outputs (FirstOutput)
     }
   });
 }

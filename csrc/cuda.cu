@@ -23,7 +23,15 @@ __global__ void cuda_loop(int64_t n, Arg a0, Arg a1, Arg a2, T* out) {
   const T* x0 = element<T, Op::k0>(a0, i, b0);
   const T* x1 = Op::nin > 1 ? element<T, Op::k1>(a1, i, b1) : nullptr;
   const T* x2 = Op::nin > 2 ? element<T, Op::k2>(a2, i, b2) : nullptr;
-  Op::template apply<T>(x0, x1, x2, out + i * Op::kout);
+  constexpr int K1 = FirstOutput<Op>::k, K2 = Op::kout - K1;
+  if constexpr (K2 == 0) {
+    Op::template apply<T>(x0, x1, x2, out + i * Op::kout);
+  } else {  // two outputs: the first's n elements, then the second's
+    T y[Op::kout];
+    Op::template apply<T>(x0, x1, x2, y);
+    for (int k = 0; k < K1; ++k) out[i * K1 + k] = y[k];
+    for (int k = 0; k < K2; ++k) out[n * K1 + i * K2 + k] = y[K1 + k];
+  }
 }
 
 template <typename Op>

@@ -23,8 +23,13 @@ at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_
   return launch_shapes(name, inputs, in, M, kernel);
 }
 
-at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inputs, const Trailing* in,
-                         Trailing out_shape_, Kernel kernel) {
+namespace {
+
+// launch_shapes with one output, or two (out2.rank >= 0): both in one buffer, the first's N entries of its trailing
+// shape, then the second's
+std::tuple<at::Tensor, at::Tensor> launch_outputs(const char* name, std::initializer_list<at::Tensor> inputs,
+                                                  const Trailing* in, Trailing out_shape_, Trailing out2,
+                                                  Kernel kernel) {
   const size_t count = inputs.size();
   TORCH_CHECK(count >= 1 && count <= 3, "torchlie::", name, ": expected 1 to 3 inputs");
   at::IntArrayRef trailing[3];
@@ -54,9 +59,24 @@ at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inp
   if (!first.is_cpu()) guard.reset_device(first.device());
   c10::SmallVector<int64_t, 8> out_shape(batch.begin(), batch.end());
   out_shape.append(out_trailing.begin(), out_trailing.end());
-  at::Tensor out = at::empty(out_shape, first.options().dtype(compute));
   const int64_t N = c10::multiply_integers(batch);
-  if (N == 0) return half ? out.to(dtype) : out;
+  at::Tensor out, second;
+  if (out2.rank < 0) {
+    out = at::empty(out_shape, first.options().dtype(compute));
+  } else {
+    const at::IntArrayRef trailing2(out2.d, out2.rank);
+    c10::SmallVector<int64_t, 8> shape2(batch.begin(), batch.end());
+    shape2.append(trailing2.begin(), trailing2.end());
+    const int64_t K1 = c10::multiply_integers(out_trailing), K2 = c10::multiply_integers(trailing2);
+    const at::Tensor both = at::empty({N * (K1 + K2)}, first.options().dtype(compute));
+    out = both.narrow(0, 0, N * K1).view(out_shape);
+    second = both.narrow(0, N * K1, N * K2).view(shape2);
+  }
+  const auto result = [&] {
+    if (!half) return std::make_tuple(out, second);
+    return std::make_tuple(out.to(dtype), second.defined() ? second.to(dtype) : second);
+  };
+  if (N == 0) return result();
 
   at::Tensor keep[3];  // converted or reshaped inputs, alive until the kernel returns
   Arg args[3] = {{nullptr, 0, 0}, {nullptr, 0, 0}, {nullptr, 0, 0}};
@@ -75,7 +95,38 @@ at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inp
     }
   }
   kernel(N, args, out.data_ptr(), compute);
-  return half ? out.to(dtype) : out;
+  return result();
+}
+
+}  // namespace
+
+at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inputs, const Trailing* in,
+                         Trailing out, Kernel kernel) {
+  return std::get<0>(launch_outputs(name, inputs, in, out, Trailing{-1, {0, 0, 0}}, kernel));
+}
+
+std::tuple<at::Tensor, at::Tensor> launch_shapes2(const char* name, std::initializer_list<at::Tensor> inputs,
+                                                  const Trailing* in, Trailing out1, Trailing out2, Kernel kernel) {
+  return launch_outputs(name, inputs, in, out1, out2, kernel);
+}
+
+at::Tensor unit_cotangent(const at::Tensor& X, Trailing in, bool mean) {
+  const int64_t nbatch = std::max<int64_t>(X.dim() - in.rank, 0);
+  const auto batch = X.sizes().slice(0, nbatch);
+  const int64_t N = c10::multiply_integers(batch);
+  const auto dtype = X.scalar_type();
+  // the kernels take one dtype: the inputs', computing half types in float32 (launch_shapes converts them)
+  at::Tensor g = at::empty({}, X.options());
+  if (dtype == at::kFloat || dtype == at::kDouble) {
+    AT_DISPATCH_FLOATING_TYPES(dtype, "unit_cotangent", [&] {
+      // as aten's g / N of the mean's backward: the count converted to the dtype, then divided
+      const scalar_t v = mean ? scalar_t(1) / static_cast<scalar_t>(N) : scalar_t(1);
+      g = at::full({}, v, X.options());
+    });
+  } else {
+    g = at::full({}, mean ? 1.0 / static_cast<double>(N) : 1.0, X.options());
+  }
+  return g.expand(batch);
 }
 
 at::Tensor reduce_losses(const at::Tensor& per, bool mean) {

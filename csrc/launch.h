@@ -8,6 +8,8 @@
 #include <c10/util/SmallVector.h>
 
 #include <initializer_list>
+#include <tuple>
+#include <type_traits>
 
 namespace torchlie {
 
@@ -17,8 +19,20 @@ struct Arg {
   int64_t s0, s1;
 };
 
-// Loops Op::apply over N batch elements of dtype float or double; out is (N, Op::kout) contiguous.
+// Loops Op::apply over N batch elements of dtype float or double; out is (N, Op::kout) contiguous, or for an op
+// with two outputs (Op::kfirst, FirstOutput below) (N, kfirst) then (N, kout - kfirst) in one buffer.
 using Kernel = void (*)(int64_t n, const Arg* args, void* out, at::ScalarType dtype);
+
+// The entries per element of an op's first output: Op::kfirst where it has two (a loss's gradient and value,
+// rotation.h: TORCHLIE_EOP_VALUE_AND_FIRST), else all of Op::kout
+template <typename Op, typename = void>
+struct FirstOutput {
+  static constexpr int k = Op::kout;
+};
+template <typename Op>
+struct FirstOutput<Op, std::void_t<decltype(Op::kfirst)>> {
+  static constexpr int k = Op::kfirst;
+};
 
 enum class Kind { Exp, Log, ExpBackward, LogBackward, ExpJvp, LogJvp };
 
@@ -36,11 +50,17 @@ at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_
 // trailing shape out (the element ops of rotation.h, with their shapes from csrc/constants.h)
 at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inputs, const Trailing* in,
                          Trailing out, Kernel kernel);
+// The same with two outputs of trailing shapes out1 and out2 (an op with Op::kfirst), views of one buffer
+std::tuple<at::Tensor, at::Tensor> launch_shapes2(const char* name, std::initializer_list<at::Tensor> inputs,
+                                                  const Trailing* in, Trailing out1, Trailing out2, Kernel kernel);
 
 // A loss's mean (or sum) of its per-element values (the <op>_reduce ops): a small float or double batch on the CPU
 // summed here, in double with compensation (aten::mean costs ~8 µs at batch 256, as much as the loss itself);
 // larger batches and other devices and dtypes by aten. An empty batch's mean is NaN, its sum 0, as aten's.
 at::Tensor reduce_losses(const at::Tensor& per, bool mean);
+// The cotangent of each element's loss when the loss is X's mean (mean) or sum: 1/N or 1, one 0-dim value
+// expanded to X's batch (its trailing shape `in`), in the dtype the kernels compute X's in
+at::Tensor unit_cotangent(const at::Tensor& X, Trailing in, bool mean);
 
 // The kinematics ops (csrc/kinematics.cpp): a call's chain of F frames and n joints, checked (shapes,
 // dtypes, devices, and the tree: parents before children, joint indices and types in range), and the batch
@@ -131,6 +151,12 @@ C10_HOST_DEVICE inline const T* element(const Arg& a, int64_t i, T* buf) {
   m.impl(#op "_backward_first", [](const at::Tensor& g, const at::Tensor& a, const at::Tensor& b) {      \
     return launch_shapes(#op "_backward_first", {g, a, b}, Name##Shapes::backward_in, Name##Shapes::in[0], \
                          &KERNEL<Name##BackwardFirstOp>);                                                \
+  });                                                                                                    \
+  m.impl(#op "_reduce_and_grad", [](const at::Tensor& a, const at::Tensor& b, bool mean) {               \
+    const auto gp = launch_shapes2(#op "_reduce_and_grad", {unit_cotangent(a, Name##Shapes::in[0], mean), a, b}, \
+                                   Name##Shapes::backward_in, Name##Shapes::in[0], Name##Shapes::out,      \
+                                   &KERNEL<Name##ValueAndFirstOp>);                                         \
+    return std::make_tuple(reduce_losses(std::get<1>(gp), mean), std::get<0>(gp));                       \
   });
 
 // the ops of every group (csrc/constants.h: TORCHLIE_GROUPS) and every element op, for one device

@@ -13,6 +13,7 @@
 #include <ATen/Dispatch.h>
 #include <ATen/TensorSubclassLikeUtils.h>
 #include <torch/autograd.h>
+#include <torch/csrc/autograd/graph_task.h>
 #include <torch/library.h>
 
 #include "constants.h"
@@ -206,23 +207,40 @@ inline at::Tensor divided(const at::Tensor& g, const c10::SymInt& count) {
   return g.div(c10::Scalar(count));
 }
 
-// A loss's <op>_reduce(X, Y, mean): the mean or sum over the batch, one graph node; its backward is the
-// element backward op on the expanded (and, for the mean, scaled) gradient, so higher orders go through that op.
+// A loss's <op>_reduce(X, Y, mean): the mean or sum over the batch, one graph node. Its forward also computes
+// the gradient of an input that requires grad (X's, else Y's: the loss is symmetric), in the same pass over the
+// inputs (<op>_reduce_and_grad), so that its backward only scales that gradient by the incoming scalar; the other
+// input's gradient, where needed, and every gradient taken with create_graph (the higher orders) come from the
+// element backward ops on the expanded (and, for the mean, scaled) gradient.
 template <typename Names>
 struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> {
   static at::Tensor forward(AutogradContext* ctx, const at::Tensor& X, const at::Tensor& Y, bool mean) {
-    static auto op = find(Names::reduce).template typed<at::Tensor(const at::Tensor&, const at::Tensor&, bool)>();
+    static auto op = find(Names::reduce_and_grad)
+                         .template typed<std::tuple<at::Tensor, at::Tensor>(const at::Tensor&, const at::Tensor&, bool)>();
+    const bool swap = !X.requires_grad();  // at least one of the two does (the autograd kernel's test)
     at::AutoDispatchBelowADInplaceOrView guard;
-    ctx->save_for_backward({X, Y});
+    auto [value, grad] = swap ? op.call(Y, X, mean) : op.call(X, Y, mean);
+    ctx->save_for_backward({X, Y, grad});
     ctx->saved_data["mean"] = mean;
-    return op.call(X, Y, mean);
+    ctx->saved_data["swap"] = swap;
+    return value;
   }
   static variable_list backward(AutogradContext* ctx, variable_list grads) {
     static auto op = find(Names::backward)
                          .template typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
-    const auto saved = ctx->get_saved_variables();
+    static auto op_first = find(Names::backward_first)
+                               .template typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
+    auto saved = ctx->get_saved_variables();
+    const at::Tensor& X = saved[0];
+    const at::Tensor& Y = saved[1];
+    const int held = ctx->saved_data["swap"].toBool() ? 1 : 0;  // the input whose gradient the forward computed
+    const bool need[2] = {ctx->needs_input_grad(0), ctx->needs_input_grad(1)};
+    variable_list out(3);
+    const bool higher = at::GradMode::is_enabled();  // create_graph: gradients through the differentiable ops
+    if (!higher && need[held]) out[held] = scaled(std::move(saved[2]), grads[0]);
+    if (!higher && !need[1 - held]) return out;
     // symbolic sizes: under torch.compile(dynamic=True) plain sizes() would specialise the batch
-    const auto sizes = saved[0].sym_sizes();
+    const auto sizes = X.sym_sizes();
     const auto batch = sizes.slice(0, sizes.size() - Names::rank);
     at::Tensor g = grads[0];
     if (ctx->saved_data["mean"].toBool()) {  // an empty batch divides by 0 a gradient expanded to nothing
@@ -231,16 +249,34 @@ struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> 
       g = divided(g, count);
     }
     const at::Tensor G = g.expand_symint(batch);
-    const bool first = ctx->needs_input_grad(0), second = ctx->needs_input_grad(1);
-    if (first != second) {  // one input needs a gradient: the loss is symmetric, so one op serves either
-      static auto op_first = find(Names::backward_first)
-                                 .template typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
-      if (first) return {op_first.call(G, saved[0], saved[1]), at::Tensor(), at::Tensor()};
-      return {at::Tensor(), op_first.call(G, saved[1], saved[0]), at::Tensor()};
+    if (!higher) {  // the other input's alone: the loss is symmetric, so one op serves either
+      out[1 - held] = held == 0 ? op_first.call(G, Y, X) : op_first.call(G, X, Y);
+      return out;
     }
-    const at::Tensor both = op.call(G, saved[0], saved[1]);
+    if (need[0] != need[1]) {
+      if (need[0]) out[0] = op_first.call(G, X, Y);
+      else out[1] = op_first.call(G, Y, X);
+      return out;
+    }
+    const at::Tensor both = op.call(G, X, Y);
     const int64_t dim = both.dim() - Names::rank - 1;
-    return {both.select(dim, 0), both.select(dim, 1), at::Tensor()};
+    out[0] = both.select(dim, 0);
+    out[1] = both.select(dim, 1);
+    return out;
+  }
+
+  // the forward's gradient for a unit cotangent times the incoming scalar g: the saved tensor itself when g is a
+  // plain CPU 1, scaled in place when g is another plain CPU scalar (both only where the graph is freed after this
+  // backward, so nothing else sees the saved tensor again), else a new product
+  static at::Tensor scaled(at::Tensor grad, const at::Tensor& g) {
+    const auto dtype = g.scalar_type();
+    const bool plain = g.dim() == 0 && g.is_cpu() && grad.is_cpu() && !g.requires_grad() &&
+                       !at::isTensorSubclassLike(g) && !at::isTensorSubclassLike(grad) && dtype == grad.scalar_type() &&
+                       (dtype == at::kFloat || dtype == at::kDouble) && !torch::autograd::get_current_graph_task_keep_graph();
+    if (!plain) return grad.mul(g);
+    const double v = dtype == at::kFloat ? *g.const_data_ptr<float>() : *g.const_data_ptr<double>();
+    if (v == 1.0) return grad;
+    return grad.mul_(g);
   }
 };
 
@@ -274,6 +310,7 @@ struct BackwardFirstFunction : public torch::autograd::Function<BackwardFirstFun
     static constexpr const char* backward_vjp = "torchlie::" #op "_backward_vjp";      \
     static constexpr const char* reduce = "torchlie::" #op "_reduce";                  \
     static constexpr const char* backward_first = "torchlie::" #op "_backward_first";  \
+    static constexpr const char* reduce_and_grad = "torchlie::" #op "_reduce_and_grad"; \
     static constexpr int rank = Name##Shapes::in[0].rank;                                \
     using Shapes = Name##Shapes;                                                         \
   };
@@ -300,7 +337,8 @@ TORCHLIE_ELEMENT_OPS2(TORCHLIE_ELEMENT_NAMES, _)
 
 #define TORCHLIE_DEF_LOSS(op, Name, m)             \
   m.def(#op "_reduce" TORCHLIE_SCHEMA_##op##_reduce); \
-  m.def(#op "_backward_first" TORCHLIE_SCHEMA_##op##_backward_first);
+  m.def(#op "_backward_first" TORCHLIE_SCHEMA_##op##_backward_first); \
+  m.def(#op "_reduce_and_grad" TORCHLIE_SCHEMA_##op##_reduce_and_grad);
 // an element op's forward-mode derivative: no C++ autograd kernel (its derivatives are the Python reference's,
 // torchlie/_transforms.py)
 #define TORCHLIE_DEF_JVP(op, Name, m) m.def(#op "_jvp" TORCHLIE_SCHEMA_##op##_jvp);

@@ -17,25 +17,13 @@ namespace torchlie {
 
 // ------------------------------------------------------------------------------------------------
 // The rotation angle θ ∈ [0, π] of a rotation M (nn._angle_forward): atan2(|v|/2, (tr M − 1)/2), v =
-// skew3_dual(M), as in the SO(3) log (docs/theory.md eqs. 9, 50). Of R1ᵀ·R2 without forming the product:
-// tr(R1ᵀR2) = Σ R1∘R2 and skew3_dual(R1ᵀR2) = Σ_k R2[k, :] × R1[k, :].
+// skew3_dual(M), as in the SO(3) log (docs/theory.md eqs. 9, 50); of R1ᵀ·R2 from the product M = R1ᵀR2 (27
+// products, as many as tr(R1ᵀR2) = Σ R1∘R2 and skew3_dual(R1ᵀR2) = Σ_k R2[k, :] × R1[k, :] without it), which
+// the gradient needs too (so3_relative_angle_value_and_first)
 // ------------------------------------------------------------------------------------------------
 template <typename T>
 C10_HOST_DEVICE inline T angle_of(const T* v, T tr) {
   return atan2_(T(0.5) * sqrt_(norm2(v)), T(0.5) * (tr - T(1)));
-}
-
-template <typename T>
-C10_HOST_DEVICE inline void relative_trace_skew(const T* R1, const T* R2, T* v, T* tr) {
-  T t = T(0);
-  for (int k = 0; k < 9; ++k) t = t + R1[k] * R2[k];
-  T c[3];
-  v[0] = T(0); v[1] = T(0); v[2] = T(0);
-  for (int k = 0; k < 3; ++k) {
-    cross(R2 + 3 * k, R1 + 3 * k, c);
-    v[0] = v[0] + c[0]; v[1] = v[1] + c[1]; v[2] = v[2] + c[2];
-  }
-  *tr = t;
 }
 
 template <typename T>
@@ -47,9 +35,9 @@ C10_HOST_DEVICE inline void so3_angle(const T* R, T* out) {
 
 template <typename T>
 C10_HOST_DEVICE inline void so3_relative_angle(const T* R1, const T* R2, T* out) {
-  T v[3], tr;
-  relative_trace_skew(R1, R2, v, &tr);
-  out[0] = angle_of(v, tr);
+  T M[9];
+  tmatmul3(R1, 3, R2, 3, M);
+  so3_angle(M, out);
 }
 
 // The unit axis n = log(M)/θ of a rotation (nn._unit_axis), 0 at θ = 0, without θ: the log's two branches
@@ -120,6 +108,16 @@ C10_HOST_DEVICE inline void so3_relative_angle_backward_first(const T* g, const 
   T GM[9];
   relative_angle_cotangent(g[0], R1, R2, GM);
   relative_angle_first(R2, GM, out);
+}
+
+// R̄1 for the cotangent g, then θ (a loss's <op>_reduce_and_grad: out = [R̄1, θ]), M = R1ᵀR2 formed once
+template <typename T>
+C10_HOST_DEVICE inline void so3_relative_angle_value_and_first(const T* g, const T* R1, const T* R2, T* out) {
+  T M[9], GM[9];
+  tmatmul3(R1, 3, R2, 3, M);
+  angle_cotangent(g[0], M, GM);
+  relative_angle_first(R2, GM, out);
+  so3_angle(M, out + 9);
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -433,6 +431,19 @@ C10_HOST_DEVICE inline void so3_chordal_backward_first(const T* g, const T* R1, 
   for (int k = 0; k < 9; ++k) out[k] = g2 * (R1[k] - R2[k]);
 }
 
+// 2ḡ(R1 − R2), then ‖R1 − R2‖²_F (out = [R̄1, value])
+template <typename T>
+C10_HOST_DEVICE inline void so3_chordal_value_and_first(const T* g, const T* R1, const T* R2, T* out) {
+  const T g2 = T(2) * g[0];
+  T s = T(0);
+  for (int k = 0; k < 9; ++k) {
+    const T d = R1[k] - R2[k];
+    out[k] = g2 * d;
+    s = s + d * d;
+  }
+  out[9] = s;
+}
+
 template <typename T>
 C10_HOST_DEVICE inline void so3_chordal_backward(const T* g, const T* R1, const T* R2, T* out) {
   so3_chordal_backward_first(g, R1, R2, out);
@@ -472,11 +483,25 @@ C10_HOST_DEVICE inline void so3_chordal_backward(const T* g, const T* R1, const 
     }                                                                              \
   };
 
+// A loss's <op>_reduce_and_grad kernel: FN writes the first input's gradient for the cotangent g (K entries, the
+// first output), then the element's value (the second), in one pass over the two K-entry inputs; both marked as
+// the loss and its backward_first mark theirs
+#define TORCHLIE_EOP_VALUE_AND_FIRST(NAME, FN, K)                                          \
+  struct NAME {                                                                            \
+    static constexpr int nin = 3, k0 = 1, k1 = K, k2 = K, kfirst = K, kout = K + 1;        \
+    template <typename T>                                                                  \
+    C10_HOST_DEVICE static void apply(const T* g, const T* a, const T* b, T* out) {        \
+      FN(g, a, b, out);                                                                    \
+      mark<K + 1>(out, nonfinite<K>(a) + nonfinite<K>(b));                                 \
+    }                                                                                      \
+  };
+
 TORCHLIE_EOP1(So3AngleOp, so3_angle, 9, 1)
 TORCHLIE_EOP2(So3AngleBackwardOp, so3_angle_backward, 1, 9, 9, nonfinite<9>(b))
 TORCHLIE_EOP2(So3RelativeAngleOp, so3_relative_angle, 9, 9, 1, nonfinite<9>(a) + nonfinite<9>(b))
 TORCHLIE_EOP3(So3RelativeAngleBackwardOp, so3_relative_angle_backward, 1, 9, 9, 18)
 TORCHLIE_EOP3(So3RelativeAngleBackwardFirstOp, so3_relative_angle_backward_first, 1, 9, 9, 9)
+TORCHLIE_EOP_VALUE_AND_FIRST(So3RelativeAngleValueAndFirstOp, so3_relative_angle_value_and_first, 9)
 TORCHLIE_EOP1(So3FromSixdOp, so3_from_sixd, 6, 9)
 TORCHLIE_EOP2(So3FromSixdBackwardOp, so3_from_sixd_backward, 9, 6, 6, nonfinite<6>(b))
 TORCHLIE_EOP1(So3FromQuaternionOp, so3_from_quaternion, 4, 9)
@@ -488,5 +513,6 @@ TORCHLIE_EOP2(So3ProjectBackwardOp, so3_project_backward, 9, 9, 9, nonfinite<9>(
 TORCHLIE_EOP2(So3ChordalOp, so3_chordal, 9, 9, 1, nonfinite<9>(a) + nonfinite<9>(b))
 TORCHLIE_EOP3(So3ChordalBackwardOp, so3_chordal_backward, 1, 9, 9, 18)
 TORCHLIE_EOP3(So3ChordalBackwardFirstOp, so3_chordal_backward_first, 1, 9, 9, 9)
+TORCHLIE_EOP_VALUE_AND_FIRST(So3ChordalValueAndFirstOp, so3_chordal_value_and_first, 9)
 
 }  // namespace torchlie

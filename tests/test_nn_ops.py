@@ -135,8 +135,8 @@ def test_cpp_agrees_with_the_python_reference_float64(name):
         # normalisations' derivatives (~1/ε) overflow to ±Inf and NaN in both backends
         assert torch.isfinite(a[2:]).all() and a.dtype == b.dtype
         if name == "so3_relative_angle":
-            # R1ᵀR2 is formed in two ways (matmul; traces and cross products): the skew part v ≈ 2θn differs by
-            # rounding, ~1e-16, so the gradient's direction n = v/|v| by ~1e-16/θ (measured: 2e-6 at θ = 1e-12)
+            # R1ᵀR2 is formed by each backend with its own rounding (torch's matmul; csrc's 3 × 3 product): the skew
+            # part v ≈ 2θn differs by ~1e-16, so the gradient's direction n = v/|v| by ~1e-16/θ (2e-6 at θ = 1e-12)
             theta = torch.tensor(THETAS + [math.pi] * 3, dtype=torch.float64)
             err = (a - b).abs().reshape(a.shape[0], -1).amax(-1)
             assert (err <= 1e-12 + 4e-16 / theta).all(), name
@@ -159,7 +159,7 @@ def test_cpp_agrees_with_the_python_reference_float32(name):
         # axis, where the gradient's side is the sign of a rounding error, in float32 different in each backend
         if name == "so3_relative_angle":  # the direction at small θ: see the float64 test
             # and at the sweep's own angles within float32's resolution of π the gradient's side is a rounding
-            # error of R1ᵀR2 (formed in two ways), as for the last three
+            # error of R1ᵀR2 (formed by each backend with its own rounding), as for the last three
             err = (a[2:-3] - b[2:-3]).abs().reshape(len(theta), -1).amax(-1)
             keep = theta < math.pi - 1e-5
             assert (err[keep] <= 2e-5 + 2e-7 / theta[keep]).all(), name
@@ -231,6 +231,8 @@ def test_opcheck_every_element_op(name, batch, requires_grad):
     if e.loss:  # (the mean of an empty batch is NaN, which opcheck does not compare equal)
         calls += [("_reduce", (*inputs, False))] + ([("_reduce", (*inputs, True))] if 0 not in batch else [])
         calls.append(("_backward_first", (grad, *inputs)))
+        calls += [("_reduce_and_grad", (*inputs, False))] + (
+            [("_reduce_and_grad", (*inputs, True))] if 0 not in batch else [])
     for kind, args in calls:
         args = tuple(a.detach().clone().requires_grad_(requires_grad) if isinstance(a, torch.Tensor) else a
                      for a in args)
@@ -281,9 +283,10 @@ def test_loss_backward_first_is_either_half_of_the_stacked_backward(name, torchl
 @pytest.mark.both_backends
 @pytest.mark.parametrize("name", LOSSES)
 @pytest.mark.parametrize("needs", ["first", "second", "both"])
-def test_reduced_loss_computes_only_the_gradients_it_needs(name, needs, torchlie_backend):
-    # a prediction against a fixed target (either argument): the gradient of that input alone, through
-    # <op>_backward_first, equal to the one taken with both; second derivatives through it too
+def test_reduced_loss_computes_each_gradient_it_needs_once(name, needs, torchlie_backend):
+    # the forward computes the gradient of one input that requires grad (<op>_reduce_and_grad: X's, else Y's), the
+    # backward the other's alone where both do (<op>_backward_first), never the stacked backward; all equal to the
+    # gradients taken with create_graph (the element backward ops); second derivatives through them too
     fn = {"so3_relative_angle": tnn.geodesic_loss, "so3_chordal": tnn.chordal_loss}[name]
     X, Y = (x[2:9] for x in _inputs(name))
     a, b = X.clone().requires_grad_(), Y.clone().requires_grad_()
@@ -295,10 +298,13 @@ def test_reduced_loss_computes_only_the_gradients_it_needs(name, needs, torchlie
         got = torch.autograd.grad(fn(a, b), leaves)
     names = {ev.name for ev in prof.events()}
     if tl.cpp_available() and torchlie_backend == "cpp":
-        assert (f"torchlie::{name}_backward_first" in names) == (needs != "both")
-        assert (f"torchlie::{name}_backward" in names) == (needs == "both")
+        assert f"torchlie::{name}_reduce_and_grad" in names
+        assert (f"torchlie::{name}_backward_first" in names) == (needs == "both")
+        assert f"torchlie::{name}_backward" not in names
     want = [g for g, x in zip(both, (a, b)) if x.requires_grad]
     assert all(torch.allclose(u, v, rtol=0, atol=1e-14) for u, v in zip(got, want))
+    higher = torch.autograd.grad(fn(a, b), leaves, create_graph=True)
+    assert all(torch.allclose(u, v, rtol=0, atol=1e-14) for u, v in zip(got, higher))
     if needs != "both":  # along the group, away from the kinks of the angle at 0 and π
         R, other = (X, Y) if needs == "first" else (Y, X)
         z = (0.1 * torch.randn(R.shape[0], 3, dtype=torch.float64)).requires_grad_()
@@ -401,7 +407,7 @@ def test_eager_runs_the_cpp_ops_and_torch_func_the_python_reference():
     with torch.profiler.profile() as prof:
         torch.autograd.grad(tnn.geodesic_loss(x, R2), x)
     names = {e.name for e in prof.events()}
-    assert "torchlie::so3_relative_angle_reduce" in names and "torchlie::so3_relative_angle_backward_first" in names
+    assert "torchlie::so3_relative_angle_reduce" in names and "torchlie::so3_relative_angle_reduce_and_grad" in names
     (g,) = torch.autograd.grad(tnn.geodesic_loss(x, R2, reduction="sum"), x)
     # vmap, jacrev and jacfwd (the Python Function, with its jvp) give the same derivative
     jr = torch.func.vmap(torch.func.jacrev(lambda a, b: tnn.geodesic_loss(a, b, reduction="sum")))(R1[:, None], R2[:, None])
@@ -423,6 +429,66 @@ def test_bad_input_names_the_function():
         tnn.geodesic_loss(R, tl.so3.rand(3))
     with pytest.raises(TypeError, match=r"torchlie\.nn\.sixd_to_matrix: x must have a real floating dtype"):
         tnn.sixd_to_matrix(torch.zeros(2, 6, dtype=torch.int64))
+
+
+@needs_cpp
+@pytest.mark.parametrize("name", LOSSES)
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_reduce_and_grad_is_the_reduction_and_the_first_gradient_in_one_op(name, dtype):
+    # bit for bit the two ops it fuses, on both sides of the summation loop, with the non-finite rule per element
+    ops = torch.ops.torchlie
+    fused, reduce, first = (getattr(ops, name + kind) for kind in ("_reduce_and_grad", "_reduce", "_backward_first"))
+    gen = torch.Generator().manual_seed(6)
+    for n in (1, 7, 4097):
+        X, Y = tl.so3.rand(n, generator=gen, dtype=dtype), tl.so3.rand(n, generator=gen, dtype=dtype)
+        X[0, 1, 2] = float("nan")
+        for mean in (False, True):
+            value, grad = fused(X, Y, mean)
+            unit = torch.full((n,), 1 / n if mean else 1.0, dtype=dtype)
+            assert value.isnan() and reduce(X, Y, mean).isnan()
+            Xc = X.clone()
+            Xc[0] = torch.eye(3, dtype=dtype)
+            assert torch.equal(fused(Xc, Y, mean)[0], reduce(Xc, Y, mean))
+            assert grad.shape == X.shape and grad.is_contiguous() and grad.dtype == dtype
+            assert grad[0].isnan().all() and torch.equal(grad[1:], first(unit, X, Y)[1:])
+    X, Y = tl.so3.rand(5, generator=gen, dtype=torch.float64), tl.so3.rand(5, generator=gen, dtype=torch.float64)
+    with tl.use_backend("python"):
+        ref = OPS[name].reduce_and_grad_reference(X, Y, True)
+    assert all(torch.allclose(u, v, rtol=0, atol=1e-14) for u, v in zip(fused(X, Y, True), ref))
+    # called directly, the op is differentiable: both outputs, both inputs (the derivative in torchlie/_cpp.py),
+    # along the group (the angle's derivative is that of the rotations, as in test_gradcheck_and_gradgradcheck)
+    z = (0.1 * torch.randn(2, 5, 3, generator=gen, dtype=torch.float64)).requires_grad_()
+    assert gradcheck(lambda z: fused(tl.so3.plus(X, z[0]), tl.so3.plus(Y, z[1]), True), (z,))
+
+
+@needs_cpp
+@pytest.mark.parametrize("name", LOSSES)
+def test_the_forward_gradient_is_scaled_fresh_and_safe_to_reuse(name):
+    # the backward hands out the forward's gradient itself only where nothing else sees it again: under
+    # retain_graph each call gets its own tensor, a scaled loss scales it, and .grad accumulates over steps
+    fn = {"so3_relative_angle": tnn.geodesic_loss, "so3_chordal": tnn.chordal_loss}[name]
+    gen = torch.Generator().manual_seed(8)
+    X, Y = tl.so3.rand(6, generator=gen, dtype=torch.float64), tl.so3.rand(6, generator=gen, dtype=torch.float64)
+    a = X.clone().requires_grad_()
+    (want,) = torch.autograd.grad(fn(a, Y), a, create_graph=True)
+    want = want.detach()
+    L = fn(a, Y)
+    (g1,) = torch.autograd.grad(L, a, retain_graph=True)
+    g1.zero_()
+    (g2,) = torch.autograd.grad(L, a, retain_graph=True)
+    (g3,) = torch.autograd.grad(L, a)
+    assert torch.equal(g2, want) and torch.equal(g3, want) and g2.data_ptr() != g3.data_ptr()
+    (g,) = torch.autograd.grad(0.5 * fn(a, Y), a)
+    assert torch.allclose(g, 0.5 * want, rtol=1e-15, atol=0)
+    (g,) = torch.autograd.grad(fn(a, Y), a, grad_outputs=torch.tensor(-3.0, dtype=torch.float64))
+    assert torch.allclose(g, -3 * want, rtol=1e-15, atol=0)
+    for _ in range(2):
+        fn(a, Y).backward()
+    assert torch.allclose(a.grad, 2 * want, rtol=1e-15, atol=0)
+    b = Y.clone().requires_grad_()  # the target's gradient alone: the forward computes it (the loss is symmetric)
+    (gb,) = torch.autograd.grad(fn(X, b), b)
+    (gb_ref,) = torch.autograd.grad(fn(X, b), b, create_graph=True)
+    assert torch.allclose(gb, gb_ref, rtol=0, atol=1e-14)
 
 
 @needs_cpp

@@ -777,9 +777,15 @@ def _register() -> Dict[str, Callable]:
                 _launch_fake(f"{e.name}_reduce", (X, Y), e.shapes, ())
                 return X.new_empty(())
 
+            def reduce_and_grad_fake(X, Y, mean, e=e):
+                grad = _launch_fake(f"{e.name}_reduce_and_grad", (X, Y), e.shapes, e.shapes[0])
+                return X.new_empty(()), grad
+
             torch.library.register_fake(f"torchlie::{e.name}_reduce", reduce_fake)
+            torch.library.register_fake(f"torchlie::{e.name}_reduce_and_grad", reduce_and_grad_fake)
             _register_fake(f"{e.name}_backward_first", ((),) + e.shapes, e.shapes[0])
-            for kind in ("_reduce", "_backward_first"):
+            _register_reduce_and_grad_autograd(e)
+            for kind in _elementwise.LOSS_KINDS:
                 ops[e.name + kind] = getattr(torch.ops.torchlie, e.name + kind).default
         torch.library.impl(f"torchlie::{e.name}_backward_vjp", "CompositeImplicitAutograd")(
             _transforms.reference_vjp(e.backward_reference))
@@ -789,6 +795,30 @@ def _register() -> Dict[str, Callable]:
         ops[op] = getattr(torch.ops.torchlie, op).default
     _transforms.register()
     return ops
+
+
+def _register_reduce_and_grad_autograd(e) -> None:
+    """The derivative of a loss's ``<name>_reduce_and_grad`` (the reduction's forward calls it below autograd; this
+    serves a direct call): the reduction's gradients, and the vjp of X's gradient, ``<name>_backward_first`` of the
+    unit cotangent (the stacked backward's vjp with a zero cotangent for Y's gradient)."""
+    ops = torch.ops.torchlie
+    first = getattr(ops, f"{e.name}_backward_first").default
+    vjp = getattr(ops, f"{e.name}_backward_vjp").default
+
+    def save(ctx, inputs, output):
+        X, Y, mean = inputs
+        ctx.save_for_backward(X, Y)
+        ctx.mean = mean
+
+    def backward(ctx, g_value, g_grad):
+        X, Y = ctx.saved_tensors
+        batch = X.shape[:X.dim() - len(e.shapes[0])]
+        G = (g_value / batch.numel() if ctx.mean else g_value).expand(batch)
+        both = torch.stack((g_grad, torch.zeros_like(g_grad)), g_grad.dim() - len(e.shapes[0]))
+        _, vX, vY = vjp(both, e.unit_cotangent(X, ctx.mean), X, Y)
+        return first(G, X, Y) + vX, first(G, Y, X) + vY, None
+
+    torch.library.register_autograd(f"torchlie::{e.name}_reduce_and_grad", backward, setup_context=save)
 
 
 def _register_kinematics() -> None:
@@ -877,6 +907,16 @@ def _in_dtype_reduce(fn: Callable) -> Callable:
     return kernel
 
 
+def _in_dtype_reduce_and_grad(fn: Callable) -> Callable:
+    """:func:`_in_dtype_reduce` for a loss's ``<name>_reduce_and_grad``: the reduction and a contiguous gradient."""
+
+    def kernel(X, Y, mean):
+        value, grad = fn(_c.upcast(X), _c.upcast(Y), mean)
+        return value.to(X.dtype), grad.to(X.dtype).contiguous()
+
+    return kernel
+
+
 _PY_LIBRARY = []  # the torch.library.Library of the Python-defined ops (its registrations live as long as it)
 
 
@@ -900,6 +940,8 @@ def _define_python_ops() -> None:
         if e.loss:
             lib.impl(f"{e.name}_reduce", _in_dtype_reduce(e.reduce_reference), "CompositeExplicitAutograd")
             lib.impl(f"{e.name}_backward_first", _in_dtype(e.backward_first_reference), "CompositeExplicitAutograd")
+            lib.impl(f"{e.name}_reduce_and_grad", _in_dtype_reduce_and_grad(e.reduce_and_grad_reference),
+                     "CompositeExplicitAutograd")
         if e.jets:
             lib.impl(f"{e.name}_jvp", _in_dtype(e.jvp_reference), "CompositeExplicitAutograd")
     _define_kinematics_ops(lib)

@@ -13,7 +13,9 @@ concatenated) and whose double backward is ``<name>_backward_vjp``, taken from t
 backward node cost as much as the loss itself. A loss is symmetric in its inputs (f(X, Y) = f(Y, X)), and has
 ``<name>_backward_first(grad, X, Y)``, the gradient of X alone (of Y: the same op with X and Y swapped), which
 the reduction's backward calls where only one input needs a gradient (a prediction against a fixed target): it
-writes half of what the stacked ``<name>_backward`` writes. An op whose forward formula differentiates as its
+writes half of what the stacked ``<name>_backward`` writes; and ``<name>_reduce_and_grad(X, Y, mean)``, the
+reduction and X's gradient for a unit cotangent in one pass over the inputs, which the reduction's forward calls
+where an input requires grad, so that its backward only scales that gradient. An op whose forward formula differentiates as its
 reference (``jets``) also has ``<name>_jvp``, its forward-mode derivative (torch.func, forward-mode AD:
 ``torchlie/_transforms.py``).
 
@@ -54,7 +56,7 @@ class ElementOp:
                              "value per element")
         self.name, self.args, self.shapes, self.out_shape, self.forward = name, args, shapes, out_shape, forward
         self.loss, self.jets = loss, jets
-        self.kinds = KINDS + (("_reduce", "_backward_first") if loss else ()) + (("_jvp",) if jets else ())
+        self.kinds = KINDS + (LOSS_KINDS if loss else ()) + (("_jvp",) if jets else ())
         if name in ELEMENT_OPS:
             raise RuntimeError(f"torchlie: element op {name} defined twice")
         ELEMENT_OPS[name] = self
@@ -100,6 +102,8 @@ class ElementOp:
             return f"(Tensor grad, {inputs}) -> Tensor"
         if kind == "_reduce":
             return f"({inputs}, bool mean) -> Tensor"
+        if kind == "_reduce_and_grad":
+            return f"({inputs}, bool mean) -> (Tensor, Tensor)"
         if kind == "_jvp":
             return f"({inputs}, Tensor tangent) -> Tensor"
         outs = ", ".join(["Tensor"] * (len(self.args) + 1))
@@ -120,6 +124,18 @@ class ElementOp:
         """A loss's ``<name>_backward_first`` from the Python reference: the vector-Jacobian product for X alone."""
         _, pullback = torch.func.vjp(lambda X: self.forward(X, Y), X)
         return pullback(grad)[0]
+
+    def unit_cotangent(self, X: Tensor, mean: bool) -> Tensor:
+        """The cotangent of each element's value when the loss is their mean (1/N) or sum (1), expanded to X's
+        batch shape (the C++ ops' ``unit_cotangent``, csrc/launch.cpp)."""
+        batch = X.shape[:X.dim() - len(self.shapes[0])]
+        one = torch.ones((), dtype=X.dtype, device=X.device)
+        return (one / batch.numel() if mean else one).expand(batch)
+
+    def reduce_and_grad_reference(self, X: Tensor, Y: Tensor, mean: bool) -> Tuple[Tensor, Tensor]:
+        """A loss's ``<name>_reduce_and_grad`` from the Python reference: the reduction and the gradient of X for a
+        unit cotangent of it."""
+        return self.reduce_reference(X, Y, mean), self.backward_first_reference(self.unit_cotangent(X, mean), X, Y)
 
     def jvp_reference(self, *args: Tensor) -> Tensor:
         """The jvp op from the Python reference: the output's tangent, the inputs' tangents in one (the backward
@@ -144,3 +160,4 @@ class ElementOp:
 
 ELEMENT_OPS: Dict[str, ElementOp] = {}  # by name, in definition order (csrc/constants.h lists them)
 KINDS = ("", "_backward", "_backward_vjp")  # the three ops of each element op
+LOSS_KINDS = ("_reduce", "_backward_first", "_reduce_and_grad")  # and those of a loss

@@ -283,8 +283,7 @@ def _angle_forward(R: Tensor) -> Tensor:
 
 
 def _relative_angle_forward(R1: Tensor, R2: Tensor) -> Tensor:
-    """θ(R1ᵀ·R2): the reference of the C++ op ``so3_relative_angle`` (which forms only the trace and the skew
-    part of the product)."""
+    """θ(R1ᵀ·R2): the reference of the C++ op ``so3_relative_angle``."""
     return _angle_fn(_c.poison(R1, 2).mT @ _c.poison(R2, 2))
 
 
@@ -335,15 +334,17 @@ def rotation_angle(R: Tensor) -> Tensor:
 
 
 def geodesic_loss(R_pred: Tensor, R_true: Tensor, reduction: str = "mean") -> Tensor:
-    """Angle of R_predᵀ·R_true in radians (:func:`rotation_angle` of the product, without forming it: its
-    trace is Σ R_pred∘R_true and its skew part Σ_k R_true[k] × R_pred[k] over the rows, docs/theory.md eqs.
-    50–51); exact at every angle, gradient 0 at zero error and one-sided at π;
-    ``(..., 3, 3), (..., 3, 3) ->`` scalar or ``(...)``."""
+    """Angle of R_predᵀ·R_true in radians (:func:`rotation_angle` of the product, docs/theory.md eqs. 50–51);
+    exact at every angle, gradient 0 at zero error and one-sided at π; ``(..., 3, 3), (..., 3, 3) ->`` scalar or
+    ``(...)``. With the C++ backend, a mean or sum whose input requires grad computes that input's gradient in
+    the same pass as the loss (the backward then only scales it): the forward costs more, the forward and backward
+    together less."""
     return _loss("nn.geodesic_loss", _relative_angle_op, R_pred, R_true, ("R_pred", "R_true"), reduction)
 
 
 def chordal_loss(R_pred: Tensor, R_true: Tensor, reduction: str = "mean") -> Tensor:
-    """‖R_pred − R_true‖²_F; ``(..., 3, 3), (..., 3, 3) ->`` scalar or ``(...)``."""
+    """‖R_pred − R_true‖²_F; ``(..., 3, 3), (..., 3, 3) ->`` scalar or ``(...)``. A mean or sum whose input
+    requires grad computes its gradient in the forward pass, as :func:`geodesic_loss` does."""
     return _loss("nn.chordal_loss", _chordal_op, R_pred, R_true, ("R_pred", "R_true"), reduction)
 
 
