@@ -211,18 +211,27 @@ inline at::Tensor divided(const at::Tensor& g, const c10::SymInt& count) {
 // the gradient of an input that requires grad (X's, else Y's: the loss is symmetric), in the same pass over the
 // inputs (<op>_reduce_and_grad), so that its backward only scales that gradient by the incoming scalar; the other
 // input's gradient, where needed, and every gradient taken with create_graph (the higher orders) come from the
-// element backward ops on the expanded (and, for the mean, scaled) gradient.
+// element backward ops on the expanded (and, for the mean, scaled) gradient. Under tracing (torch.compile) with
+// both inputs requiring grad the forward computes the loss alone: AOTAutograd's backward computes every input's
+// gradient, which the stacked backward op does in one pass.
 template <typename Names>
 struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> {
   static at::Tensor forward(AutogradContext* ctx, const at::Tensor& X, const at::Tensor& Y, bool mean) {
-    static auto op = find(Names::reduce_and_grad)
-                         .template typed<std::tuple<at::Tensor, at::Tensor>(const at::Tensor&, const at::Tensor&, bool)>();
-    const bool swap = !X.requires_grad();  // at least one of the two does (the autograd kernel's test)
+    static auto op = find(Names::reduce).template typed<at::Tensor(const at::Tensor&, const at::Tensor&, bool)>();
+    static auto op_fused = find(Names::reduce_and_grad)
+                               .template typed<std::tuple<at::Tensor, at::Tensor>(const at::Tensor&, const at::Tensor&, bool)>();
+    // the input whose gradient the forward computes: -1 for none (at least one requires grad: the autograd kernel's test)
+    const bool traced = at::isTensorSubclassLike(X) || at::isTensorSubclassLike(Y);
+    const int held = X.requires_grad() && Y.requires_grad() && traced ? -1 : X.requires_grad() ? 0 : 1;
     at::AutoDispatchBelowADInplaceOrView guard;
-    auto [value, grad] = swap ? op.call(Y, X, mean) : op.call(X, Y, mean);
-    ctx->save_for_backward({X, Y, grad});
     ctx->saved_data["mean"] = mean;
-    ctx->saved_data["swap"] = swap;
+    ctx->saved_data["held"] = held;
+    if (held < 0) {
+      ctx->save_for_backward({X, Y});
+      return op.call(X, Y, mean);
+    }
+    auto [value, grad] = held == 1 ? op_fused.call(Y, X, mean) : op_fused.call(X, Y, mean);
+    ctx->save_for_backward({X, Y, grad});
     return value;
   }
   static variable_list backward(AutogradContext* ctx, variable_list grads) {
@@ -233,12 +242,14 @@ struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> 
     auto saved = ctx->get_saved_variables();
     const at::Tensor& X = saved[0];
     const at::Tensor& Y = saved[1];
-    const int held = ctx->saved_data["swap"].toBool() ? 1 : 0;  // the input whose gradient the forward computed
     const bool need[2] = {ctx->needs_input_grad(0), ctx->needs_input_grad(1)};
     variable_list out(3);
-    const bool higher = at::GradMode::is_enabled();  // create_graph: gradients through the differentiable ops
-    if (!higher && need[held]) out[held] = scaled(std::move(saved[2]), grads[0]);
-    if (!higher && !need[1 - held]) return out;
+    // with create_graph, every gradient through the differentiable ops
+    const int held = at::GradMode::is_enabled() ? -1 : static_cast<int>(ctx->saved_data["held"].toInt());
+    if (held >= 0) {
+      if (need[held]) out[held] = scaled(std::move(saved[2]), grads[0]);
+      if (!need[1 - held]) return out;
+    }
     // symbolic sizes: under torch.compile(dynamic=True) plain sizes() would specialise the batch
     const auto sizes = X.sym_sizes();
     const auto batch = sizes.slice(0, sizes.size() - Names::rank);
@@ -249,19 +260,17 @@ struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> 
       g = divided(g, count);
     }
     const at::Tensor G = g.expand_symint(batch);
-    if (!higher) {  // the other input's alone: the loss is symmetric, so one op serves either
-      out[1 - held] = held == 0 ? op_first.call(G, Y, X) : op_first.call(G, X, Y);
-      return out;
+    // one input's gradient alone (the other's is held, or not needed): the loss is symmetric, so one op serves either
+    if (held == 0 || (held < 0 && need[1] && !need[0])) {
+      out[1] = op_first.call(G, Y, X);
+    } else if (held == 1 || need[0] != need[1]) {
+      out[0] = op_first.call(G, X, Y);
+    } else {
+      const at::Tensor both = op.call(G, X, Y);
+      const int64_t dim = both.dim() - Names::rank - 1;
+      out[0] = both.select(dim, 0);
+      out[1] = both.select(dim, 1);
     }
-    if (need[0] != need[1]) {
-      if (need[0]) out[0] = op_first.call(G, X, Y);
-      else out[1] = op_first.call(G, Y, X);
-      return out;
-    }
-    const at::Tensor both = op.call(G, X, Y);
-    const int64_t dim = both.dim() - Names::rank - 1;
-    out[0] = both.select(dim, 0);
-    out[1] = both.select(dim, 1);
     return out;
   }
 
