@@ -42,6 +42,8 @@ import pybullet_data
 import pytorch_kinematics as pk
 import torch
 
+from _timing import fresh_compile_cache
+
 import torchlie
 from torchlie.kinematics import ForwardKinematics, _read_urdf, solve_ik
 
@@ -231,6 +233,7 @@ def fixed_rows(model, dtype, iterations=20, runs=3):
 
 
 def main():
+    fresh_compile_cache()
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="batches 1 and 1000 only, 5 rounds")
     ap.add_argument("--repeats", type=int, default=11, help="rounds per measurement (half at batch 100 000)")

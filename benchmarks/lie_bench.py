@@ -50,6 +50,8 @@ import warnings
 
 import torch
 
+from _timing import fresh_compile_cache
+
 import torchlie as tl
 
 warnings.filterwarnings("ignore")
@@ -580,6 +582,7 @@ def report_transforms(results, batch):
 
 
 def main():
+    fresh_compile_cache()
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="so3 and se3 only, batches up to 10⁵ (--api: 10⁵)")
     p.add_argument("--no-compile", action="store_true", help="skip the torch.compile'd Python backend")

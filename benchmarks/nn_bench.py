@@ -39,6 +39,8 @@ import warnings
 
 import torch
 
+from _timing import fresh_compile_cache
+
 import torchlie as tl
 from torchlie import nn as tnn
 
@@ -356,6 +358,7 @@ def report(results, steps):
 
 
 def main():
+    fresh_compile_cache()
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="3 samples, no compile, no training step")
     ap.add_argument("--no-compile", action="store_true")

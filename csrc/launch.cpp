@@ -115,18 +115,12 @@ at::Tensor unit_cotangent(const at::Tensor& X, Trailing in, bool mean) {
   const auto batch = X.sizes().slice(0, nbatch);
   const int64_t N = c10::multiply_integers(batch);
   const auto dtype = X.scalar_type();
-  // the kernels take one dtype: the inputs', computing half types in float32 (launch_shapes converts them)
-  at::Tensor g = at::empty({}, X.options());
-  if (dtype == at::kFloat || dtype == at::kDouble) {
-    AT_DISPATCH_FLOATING_TYPES(dtype, "unit_cotangent", [&] {
-      // as aten's g / N of the mean's backward: the count converted to the dtype, then divided
-      const scalar_t v = mean ? scalar_t(1) / static_cast<scalar_t>(N) : scalar_t(1);
-      g = at::full({}, v, X.options());
-    });
-  } else {
-    g = at::full({}, mean ? 1.0 / static_cast<double>(N) : 1.0, X.options());
-  }
-  return g.expand(batch);
+  // the kernels take one dtype: the inputs', computing half types in float32 (launch_shapes converts them); the
+  // value as aten's g / N of the mean's backward: the count converted to the dtype, then divided
+  double v = 1.0;
+  if (mean && dtype == at::kFloat) v = 1.0f / static_cast<float>(N);
+  else if (mean) v = 1.0 / static_cast<double>(N);
+  return at::full({}, v, X.options()).expand(batch);
 }
 
 at::Tensor reduce_losses(const at::Tensor& per, bool mean) {

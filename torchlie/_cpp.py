@@ -784,7 +784,6 @@ def _register() -> Dict[str, Callable]:
             torch.library.register_fake(f"torchlie::{e.name}_reduce", reduce_fake)
             torch.library.register_fake(f"torchlie::{e.name}_reduce_and_grad", reduce_and_grad_fake)
             _register_fake(f"{e.name}_backward_first", ((),) + e.shapes, e.shapes[0])
-            _register_reduce_and_grad_autograd(e)
             for kind in _elementwise.LOSS_KINDS:
                 ops[e.name + kind] = getattr(torch.ops.torchlie, e.name + kind).default
         torch.library.impl(f"torchlie::{e.name}_backward_vjp", "CompositeImplicitAutograd")(
@@ -798,9 +797,10 @@ def _register() -> Dict[str, Callable]:
 
 
 def _register_reduce_and_grad_autograd(e) -> None:
-    """The derivative of a loss's ``<name>_reduce_and_grad`` (the reduction's forward calls it below autograd; this
-    serves a direct call): the reduction's gradients, and the vjp of X's gradient, ``<name>_backward_first`` of the
-    unit cotangent (the stacked backward's vjp with a zero cotangent for Y's gradient)."""
+    """The derivative of a loss's ``<name>_reduce_and_grad`` defined from Python (the C++ library's is
+    csrc/ops.cpp's ReduceAndGradFunction): the reduction's gradients, and the vjp of X's gradient,
+    ``<name>_backward_first`` of the unit cotangent (the stacked backward's vjp with a zero cotangent for Y's
+    gradient)."""
     ops = torch.ops.torchlie
     first = getattr(ops, f"{e.name}_backward_first").default
     vjp = getattr(ops, f"{e.name}_backward_vjp").default
@@ -950,6 +950,8 @@ def _define_python_ops() -> None:
         _register_autograd(g.name)
     for e in _elementwise.ELEMENT_OPS.values():
         _register_element_autograd(e)
+        if e.loss:
+            _register_reduce_and_grad_autograd(e)
     _STATE["python_ops"] = True
 
 
