@@ -50,7 +50,8 @@ at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_
 // trailing shape out (the element ops of rotation.h, with their shapes from csrc/constants.h)
 at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inputs, const Trailing* in,
                          Trailing out, Kernel kernel);
-// The same with two outputs of trailing shapes out1 and out2 (an op with Op::kfirst), views of one buffer
+// The same with two outputs of trailing shapes out1 and out2 (an op with Op::kfirst), views of one buffer (the
+// first keeps the second's entries alive: a loss's gradient, its N values)
 std::tuple<at::Tensor, at::Tensor> launch_shapes2(const char* name, std::initializer_list<at::Tensor> inputs,
                                                   const Trailing* in, Trailing out1, Trailing out2, Kernel kernel);
 
@@ -58,8 +59,8 @@ std::tuple<at::Tensor, at::Tensor> launch_shapes2(const char* name, std::initial
 // summed here, in double with compensation (aten::mean costs ~8 µs at batch 256, as much as the loss itself);
 // larger batches and other devices and dtypes by aten. An empty batch's mean is NaN, its sum 0, as aten's.
 at::Tensor reduce_losses(const at::Tensor& per, bool mean);
-// The cotangent of each element's loss when the loss is X's mean (mean) or sum: 1/N or 1, one 0-dim value
-// expanded to X's batch (its trailing shape `in`), in the dtype the kernels compute X's in
+// The cotangent of each element's loss when the loss is the mean (mean) or the sum over X's batch: 1/N or 1, one
+// 0-dim value in X's dtype expanded to X's batch shape (X's trailing shape: in)
 at::Tensor unit_cotangent(const at::Tensor& X, Trailing in, bool mean);
 
 // The kinematics ops (csrc/kinematics.cpp): a call's chain of F frames and n joints, checked (shapes,
@@ -153,10 +154,10 @@ C10_HOST_DEVICE inline const T* element(const Arg& a, int64_t i, T* buf) {
                          &KERNEL<Name##BackwardFirstOp>);                                                \
   });                                                                                                    \
   m.impl(#op "_reduce_and_grad", [](const at::Tensor& a, const at::Tensor& b, bool mean) {               \
-    const auto gp = launch_shapes2(#op "_reduce_and_grad", {unit_cotangent(a, Name##Shapes::in[0], mean), a, b}, \
-                                   Name##Shapes::backward_in, Name##Shapes::in[0], Name##Shapes::out,      \
-                                   &KERNEL<Name##ValueAndFirstOp>);                                         \
-    return std::make_tuple(reduce_losses(std::get<1>(gp), mean), std::get<0>(gp));                       \
+    const auto [grad, per] = launch_shapes2(#op "_reduce_and_grad", {unit_cotangent(a, Name##Shapes::in[0], mean), \
+                                            a, b}, Name##Shapes::backward_in, Name##Shapes::in[0],         \
+                                            Name##Shapes::out, &KERNEL<Name##ValueAndFirstOp>);            \
+    return std::make_tuple(reduce_losses(per, mean), grad);                                              \
   });
 
 // the ops of every group (csrc/constants.h: TORCHLIE_GROUPS) and every element op, for one device
