@@ -26,8 +26,11 @@ namespace cpu {
 constexpr int64_t kGrain = 1024;  // ~20–200 ns per element: chunks of 1024 elements per thread
 
 template <typename Op, typename T>
-void cpu_loop(int64_t n, const Arg* args, T* out) {
+void cpu_loop(int64_t n, const Arg* args, void* out_) {
   constexpr int K1 = FirstOutput<Op>::k, K2 = Op::kout - K1;
+  const auto outs = output_ptrs<Op, T>(out_);
+  T* const out = outs.first;
+  T* const out2 = outs.second;
   at::parallel_for(0, n, kGrain, [&](int64_t begin, int64_t end) {
     T b0[Op::k0 > 0 ? Op::k0 : 1], b1[Op::k1 > 0 ? Op::k1 : 1], b2[Op::k2 > 0 ? Op::k2 : 1], y[Op::kout];
     for (int64_t i = begin; i < end; ++i) {
@@ -36,10 +39,10 @@ void cpu_loop(int64_t n, const Arg* args, T* out) {
       const T* x2 = Op::nin > 2 ? element<T, Op::k2>(args[2], i, b2) : nullptr;
       if constexpr (K2 == 0) {
         Op::template apply<T>(x0, x1, x2, out + i * Op::kout);
-      } else {  // two outputs: the first's N elements, then the second's
+      } else {  // two outputs
         Op::template apply<T>(x0, x1, x2, y);
         for (int k = 0; k < K1; ++k) out[i * K1 + k] = y[k];
-        for (int k = 0; k < K2; ++k) out[n * K1 + i * K2 + k] = y[K1 + k];
+        for (int k = 0; k < K2; ++k) out2[i * K2 + k] = y[K1 + k];
       }
     }
   });
@@ -187,9 +190,13 @@ TORCHLIE_INLINE void store_packs(const P* y, int m, typename Real<P>::type* o) {
 }
 
 template <typename Op, typename P>
-void cpu_loop_simd(int64_t n, const Arg* args, typename Real<P>::type* out) {
+void cpu_loop_simd(int64_t n, const Arg* args, void* out_) {
   constexpr int L = kLanes<P>;
   constexpr int K1 = FirstOutput<Op>::k, K2 = Op::kout - K1;
+  using S = typename Real<P>::type;
+  const auto outs = output_ptrs<Op, S>(out_);
+  S* const out = outs.first;
+  S* const out2 = outs.second;
   at::parallel_for(0, n, kGrain, [&](int64_t begin, int64_t end) {
     P x0[Op::k0 > 0 ? Op::k0 : 1], x1[Op::k1 > 0 ? Op::k1 : 1], x2[Op::k2 > 0 ? Op::k2 : 1], y[Op::kout];
     for (int64_t i = begin; i < end; i += L) {
@@ -199,7 +206,7 @@ void cpu_loop_simd(int64_t n, const Arg* args, typename Real<P>::type* out) {
       load_packs<(Op::nin > 2 ? Op::k2 : 0)>(args[2], i, m, x2);
       Op::template apply<P>(x0, x1, x2, y);
       store_packs<K1, P>(y, m, out + i * K1);
-      if constexpr (K2 > 0) store_packs<K2, P>(y + K1, m, out + n * K1 + i * K2);  // two outputs (FirstOutput)
+      if constexpr (K2 > 0) store_packs<K2, P>(y + K1, m, out2 + i * K2);  // two outputs (FirstOutput)
     }
   });
 }
@@ -209,11 +216,11 @@ template <typename Op>
 void cpu_kernel(int64_t n, const Arg* args, void* out, at::ScalarType dtype) {
 #ifdef TORCHLIE_HAVE_SIMD
   // both dtypes run on packs only: no scalar instantiation of the maths
-  if (dtype == at::kFloat) return cpu_loop_simd<Op, F8>(n, args, static_cast<float*>(out));
+  if (dtype == at::kFloat) return cpu_loop_simd<Op, F8>(n, args, out);
   TORCH_CHECK(dtype == at::kDouble, "torchlie_cpu: unsupported dtype ", dtype);
-  cpu_loop_simd<Op, D4>(n, args, static_cast<double*>(out));
+  cpu_loop_simd<Op, D4>(n, args, out);
 #else
-  AT_DISPATCH_FLOATING_TYPES(dtype, "torchlie_cpu", [&] { cpu_loop<Op, scalar_t>(n, args, static_cast<scalar_t*>(out)); });
+  AT_DISPATCH_FLOATING_TYPES(dtype, "torchlie_cpu", [&] { cpu_loop<Op, scalar_t>(n, args, out); });
 #endif
 }
 

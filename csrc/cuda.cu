@@ -16,7 +16,7 @@ namespace torchlie {
 namespace {
 
 template <typename Op, typename T>
-__global__ void cuda_loop(int64_t n, Arg a0, Arg a1, Arg a2, T* out) {
+__global__ void cuda_loop(int64_t n, Arg a0, Arg a1, Arg a2, T* out, T* out2) {
   const int64_t i = blockIdx.x * static_cast<int64_t>(blockDim.x) + threadIdx.x;
   if (i >= n) return;
   T b0[Op::k0 > 0 ? Op::k0 : 1], b1[Op::k1 > 0 ? Op::k1 : 1], b2[Op::k2 > 0 ? Op::k2 : 1];
@@ -26,11 +26,11 @@ __global__ void cuda_loop(int64_t n, Arg a0, Arg a1, Arg a2, T* out) {
   constexpr int K1 = FirstOutput<Op>::k, K2 = Op::kout - K1;
   if constexpr (K2 == 0) {
     Op::template apply<T>(x0, x1, x2, out + i * Op::kout);
-  } else {  // two outputs: the first's n elements, then the second's
+  } else {  // two outputs
     T y[Op::kout];
     Op::template apply<T>(x0, x1, x2, y);
     for (int k = 0; k < K1; ++k) out[i * K1 + k] = y[k];
-    for (int k = 0; k < K2; ++k) out[n * K1 + i * K2 + k] = y[K1 + k];
+    for (int k = 0; k < K2; ++k) out2[i * K2 + k] = y[K1 + k];
   }
 }
 
@@ -39,8 +39,9 @@ void cuda_kernel(int64_t n, const Arg* args, void* out, at::ScalarType dtype) {
   AT_DISPATCH_FLOATING_TYPES(dtype, "torchlie_cuda", [&] {
     constexpr int threads = 128;
     const int64_t blocks = (n + threads - 1) / threads;
+    const auto outs = output_ptrs<Op, scalar_t>(out);
     cuda_loop<Op, scalar_t><<<blocks, threads, 0, c10::cuda::getCurrentCUDAStream()>>>(
-        n, args[0], args[1], args[2], static_cast<scalar_t*>(out));
+        n, args[0], args[1], args[2], outs.first, outs.second);
     C10_CUDA_KERNEL_LAUNCH_CHECK();
   });
 }

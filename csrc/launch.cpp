@@ -25,8 +25,7 @@ at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_
 
 namespace {
 
-// launch_shapes with one output, or two (out2.rank >= 0): both in one buffer, the first's N entries of its trailing
-// shape, then the second's
+// launch_shapes with one output, or two (out2.rank >= 0)
 std::tuple<at::Tensor, at::Tensor> launch_outputs(const char* name, std::initializer_list<at::Tensor> inputs,
                                                   const Trailing* in, Trailing out_shape_, Trailing out2,
                                                   Kernel kernel) {
@@ -60,17 +59,12 @@ std::tuple<at::Tensor, at::Tensor> launch_outputs(const char* name, std::initial
   c10::SmallVector<int64_t, 8> out_shape(batch.begin(), batch.end());
   out_shape.append(out_trailing.begin(), out_trailing.end());
   const int64_t N = c10::multiply_integers(batch);
-  at::Tensor out, second;
-  if (out2.rank < 0) {
-    out = at::empty(out_shape, first.options().dtype(compute));
-  } else {
+  at::Tensor out = at::empty(out_shape, first.options().dtype(compute)), second;
+  if (out2.rank >= 0) {
     const at::IntArrayRef trailing2(out2.d, out2.rank);
     c10::SmallVector<int64_t, 8> shape2(batch.begin(), batch.end());
     shape2.append(trailing2.begin(), trailing2.end());
-    const int64_t K1 = c10::multiply_integers(out_trailing), K2 = c10::multiply_integers(trailing2);
-    const at::Tensor both = at::empty({N * (K1 + K2)}, first.options().dtype(compute));
-    out = both.narrow(0, 0, N * K1).view(out_shape);
-    second = both.narrow(0, N * K1, N * K2).view(shape2);
+    second = at::empty(shape2, first.options().dtype(compute));
   }
   const auto result = [&] {
     if (!half) return std::make_tuple(out, second);
@@ -94,7 +88,8 @@ std::tuple<at::Tensor, at::Tensor> launch_outputs(const char* name, std::initial
       args[j] = {keep[j].const_data_ptr(), keep[j].stride(0), keep[j].stride(1)};
     }
   }
-  kernel(N, args, out.data_ptr(), compute);
+  void* two[2] = {out.data_ptr(), second.defined() ? second.data_ptr() : nullptr};
+  kernel(N, args, second.defined() ? static_cast<void*>(two) : out.data_ptr(), compute);
   return result();
 }
 

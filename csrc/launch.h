@@ -10,6 +10,7 @@
 #include <initializer_list>
 #include <tuple>
 #include <type_traits>
+#include <utility>
 
 namespace torchlie {
 
@@ -20,7 +21,8 @@ struct Arg {
 };
 
 // Loops Op::apply over N batch elements of dtype float or double; out is (N, Op::kout) contiguous, or for an op
-// with two outputs (Op::kfirst, FirstOutput below) (N, kfirst) then (N, kout - kfirst) in one buffer.
+// with two outputs (Op::kfirst, FirstOutput below) an array of the data pointers of the two, (N, kfirst) and
+// (N, kout - kfirst) contiguous (output_ptrs).
 using Kernel = void (*)(int64_t n, const Arg* args, void* out, at::ScalarType dtype);
 
 // The entries per element of an op's first output: Op::kfirst where it has two (a loss's gradient and value,
@@ -33,6 +35,17 @@ template <typename Op>
 struct FirstOutput<Op, std::void_t<decltype(Op::kfirst)>> {
   static constexpr int k = Op::kfirst;
 };
+
+// A kernel's output pointers: out itself (and null), or the two that out points to for an op with two outputs
+template <typename Op, typename T>
+inline std::pair<T*, T*> output_ptrs(void* out) {
+  if constexpr (FirstOutput<Op>::k == Op::kout) {
+    return {static_cast<T*>(out), nullptr};
+  } else {
+    void* const* two = static_cast<void* const*>(out);
+    return {static_cast<T*>(two[0]), static_cast<T*>(two[1])};
+  }
+}
 
 enum class Kind { Exp, Log, ExpBackward, LogBackward, ExpJvp, LogJvp };
 
@@ -50,8 +63,7 @@ at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_
 // trailing shape out (the element ops of rotation.h, with their shapes from csrc/constants.h)
 at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inputs, const Trailing* in,
                          Trailing out, Kernel kernel);
-// The same with two outputs of trailing shapes out1 and out2 (an op with Op::kfirst), views of one buffer (the
-// first keeps the second's entries alive: a loss's gradient, its N values)
+// The same with two outputs of trailing shapes out1 and out2 (an op with Op::kfirst)
 std::tuple<at::Tensor, at::Tensor> launch_shapes2(const char* name, std::initializer_list<at::Tensor> inputs,
                                                   const Trailing* in, Trailing out1, Trailing out2, Kernel kernel);
 

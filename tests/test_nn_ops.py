@@ -450,6 +450,7 @@ def test_reduce_and_grad_is_the_reduction_and_the_first_gradient_in_one_op(name,
             Xc[0] = torch.eye(3, dtype=dtype)
             assert torch.equal(fused(Xc, Y, mean)[0], reduce(Xc, Y, mean))
             assert grad.shape == X.shape and grad.is_contiguous() and grad.dtype == dtype
+            assert grad.untyped_storage().nbytes() == grad.numel() * grad.element_size()  # its own storage
             assert grad[0].isnan().all() and torch.equal(grad[1:], first(unit, X, Y)[1:])
     X, Y = tl.so3.rand(5, generator=gen, dtype=torch.float64), tl.so3.rand(5, generator=gen, dtype=torch.float64)
     with tl.use_backend("python"):
