@@ -289,43 +289,30 @@ struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> 
   }
 };
 
-// A loss's <op>_reduce_and_grad(X, Y, mean) called directly (the reduction's forward calls it below autograd): the
-// reduction's gradients (<op>_backward_first of the expanded gradient, each way), plus the vjp of X's gradient,
-// <op>_backward_first of the unit cotangent, which is the stacked backward's vjp with a zero cotangent for Y's
+// A loss's <op>_reduce_and_grad(X, Y, mean) called directly (the reduction's forward calls it below autograd):
+// where a gradient is needed, the two ops it fuses, each with its own derivatives: the reduction, and
+// <op>_backward_first of the unit cotangent (1/N or 1, with symbolic sizes under tracing)
 template <typename Names>
-struct ReduceAndGradFunction : public torch::autograd::Function<ReduceAndGradFunction<Names>> {
-  static variable_list forward(AutogradContext* ctx, const at::Tensor& X, const at::Tensor& Y, bool mean) {
+std::tuple<at::Tensor, at::Tensor> reduce_and_grad_kernel(const at::Tensor& X, const at::Tensor& Y, bool mean) {
+  if (!(at::GradMode::is_enabled() && (X.requires_grad() || Y.requires_grad()))) {
     static auto op = find(Names::reduce_and_grad)
                          .template typed<std::tuple<at::Tensor, at::Tensor>(const at::Tensor&, const at::Tensor&, bool)>();
     at::AutoDispatchBelowADInplaceOrView guard;
-    ctx->save_for_backward({X, Y});
-    ctx->saved_data["mean"] = mean;
-    auto [value, grad] = op.call(X, Y, mean);
-    return {value, grad};
+    return op.call(X, Y, mean);
   }
-  static variable_list backward(AutogradContext* ctx, variable_list grads) {
-    static auto op_first = find(Names::backward_first)
-                               .template typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
-    static auto op_vjp = find(Names::backward_vjp)
-                             .template typed<std::tuple<at::Tensor, at::Tensor, at::Tensor>(
-                                 const at::Tensor&, const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
-    const auto saved = ctx->get_saved_variables();
-    const at::Tensor& X = saved[0];
-    const at::Tensor& Y = saved[1];
-    const bool mean = ctx->saved_data["mean"].toBool();
-    const auto sizes = X.sym_sizes();
-    const auto batch = sizes.slice(0, sizes.size() - Names::rank);
+  static auto reduce = find(Names::reduce).template typed<at::Tensor(const at::Tensor&, const at::Tensor&, bool)>();
+  static auto first = find(Names::backward_first)
+                          .template typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
+  const auto sizes = X.sym_sizes();
+  const auto batch = sizes.slice(0, sizes.size() - Names::rank);
+  at::Tensor unit = at::ones({}, X.options());
+  if (mean) {
     c10::SymInt count = 1;
     for (const auto& b : batch) count = count * b;
-    const at::Tensor G = (mean ? grads[0].div(c10::Scalar(count)) : grads[0]).expand_symint(batch);
-    const at::Tensor& go = grads[1];
-    const at::Tensor both = at::stack({go, at::zeros_like(go)}, go.dim() - Names::rank);
-    const at::Tensor unit = at::ones({}, X.options());
-    const at::Tensor U = (mean ? unit.div(c10::Scalar(count)) : unit).expand_symint(batch);
-    auto vjp = op_vjp.call(both, U, X, Y);
-    return {op_first.call(G, X, Y).add(std::get<1>(vjp)), op_first.call(G, Y, X).add(std::get<2>(vjp)), at::Tensor()};
+    unit = divided(unit, count);
   }
-};
+  return {reduce.call(X, Y, mean), first.call(unit.expand_symint(batch), X, Y)};
+}
 
 // A loss's <op>_backward_first(grad, X, Y), the gradient of X alone; its derivative is that of the stacked
 // backward op with a zero cotangent for Y's gradient (the _backward_vjp op)
@@ -440,14 +427,7 @@ using T_ = at::Tensor;
     return autograd_kernel<BackwardFirstFunction<Name##Names>>(Name##Names::backward_first, g, a, b); \
   });                                                                                        \
   m.impl(#op "_reduce_and_grad", [](const T_& a, const T_& b, bool mean) {                   \
-    if (!(at::GradMode::is_enabled() && (a.requires_grad() || b.requires_grad()))) {         \
-      static auto op_ = find(Name##Names::reduce_and_grad)                                   \
-                            .typed<std::tuple<T_, T_>(const T_&, const T_&, bool)>();        \
-      at::AutoDispatchBelowADInplaceOrView guard;                                            \
-      return op_.call(a, b, mean);                                                           \
-    }                                                                                        \
-    auto out = ReduceAndGradFunction<Name##Names>::apply(a, b, mean);                        \
-    return std::make_tuple(out[0], out[1]);                                                  \
+    return reduce_and_grad_kernel<Name##Names>(a, b, mean);                                  \
   });
 
 TORCH_LIBRARY_IMPL(torchlie, Autograd, m) {

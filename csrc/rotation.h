@@ -434,14 +434,8 @@ C10_HOST_DEVICE inline void so3_chordal_backward_first(const T* g, const T* R1, 
 // 2ḡ(R1 − R2), then ‖R1 − R2‖²_F (out = [R̄1, value])
 template <typename T>
 C10_HOST_DEVICE inline void so3_chordal_value_and_first(const T* g, const T* R1, const T* R2, T* out) {
-  const T g2 = T(2) * g[0];
-  T s = T(0);
-  for (int k = 0; k < 9; ++k) {
-    const T d = R1[k] - R2[k];
-    out[k] = g2 * d;
-    s = s + d * d;
-  }
-  out[9] = s;
+  so3_chordal_backward_first(g, R1, R2, out);
+  so3_chordal(R1, R2, out + 9);
 }
 
 template <typename T>

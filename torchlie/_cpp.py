@@ -797,8 +797,9 @@ def _register() -> Dict[str, Callable]:
 
 
 def _register_reduce_and_grad_autograd(e) -> None:
-    """The derivative of a loss's ``<name>_reduce_and_grad`` defined from Python (the C++ library's is
-    csrc/ops.cpp's ReduceAndGradFunction): the reduction's gradients, and the vjp of X's gradient,
+    """The derivative of a loss's ``<name>_reduce_and_grad`` defined from Python (the C++ library's autograd kernel
+    calls the two ops it fuses instead, csrc/ops.cpp: reduce_and_grad_kernel): the reduction's gradients, and the
+    vjp of X's gradient,
     ``<name>_backward_first`` of the unit cotangent (the stacked backward's vjp with a zero cotangent for Y's
     gradient)."""
     ops = torch.ops.torchlie
