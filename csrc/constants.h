@@ -827,12 +827,14 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_so3_relative_angle_reduce "(Tensor R1, Tensor R2, bool mean) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_relative_angle_backward_first "(Tensor grad, Tensor R1, Tensor R2) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_relative_angle_reduce_and_grad "(Tensor R1, Tensor R2, bool mean) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_relative_angle_reduce_and_grads "(Tensor R1, Tensor R2, bool mean) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_chordal "(Tensor R1, Tensor R2) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_chordal_backward "(Tensor grad, Tensor R1, Tensor R2) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_chordal_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R1, Tensor R2) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_chordal_reduce "(Tensor R1, Tensor R2, bool mean) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_chordal_backward_first "(Tensor grad, Tensor R1, Tensor R2) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_chordal_reduce_and_grad "(Tensor R1, Tensor R2, bool mean) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_chordal_reduce_and_grads "(Tensor R1, Tensor R2, bool mean) -> (Tensor, Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_chordal_jvp "(Tensor R1, Tensor R2, Tensor tangent) -> Tensor"
 
 // Horner form of the Taylor series of A(s), in the precision of T

@@ -27,10 +27,8 @@ constexpr int64_t kGrain = 1024;  // ~20–200 ns per element: chunks of 1024 el
 
 template <typename Op, typename T>
 void cpu_loop(int64_t n, const Arg* args, void* out_) {
-  constexpr int K1 = FirstOutput<Op>::k, K2 = Op::kout - K1;
+  constexpr int K1 = Outputs<Op>::k1, K2 = Outputs<Op>::k2, K3 = Outputs<Op>::k3;
   const auto outs = output_ptrs<Op, T>(out_);
-  T* const out = outs.first;
-  T* const out2 = outs.second;
   at::parallel_for(0, n, kGrain, [&](int64_t begin, int64_t end) {
     T b0[Op::k0 > 0 ? Op::k0 : 1], b1[Op::k1 > 0 ? Op::k1 : 1], b2[Op::k2 > 0 ? Op::k2 : 1], y[Op::kout];
     for (int64_t i = begin; i < end; ++i) {
@@ -38,11 +36,12 @@ void cpu_loop(int64_t n, const Arg* args, void* out_) {
       const T* x1 = Op::nin > 1 ? element<T, Op::k1>(args[1], i, b1) : nullptr;
       const T* x2 = Op::nin > 2 ? element<T, Op::k2>(args[2], i, b2) : nullptr;
       if constexpr (K2 == 0) {
-        Op::template apply<T>(x0, x1, x2, out + i * Op::kout);
-      } else {  // two outputs
+        Op::template apply<T>(x0, x1, x2, outs[0] + i * Op::kout);
+      } else {  // two or three outputs
         Op::template apply<T>(x0, x1, x2, y);
-        for (int k = 0; k < K1; ++k) out[i * K1 + k] = y[k];
-        for (int k = 0; k < K2; ++k) out2[i * K2 + k] = y[K1 + k];
+        for (int k = 0; k < K1; ++k) outs[0][i * K1 + k] = y[k];
+        for (int k = 0; k < K2; ++k) outs[1][i * K2 + k] = y[K1 + k];
+        for (int k = 0; k < K3; ++k) outs[2][i * K3 + k] = y[K1 + K2 + k];
       }
     }
   });
@@ -192,11 +191,9 @@ TORCHLIE_INLINE void store_packs(const P* y, int m, typename Real<P>::type* o) {
 template <typename Op, typename P>
 void cpu_loop_simd(int64_t n, const Arg* args, void* out_) {
   constexpr int L = kLanes<P>;
-  constexpr int K1 = FirstOutput<Op>::k, K2 = Op::kout - K1;
+  constexpr int K1 = Outputs<Op>::k1, K2 = Outputs<Op>::k2, K3 = Outputs<Op>::k3;
   using S = typename Real<P>::type;
   const auto outs = output_ptrs<Op, S>(out_);
-  S* const out = outs.first;
-  S* const out2 = outs.second;
   at::parallel_for(0, n, kGrain, [&](int64_t begin, int64_t end) {
     P x0[Op::k0 > 0 ? Op::k0 : 1], x1[Op::k1 > 0 ? Op::k1 : 1], x2[Op::k2 > 0 ? Op::k2 : 1], y[Op::kout];
     for (int64_t i = begin; i < end; i += L) {
@@ -205,8 +202,9 @@ void cpu_loop_simd(int64_t n, const Arg* args, void* out_) {
       load_packs<(Op::nin > 1 ? Op::k1 : 0)>(args[1], i, m, x1);
       load_packs<(Op::nin > 2 ? Op::k2 : 0)>(args[2], i, m, x2);
       Op::template apply<P>(x0, x1, x2, y);
-      store_packs<K1, P>(y, m, out + i * K1);
-      if constexpr (K2 > 0) store_packs<K2, P>(y + K1, m, out2 + i * K2);  // two outputs (FirstOutput)
+      store_packs<K1, P>(y, m, outs[0] + i * K1);
+      if constexpr (K2 > 0) store_packs<K2, P>(y + K1, m, outs[1] + i * K2);  // two or three outputs (Outputs)
+      if constexpr (K3 > 0) store_packs<K3, P>(y + K1 + K2, m, outs[2] + i * K3);
     }
   });
 }

@@ -16,21 +16,22 @@ namespace torchlie {
 namespace {
 
 template <typename Op, typename T>
-__global__ void cuda_loop(int64_t n, Arg a0, Arg a1, Arg a2, T* out, T* out2) {
+__global__ void cuda_loop(int64_t n, Arg a0, Arg a1, Arg a2, T* out, T* out2, T* out3) {
   const int64_t i = blockIdx.x * static_cast<int64_t>(blockDim.x) + threadIdx.x;
   if (i >= n) return;
   T b0[Op::k0 > 0 ? Op::k0 : 1], b1[Op::k1 > 0 ? Op::k1 : 1], b2[Op::k2 > 0 ? Op::k2 : 1];
   const T* x0 = element<T, Op::k0>(a0, i, b0);
   const T* x1 = Op::nin > 1 ? element<T, Op::k1>(a1, i, b1) : nullptr;
   const T* x2 = Op::nin > 2 ? element<T, Op::k2>(a2, i, b2) : nullptr;
-  constexpr int K1 = FirstOutput<Op>::k, K2 = Op::kout - K1;
+  constexpr int K1 = Outputs<Op>::k1, K2 = Outputs<Op>::k2, K3 = Outputs<Op>::k3;
   if constexpr (K2 == 0) {
     Op::template apply<T>(x0, x1, x2, out + i * Op::kout);
-  } else {  // two outputs
+  } else {  // two or three outputs
     T y[Op::kout];
     Op::template apply<T>(x0, x1, x2, y);
     for (int k = 0; k < K1; ++k) out[i * K1 + k] = y[k];
     for (int k = 0; k < K2; ++k) out2[i * K2 + k] = y[K1 + k];
+    for (int k = 0; k < K3; ++k) out3[i * K3 + k] = y[K1 + K2 + k];
   }
 }
 
@@ -41,7 +42,7 @@ void cuda_kernel(int64_t n, const Arg* args, void* out, at::ScalarType dtype) {
     const int64_t blocks = (n + threads - 1) / threads;
     const auto outs = output_ptrs<Op, scalar_t>(out);
     cuda_loop<Op, scalar_t><<<blocks, threads, 0, c10::cuda::getCurrentCUDAStream()>>>(
-        n, args[0], args[1], args[2], outs.first, outs.second);
+        n, args[0], args[1], args[2], outs[0], outs[1], outs[2]);
     C10_CUDA_KERNEL_LAUNCH_CHECK();
   });
 }

@@ -23,17 +23,14 @@ at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_
   return launch_shapes(name, inputs, in, M, kernel);
 }
 
-namespace {
-
-// launch_shapes with one output, or two (out2.rank >= 0)
-std::tuple<at::Tensor, at::Tensor> launch_outputs(const char* name, std::initializer_list<at::Tensor> inputs,
-                                                  const Trailing* in, Trailing out_shape_, Trailing out2,
-                                                  Kernel kernel) {
+std::array<at::Tensor, 3> launch_outputs(const char* name, std::initializer_list<at::Tensor> inputs,
+                                         const Trailing* in, std::initializer_list<Trailing> outs, Kernel kernel) {
   const size_t count = inputs.size();
   TORCH_CHECK(count >= 1 && count <= 3, "torchlie::", name, ": expected 1 to 3 inputs");
   at::IntArrayRef trailing[3];
   for (size_t j = 0; j < count; ++j) trailing[j] = at::IntArrayRef(in[j].d, in[j].rank);
-  const at::IntArrayRef out_trailing(out_shape_.d, out_shape_.rank);
+  const size_t nout = outs.size();
+  TORCH_CHECK(nout >= 1 && nout <= 3, "torchlie::", name, ": expected 1 to 3 outputs");
   const at::Tensor* ins = inputs.begin();
   const at::Tensor& first = ins[0];
   const auto dtype = first.scalar_type();
@@ -56,19 +53,18 @@ std::tuple<at::Tensor, at::Tensor> launch_outputs(const char* name, std::initial
 
   c10::OptionalDeviceGuard guard;
   if (!first.is_cpu()) guard.reset_device(first.device());
-  c10::SmallVector<int64_t, 8> out_shape(batch.begin(), batch.end());
-  out_shape.append(out_trailing.begin(), out_trailing.end());
   const int64_t N = c10::multiply_integers(batch);
-  at::Tensor out = at::empty(out_shape, first.options().dtype(compute)), second;
-  if (out2.rank >= 0) {
-    const at::IntArrayRef trailing2(out2.d, out2.rank);
-    c10::SmallVector<int64_t, 8> shape2(batch.begin(), batch.end());
-    shape2.append(trailing2.begin(), trailing2.end());
-    second = at::empty(shape2, first.options().dtype(compute));
+  std::array<at::Tensor, 3> out;
+  for (size_t k = 0; k < nout; ++k) {
+    const Trailing& o = outs.begin()[k];
+    c10::SmallVector<int64_t, 8> shape(batch.begin(), batch.end());
+    shape.append(o.d, o.d + o.rank);
+    out[k] = at::empty(shape, first.options().dtype(compute));
   }
   const auto result = [&] {
-    if (!half) return std::make_tuple(out, second);
-    return std::make_tuple(out.to(dtype), second.defined() ? second.to(dtype) : second);
+    if (half)
+      for (size_t k = 0; k < nout; ++k) out[k] = out[k].to(dtype);
+    return out;
   };
   if (N == 0) return result();
 
@@ -88,21 +84,14 @@ std::tuple<at::Tensor, at::Tensor> launch_outputs(const char* name, std::initial
       args[j] = {keep[j].const_data_ptr(), keep[j].stride(0), keep[j].stride(1)};
     }
   }
-  void* two[2] = {out.data_ptr(), second.defined() ? second.data_ptr() : nullptr};
-  kernel(N, args, second.defined() ? static_cast<void*>(two) : out.data_ptr(), compute);
+  void* ptrs[3] = {out[0].data_ptr(), nout > 1 ? out[1].data_ptr() : nullptr, nout > 2 ? out[2].data_ptr() : nullptr};
+  kernel(N, args, nout > 1 ? static_cast<void*>(ptrs) : ptrs[0], compute);
   return result();
 }
 
-}  // namespace
-
 at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inputs, const Trailing* in,
                          Trailing out, Kernel kernel) {
-  return std::get<0>(launch_outputs(name, inputs, in, out, Trailing{-1, {0, 0, 0}}, kernel));
-}
-
-std::tuple<at::Tensor, at::Tensor> launch_shapes2(const char* name, std::initializer_list<at::Tensor> inputs,
-                                                  const Trailing* in, Trailing out1, Trailing out2, Kernel kernel) {
-  return launch_outputs(name, inputs, in, out1, out2, kernel);
+  return launch_outputs(name, inputs, in, {out}, kernel)[0];
 }
 
 at::Tensor unit_cotangent(const at::Tensor& X, Trailing in, bool mean) {

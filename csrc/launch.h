@@ -7,6 +7,7 @@
 
 #include <c10/util/SmallVector.h>
 
+#include <array>
 #include <initializer_list>
 #include <tuple>
 #include <type_traits>
@@ -21,12 +22,14 @@ struct Arg {
 };
 
 // Loops Op::apply over N batch elements of dtype float or double; out is (N, Op::kout) contiguous, or for an op
-// with two outputs (Op::kfirst, FirstOutput below) an array of the data pointers of the two, (N, kfirst) and
-// (N, kout - kfirst) contiguous (output_ptrs).
+// with two or three outputs (Op::kfirst, Op::ksecond: Outputs below) an array of their data pointers, each output
+// (N, its entries) contiguous (output_ptrs).
 using Kernel = void (*)(int64_t n, const Arg* args, void* out, at::ScalarType dtype);
 
-// The entries per element of an op's first output: Op::kfirst where it has two (a loss's gradient and value,
-// rotation.h: TORCHLIE_EOP_VALUE_AND_FIRST), else all of Op::kout
+// The entries per element of each of an op's outputs, k1, k2 and k3 (0: no such output): all of Op::kout in one;
+// for an op with Op::kfirst (a loss's gradient and value, rotation.h: TORCHLIE_EOP_VALUE_AND_FIRST) kfirst, then
+// the rest; with Op::ksecond too (both gradients and the value: TORCHLIE_EOP_VALUE_AND_GRADS) kfirst, ksecond, then
+// the rest. Op::apply writes the Op::kout entries of all of them one after the other.
 template <typename Op, typename = void>
 struct FirstOutput {
   static constexpr int k = Op::kout;
@@ -35,15 +38,29 @@ template <typename Op>
 struct FirstOutput<Op, std::void_t<decltype(Op::kfirst)>> {
   static constexpr int k = Op::kfirst;
 };
+template <typename Op, typename = void>
+struct SecondOutput {
+  static constexpr int k = Op::kout - FirstOutput<Op>::k;
+};
+template <typename Op>
+struct SecondOutput<Op, std::void_t<decltype(Op::ksecond)>> {
+  static constexpr int k = Op::ksecond;
+};
+template <typename Op>
+struct Outputs {
+  static constexpr int k1 = FirstOutput<Op>::k, k2 = SecondOutput<Op>::k, k3 = Op::kout - k1 - k2;
+  static constexpr int count = 1 + (k2 > 0) + (k3 > 0);
+  static_assert(k1 > 0 && k2 >= 0 && k3 >= 0 && (k2 > 0 || k3 == 0), "an op's outputs have entries, in order");
+};
 
-// A kernel's output pointers: out itself (and null), or the two that out points to for an op with two outputs
+// A kernel's output pointers: out itself (and nulls), or those that out points to for an op with several outputs
 template <typename Op, typename T>
-inline std::pair<T*, T*> output_ptrs(void* out) {
-  if constexpr (FirstOutput<Op>::k == Op::kout) {
-    return {static_cast<T*>(out), nullptr};
+inline std::array<T*, 3> output_ptrs(void* out) {
+  if constexpr (Outputs<Op>::count == 1) {
+    return {static_cast<T*>(out), nullptr, nullptr};
   } else {
-    void* const* two = static_cast<void* const*>(out);
-    return {static_cast<T*>(two[0]), static_cast<T*>(two[1])};
+    void* const* p = static_cast<void* const*>(out);
+    return {static_cast<T*>(p[0]), static_cast<T*>(p[1]), Outputs<Op>::count == 3 ? static_cast<T*>(p[2]) : nullptr};
   }
 }
 
@@ -63,9 +80,10 @@ at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_
 // trailing shape out (the element ops of rotation.h, with their shapes from csrc/constants.h)
 at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inputs, const Trailing* in,
                          Trailing out, Kernel kernel);
-// The same with two outputs of trailing shapes out1 and out2 (an op with Op::kfirst)
-std::tuple<at::Tensor, at::Tensor> launch_shapes2(const char* name, std::initializer_list<at::Tensor> inputs,
-                                                  const Trailing* in, Trailing out1, Trailing out2, Kernel kernel);
+// The same with one output per trailing shape in outs (one to three, an op with Op::kfirst and Op::ksecond:
+// Outputs above); the outputs past outs.size() are undefined tensors
+std::array<at::Tensor, 3> launch_outputs(const char* name, std::initializer_list<at::Tensor> inputs,
+                                         const Trailing* in, std::initializer_list<Trailing> outs, Kernel kernel);
 
 // A loss's mean (or sum) of its per-element values (the <op>_reduce ops): a small float or double batch on the CPU
 // summed here, in double with compensation (aten::mean costs ~8 µs at batch 256, as much as the loss itself);
@@ -166,10 +184,16 @@ C10_HOST_DEVICE inline const T* element(const Arg& a, int64_t i, T* buf) {
                          &KERNEL<Name##BackwardFirstOp>);                                                \
   });                                                                                                    \
   m.impl(#op "_reduce_and_grad", [](const at::Tensor& a, const at::Tensor& b, bool mean) {               \
-    const auto [grad, per] = launch_shapes2(#op "_reduce_and_grad", {unit_cotangent(a, Name##Shapes::in[0], mean), \
-                                            a, b}, Name##Shapes::backward_in, Name##Shapes::in[0],         \
-                                            Name##Shapes::out, &KERNEL<Name##ValueAndFirstOp>);            \
-    return std::make_tuple(reduce_losses(per, mean), grad);                                              \
+    const auto out = launch_outputs(#op "_reduce_and_grad", {unit_cotangent(a, Name##Shapes::in[0], mean), a, b}, \
+                                    Name##Shapes::backward_in, {Name##Shapes::in[0], Name##Shapes::out},   \
+                                    &KERNEL<Name##ValueAndFirstOp>);                                       \
+    return std::make_tuple(reduce_losses(out[1], mean), out[0]);                                          \
+  });                                                                                                    \
+  m.impl(#op "_reduce_and_grads", [](const at::Tensor& a, const at::Tensor& b, bool mean) {              \
+    const auto out = launch_outputs(#op "_reduce_and_grads", {unit_cotangent(a, Name##Shapes::in[0], mean), a, b}, \
+                                    Name##Shapes::backward_in, {Name##Shapes::in[0], Name##Shapes::in[1],  \
+                                    Name##Shapes::out}, &KERNEL<Name##ValueAndGradsOp>);                   \
+    return std::make_tuple(reduce_losses(out[2], mean), out[0], out[1]);                                  \
   });
 
 // the ops of every group (csrc/constants.h: TORCHLIE_GROUPS) and every element op, for one device

@@ -208,27 +208,37 @@ inline at::Tensor divided(const at::Tensor& g, const c10::SymInt& count) {
 }
 
 // A loss's <op>_reduce(X, Y, mean): the mean or sum over the batch, one graph node. Its forward also computes
-// the gradient of an input that requires grad (X's, else Y's: the loss is symmetric), in the same pass over the
-// inputs (<op>_reduce_and_grad), so that its backward only scales that gradient by the incoming scalar; the other
-// input's gradient, where needed, and every gradient taken with create_graph (the higher orders) come from the
-// element backward ops on the expanded (and, for the mean, scaled) gradient. Under tracing (torch.compile) with
-// both inputs requiring grad the forward computes the loss alone: AOTAutograd's backward computes every input's
-// gradient, which the stacked backward op does in one pass.
+// the gradients of the inputs that require grad, in the same pass over the inputs (<op>_reduce_and_grad for one: X's,
+// else Y's, the loss being symmetric; <op>_reduce_and_grads for both), so that its backward only scales them by the
+// incoming scalar. Every gradient taken with create_graph (the higher orders) comes from the element backward ops
+// on the expanded (and, for the mean, scaled) gradient. Under tracing (torch.compile) with both inputs requiring
+// grad the forward computes the loss alone: AOTAutograd's backward computes every input's gradient, which the
+// stacked backward op does in one pass.
 template <typename Names>
 struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> {
   static at::Tensor forward(AutogradContext* ctx, const at::Tensor& X, const at::Tensor& Y, bool mean) {
     static auto op = find(Names::reduce).template typed<at::Tensor(const at::Tensor&, const at::Tensor&, bool)>();
     static auto op_fused = find(Names::reduce_and_grad)
                                .template typed<std::tuple<at::Tensor, at::Tensor>(const at::Tensor&, const at::Tensor&, bool)>();
-    // the input whose gradient the forward computes: -1 for none (at least one requires grad: the autograd kernel's test)
+    static auto op_both = find(Names::reduce_and_grads)
+                              .template typed<std::tuple<at::Tensor, at::Tensor, at::Tensor>(const at::Tensor&,
+                                                                                             const at::Tensor&, bool)>();
+    // the gradients the forward computes: -1 none, 0 X's, 1 Y's, 2 both (at least one input requires grad: the
+    // autograd kernel's test)
     const bool traced = at::isTensorSubclassLike(X) || at::isTensorSubclassLike(Y);
-    const int held = X.requires_grad() && Y.requires_grad() && traced ? -1 : X.requires_grad() ? 0 : 1;
+    const bool both = X.requires_grad() && Y.requires_grad();
+    const int held = both ? (traced ? -1 : 2) : X.requires_grad() ? 0 : 1;
     at::AutoDispatchBelowADInplaceOrView guard;
     ctx->saved_data["mean"] = mean;
     ctx->saved_data["held"] = held;
     if (held < 0) {
       ctx->save_for_backward({X, Y});
       return op.call(X, Y, mean);
+    }
+    if (held == 2) {
+      auto [value, gX, gY] = op_both.call(X, Y, mean);
+      ctx->save_for_backward({X, Y, gX, gY});
+      return value;
     }
     auto [value, grad] = held == 1 ? op_fused.call(Y, X, mean) : op_fused.call(X, Y, mean);
     ctx->save_for_backward({X, Y, grad});
@@ -246,6 +256,11 @@ struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> 
     variable_list out(3);
     // with create_graph, every gradient through the differentiable ops
     const int held = at::GradMode::is_enabled() ? -1 : static_cast<int>(ctx->saved_data["held"].toInt());
+    if (held == 2) {
+      for (int k = 0; k < 2; ++k)
+        if (need[k]) out[k] = scaled(std::move(saved[2 + k]), grads[0]);
+      return out;
+    }
     if (held >= 0) {
       if (need[held]) out[held] = scaled(std::move(saved[2]), grads[0]);
       if (!need[1 - held]) return out;
@@ -289,6 +304,18 @@ struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> 
   }
 };
 
+// 1/N (mean) or 1 expanded to X's batch, in X's dtype, with symbolic sizes under tracing (csrc/launch.cpp's
+// unit_cotangent, differentiable)
+inline at::Tensor unit_cotangent_symint(const at::Tensor& X, c10::SymIntArrayRef batch, bool mean) {
+  at::Tensor unit = at::ones({}, X.options());
+  if (mean) {
+    c10::SymInt count = 1;
+    for (const auto& b : batch) count = count * b;
+    unit = divided(unit, count);
+  }
+  return unit.expand_symint(batch);
+}
+
 // A loss's <op>_reduce_and_grad(X, Y, mean) called directly (the reduction's forward calls it below autograd):
 // where a gradient is needed, the two ops it fuses, each with its own derivatives: the reduction, and
 // <op>_backward_first of the unit cotangent (1/N or 1, with symbolic sizes under tracing)
@@ -303,15 +330,29 @@ std::tuple<at::Tensor, at::Tensor> reduce_and_grad_kernel(const at::Tensor& X, c
   static auto reduce = find(Names::reduce).template typed<at::Tensor(const at::Tensor&, const at::Tensor&, bool)>();
   static auto first = find(Names::backward_first)
                           .template typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
-  const auto sizes = X.sym_sizes();
-  const auto batch = sizes.slice(0, sizes.size() - Names::rank);
-  at::Tensor unit = at::ones({}, X.options());
-  if (mean) {
-    c10::SymInt count = 1;
-    for (const auto& b : batch) count = count * b;
-    unit = divided(unit, count);
+  const auto batch = X.sym_sizes().slice(0, X.dim() - Names::rank);
+  return {reduce.call(X, Y, mean), first.call(unit_cotangent_symint(X, batch, mean), X, Y)};
+}
+
+// A loss's <op>_reduce_and_grads(X, Y, mean) called directly, the same: the reduction and the two halves of the
+// stacked backward op of the unit cotangent
+template <typename Names>
+std::tuple<at::Tensor, at::Tensor, at::Tensor> reduce_and_grads_kernel(const at::Tensor& X, const at::Tensor& Y,
+                                                                       bool mean) {
+  if (!(at::GradMode::is_enabled() && (X.requires_grad() || Y.requires_grad()))) {
+    static auto op = find(Names::reduce_and_grads)
+                         .template typed<std::tuple<at::Tensor, at::Tensor, at::Tensor>(const at::Tensor&,
+                                                                                        const at::Tensor&, bool)>();
+    at::AutoDispatchBelowADInplaceOrView guard;
+    return op.call(X, Y, mean);
   }
-  return {reduce.call(X, Y, mean), first.call(unit.expand_symint(batch), X, Y)};
+  static auto reduce = find(Names::reduce).template typed<at::Tensor(const at::Tensor&, const at::Tensor&, bool)>();
+  static auto backward = find(Names::backward)
+                             .template typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
+  const auto batch = X.sym_sizes().slice(0, X.dim() - Names::rank);
+  const at::Tensor both = backward.call(unit_cotangent_symint(X, batch, mean), X, Y);
+  const int64_t dim = both.dim() - Names::rank - 1;
+  return {reduce.call(X, Y, mean), both.select(dim, 0), both.select(dim, 1)};
 }
 
 // A loss's <op>_backward_first(grad, X, Y), the gradient of X alone; its derivative is that of the stacked
@@ -345,6 +386,7 @@ struct BackwardFirstFunction : public torch::autograd::Function<BackwardFirstFun
     static constexpr const char* reduce = "torchlie::" #op "_reduce";                  \
     static constexpr const char* backward_first = "torchlie::" #op "_backward_first";  \
     static constexpr const char* reduce_and_grad = "torchlie::" #op "_reduce_and_grad"; \
+    static constexpr const char* reduce_and_grads = "torchlie::" #op "_reduce_and_grads"; \
     static constexpr int rank = Name##Shapes::in[0].rank;                                \
     using Shapes = Name##Shapes;                                                         \
   };
@@ -372,7 +414,8 @@ TORCHLIE_ELEMENT_OPS2(TORCHLIE_ELEMENT_NAMES, _)
 #define TORCHLIE_DEF_LOSS(op, Name, m)             \
   m.def(#op "_reduce" TORCHLIE_SCHEMA_##op##_reduce); \
   m.def(#op "_backward_first" TORCHLIE_SCHEMA_##op##_backward_first); \
-  m.def(#op "_reduce_and_grad" TORCHLIE_SCHEMA_##op##_reduce_and_grad);
+  m.def(#op "_reduce_and_grad" TORCHLIE_SCHEMA_##op##_reduce_and_grad); \
+  m.def(#op "_reduce_and_grads" TORCHLIE_SCHEMA_##op##_reduce_and_grads);
 // an element op's forward-mode derivative: no C++ autograd kernel (its derivatives are the Python reference's,
 // torchlie/_transforms.py)
 #define TORCHLIE_DEF_JVP(op, Name, m) m.def(#op "_jvp" TORCHLIE_SCHEMA_##op##_jvp);
@@ -428,6 +471,9 @@ using T_ = at::Tensor;
   });                                                                                        \
   m.impl(#op "_reduce_and_grad", [](const T_& a, const T_& b, bool mean) {                   \
     return reduce_and_grad_kernel<Name##Names>(a, b, mean);                                  \
+  });                                                                                        \
+  m.impl(#op "_reduce_and_grads", [](const T_& a, const T_& b, bool mean) {                  \
+    return reduce_and_grads_kernel<Name##Names>(a, b, mean);                                 \
   });
 
 TORCH_LIBRARY_IMPL(torchlie, Autograd, m) {

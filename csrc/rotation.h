@@ -92,14 +92,20 @@ C10_HOST_DEVICE inline void relative_angle_first(const T* R2, const T* GM, T* ou
       out[3 * i + j] = R2[3 * i] * GM[3 * j] + R2[3 * i + 1] * GM[3 * j + 1] + R2[3 * i + 2] * GM[3 * j + 2];
 }
 
+// R̄1 = R2·M̄ᵀ, then R̄2 = R1·M̄ (out: 18 entries)
 template <typename T>
-C10_HOST_DEVICE inline void so3_relative_angle_backward(const T* g, const T* R1, const T* R2, T* out) {
-  T GM[9];
-  relative_angle_cotangent(g[0], R1, R2, GM);
+C10_HOST_DEVICE inline void relative_angle_both(const T* R1, const T* R2, const T* GM, T* out) {
   relative_angle_first(R2, GM, out);
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j)
       out[9 + 3 * i + j] = R1[3 * i] * GM[j] + R1[3 * i + 1] * GM[3 + j] + R1[3 * i + 2] * GM[6 + j];
+}
+
+template <typename T>
+C10_HOST_DEVICE inline void so3_relative_angle_backward(const T* g, const T* R1, const T* R2, T* out) {
+  T GM[9];
+  relative_angle_cotangent(g[0], R1, R2, GM);
+  relative_angle_both(R1, R2, GM, out);
 }
 
 // R̄1 alone (so3_relative_angle_backward_first; R̄2 is the same op with R1 and R2 swapped, θ being symmetric)
@@ -118,6 +124,17 @@ C10_HOST_DEVICE inline void so3_relative_angle_value_and_first(const T* g, const
   angle_cotangent(g[0], M, GM);
   relative_angle_first(R2, GM, out);
   so3_angle(M, out + 9);
+}
+
+// R̄1 and R̄2 for the cotangent g, then θ (a loss's <op>_reduce_and_grads: out = [R̄1, R̄2, θ]), M formed once: the
+// stacked backward's entries bit for bit, and the forward's value
+template <typename T>
+C10_HOST_DEVICE inline void so3_relative_angle_value_and_grads(const T* g, const T* R1, const T* R2, T* out) {
+  T M[9], GM[9];
+  tmatmul3(R1, 3, R2, 3, M);
+  angle_cotangent(g[0], M, GM);
+  relative_angle_both(R1, R2, GM, out);
+  so3_angle(M, out + 18);
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -444,6 +461,13 @@ C10_HOST_DEVICE inline void so3_chordal_backward(const T* g, const T* R1, const 
   for (int k = 0; k < 9; ++k) out[9 + k] = -out[k];
 }
 
+// 2ḡ(R1 − R2), its negative, then ‖R1 − R2‖²_F (out = [R̄1, R̄2, value])
+template <typename T>
+C10_HOST_DEVICE inline void so3_chordal_value_and_grads(const T* g, const T* R1, const T* R2, T* out) {
+  so3_chordal_backward(g, R1, R2, out);
+  so3_chordal(R1, R2, out + 18);
+}
+
 // ------------------------------------------------------------------------------------------------
 // Op table (the Python side: torchlie/_elementwise.py). Forward ops mark their output with the
 // non-finite marker of every input entry; backward ops mark every gradient entry with that of every
@@ -490,12 +514,25 @@ C10_HOST_DEVICE inline void so3_chordal_backward(const T* g, const T* R1, const 
     }                                                                                      \
   };
 
+// A loss's <op>_reduce_and_grads kernel: the same with both inputs' gradients (K entries each, the first two
+// outputs) before the value (the third)
+#define TORCHLIE_EOP_VALUE_AND_GRADS(NAME, FN, K)                                                        \
+  struct NAME {                                                                                          \
+    static constexpr int nin = 3, k0 = 1, k1 = K, k2 = K, kfirst = K, ksecond = K, kout = 2 * K + 1;     \
+    template <typename T>                                                                                \
+    C10_HOST_DEVICE static void apply(const T* g, const T* a, const T* b, T* out) {                      \
+      FN(g, a, b, out);                                                                                  \
+      mark<2 * K + 1>(out, nonfinite<K>(a) + nonfinite<K>(b));                                           \
+    }                                                                                                    \
+  };
+
 TORCHLIE_EOP1(So3AngleOp, so3_angle, 9, 1)
 TORCHLIE_EOP2(So3AngleBackwardOp, so3_angle_backward, 1, 9, 9, nonfinite<9>(b))
 TORCHLIE_EOP2(So3RelativeAngleOp, so3_relative_angle, 9, 9, 1, nonfinite<9>(a) + nonfinite<9>(b))
 TORCHLIE_EOP3(So3RelativeAngleBackwardOp, so3_relative_angle_backward, 1, 9, 9, 18)
 TORCHLIE_EOP3(So3RelativeAngleBackwardFirstOp, so3_relative_angle_backward_first, 1, 9, 9, 9)
 TORCHLIE_EOP_VALUE_AND_FIRST(So3RelativeAngleValueAndFirstOp, so3_relative_angle_value_and_first, 9)
+TORCHLIE_EOP_VALUE_AND_GRADS(So3RelativeAngleValueAndGradsOp, so3_relative_angle_value_and_grads, 9)
 TORCHLIE_EOP1(So3FromSixdOp, so3_from_sixd, 6, 9)
 TORCHLIE_EOP2(So3FromSixdBackwardOp, so3_from_sixd_backward, 9, 6, 6, nonfinite<6>(b))
 TORCHLIE_EOP1(So3FromQuaternionOp, so3_from_quaternion, 4, 9)
@@ -508,5 +545,6 @@ TORCHLIE_EOP2(So3ChordalOp, so3_chordal, 9, 9, 1, nonfinite<9>(a) + nonfinite<9>
 TORCHLIE_EOP3(So3ChordalBackwardOp, so3_chordal_backward, 1, 9, 9, 18)
 TORCHLIE_EOP3(So3ChordalBackwardFirstOp, so3_chordal_backward_first, 1, 9, 9, 9)
 TORCHLIE_EOP_VALUE_AND_FIRST(So3ChordalValueAndFirstOp, so3_chordal_value_and_first, 9)
+TORCHLIE_EOP_VALUE_AND_GRADS(So3ChordalValueAndGradsOp, so3_chordal_value_and_grads, 9)
 
 }  // namespace torchlie

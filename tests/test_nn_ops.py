@@ -231,8 +231,8 @@ def test_opcheck_every_element_op(name, batch, requires_grad):
     if e.loss:  # (the mean of an empty batch is NaN, which opcheck does not compare equal)
         calls += [("_reduce", (*inputs, False))] + ([("_reduce", (*inputs, True))] if 0 not in batch else [])
         calls.append(("_backward_first", (grad, *inputs)))
-        calls += [("_reduce_and_grad", (*inputs, False))] + (
-            [("_reduce_and_grad", (*inputs, True))] if 0 not in batch else [])
+        for fused in ("_reduce_and_grad", "_reduce_and_grads"):
+            calls += [(fused, (*inputs, False))] + ([(fused, (*inputs, True))] if 0 not in batch else [])
     for kind, args in calls:
         args = tuple(a.detach().clone().requires_grad_(requires_grad) if isinstance(a, torch.Tensor) else a
                      for a in args)
@@ -284,9 +284,9 @@ def test_loss_backward_first_is_either_half_of_the_stacked_backward(name, torchl
 @pytest.mark.parametrize("name", LOSSES)
 @pytest.mark.parametrize("needs", ["first", "second", "both"])
 def test_reduced_loss_computes_each_gradient_it_needs_once(name, needs, torchlie_backend):
-    # the forward computes the gradient of one input that requires grad (<op>_reduce_and_grad: X's, else Y's), the
-    # backward the other's alone where both do (<op>_backward_first), never the stacked backward; all equal to the
-    # gradients taken with create_graph (the element backward ops); second derivatives through them too
+    # the forward computes the gradient of the one input that requires grad (<op>_reduce_and_grad: X's, else Y's) or
+    # of both (<op>_reduce_and_grads), the backward only scales them: neither backward_first nor the stacked backward
+    # runs; all equal to the gradients taken with create_graph (the element backward ops); second derivatives too
     fn = {"so3_relative_angle": tnn.geodesic_loss, "so3_chordal": tnn.chordal_loss}[name]
     X, Y = (x[2:9] for x in _inputs(name))
     a, b = X.clone().requires_grad_(), Y.clone().requires_grad_()
@@ -298,9 +298,9 @@ def test_reduced_loss_computes_each_gradient_it_needs_once(name, needs, torchlie
         got = torch.autograd.grad(fn(a, b), leaves)
     names = {ev.name for ev in prof.events()}
     if tl.cpp_available() and torchlie_backend == "cpp":
-        assert f"torchlie::{name}_reduce_and_grad" in names
-        assert (f"torchlie::{name}_backward_first" in names) == (needs == "both")
-        assert f"torchlie::{name}_backward" not in names
+        assert (f"torchlie::{name}_reduce_and_grad" in names) == (needs != "both")
+        assert (f"torchlie::{name}_reduce_and_grads" in names) == (needs == "both")
+        assert f"torchlie::{name}_backward_first" not in names and f"torchlie::{name}_backward" not in names
     want = [g for g, x in zip(both, (a, b)) if x.requires_grad]
     assert all(torch.allclose(u, v, rtol=0, atol=1e-14) for u, v in zip(got, want))
     higher = torch.autograd.grad(fn(a, b), leaves, create_graph=True)
@@ -434,30 +434,42 @@ def test_bad_input_names_the_function():
 @needs_cpp
 @pytest.mark.parametrize("name", LOSSES)
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
-def test_reduce_and_grad_is_the_reduction_and_the_first_gradient_in_one_op(name, dtype):
-    # bit for bit the two ops it fuses, on both sides of the summation loop, with the non-finite rule per element
+@pytest.mark.parametrize("kind", ["_reduce_and_grad", "_reduce_and_grads"])
+def test_reduce_and_grad_is_the_reduction_and_the_gradients_in_one_op(name, dtype, kind):
+    # bit for bit the ops it fuses, on both sides of the summation loop: the reduction, and X's gradient for the
+    # unit cotangent (<op>_backward_first) or both (the halves of the stacked backward), each gradient in its own
+    # contiguous storage; the non-finite rule per element
     ops = torch.ops.torchlie
-    fused, reduce, first = (getattr(ops, name + kind) for kind in ("_reduce_and_grad", "_reduce", "_backward_first"))
+    fused, reduce = getattr(ops, name + kind), getattr(ops, name + "_reduce")
+    first, stacked = getattr(ops, name + "_backward_first"), getattr(ops, name + "_backward")
     gen = torch.Generator().manual_seed(6)
     for n in (1, 7, 4097):
         X, Y = tl.so3.rand(n, generator=gen, dtype=dtype), tl.so3.rand(n, generator=gen, dtype=dtype)
         X[0, 1, 2] = float("nan")
         for mean in (False, True):
-            value, grad = fused(X, Y, mean)
+            value, *grads = fused(X, Y, mean)
             unit = torch.full((n,), 1 / n if mean else 1.0, dtype=dtype)
-            assert value.isnan() and reduce(X, Y, mean).isnan()
+            want = [first(unit, X, Y)] if kind == "_reduce_and_grad" else list(stacked(unit, X, Y).unbind(1))
+            assert value.isnan() and reduce(X, Y, mean).isnan() and len(grads) == len(want)
             Xc = X.clone()
             Xc[0] = torch.eye(3, dtype=dtype)
             assert torch.equal(fused(Xc, Y, mean)[0], reduce(Xc, Y, mean))
-            assert grad.shape == X.shape and grad.is_contiguous() and grad.dtype == dtype
-            assert grad.untyped_storage().nbytes() == grad.numel() * grad.element_size()  # its own storage
-            assert grad[0].isnan().all() and torch.equal(grad[1:], first(unit, X, Y)[1:])
-    X, Y = tl.so3.rand(5, generator=gen, dtype=torch.float64), tl.so3.rand(5, generator=gen, dtype=torch.float64)
+            for grad, w in zip(grads, want):
+                assert grad.shape == X.shape and grad.is_contiguous() and grad.dtype == dtype
+                assert grad.untyped_storage().nbytes() == grad.numel() * grad.element_size()  # its own storage
+                assert grad[0].isnan().all() and torch.equal(grad[1:], w[1:])
+    X, Y = tl.so3.rand(2, 3, generator=gen, dtype=torch.float64), tl.so3.rand(2, 3, generator=gen, dtype=torch.float64)
     with tl.use_backend("python"):
-        ref = OPS[name].reduce_and_grad_reference(X, Y, True)
-    assert all(torch.allclose(u, v, rtol=0, atol=1e-14) for u, v in zip(fused(X, Y, True), ref))
-    # called directly, the op is differentiable: both outputs, both inputs (the derivative in torchlie/_cpp.py),
+        ref = getattr(OPS[name], kind[1:] + "_reference")(X, Y, True)
+    got = fused(X, Y, True)
+    assert all(g.shape == (2, 3, 3, 3) for g in got[1:])
+    assert all(torch.allclose(u, v, rtol=0, atol=1e-14) for u, v in zip(got, ref))
+    assert {t.dtype for t in fused(X.half(), Y.half(), False)} == {torch.float16}
+    with pytest.raises(RuntimeError, match="must have shape"):
+        fused(X, Y[:1], True)
+    # called directly, the op is differentiable: every output, both inputs (the derivatives in csrc/ops.cpp),
     # along the group (the angle's derivative is that of the rotations, as in test_gradcheck_and_gradgradcheck)
+    X, Y = X.flatten(0, 1)[:5], Y.flatten(0, 1)[:5]
     z = (0.1 * torch.randn(2, 5, 3, generator=gen, dtype=torch.float64)).requires_grad_()
     assert gradcheck(lambda z: fused(tl.so3.plus(X, z[0]), tl.so3.plus(Y, z[1]), True), (z,))
 
@@ -490,6 +502,19 @@ def test_the_forward_gradient_is_scaled_fresh_and_safe_to_reuse(name):
     (gb,) = torch.autograd.grad(fn(X, b), b)
     (gb_ref,) = torch.autograd.grad(fn(X, b), b, create_graph=True)
     assert torch.allclose(gb, gb_ref, rtol=0, atol=1e-14)
+    # both inputs: both gradients from the forward, each scaled, fresh under retain_graph, and one of them alone
+    a.grad = None
+    L = 2.0 * fn(a, b)
+    ga1, gb1 = torch.autograd.grad(L, (a, b), retain_graph=True)
+    ga1.zero_()
+    ga2, gb2 = torch.autograd.grad(L, (a, b), retain_graph=True)
+    (gb3,) = torch.autograd.grad(L, b)
+    # (the stacked kernel's gradients against those of one input: the same formulas, rounded differently)
+    assert torch.allclose(ga2, 2 * want, rtol=0, atol=1e-14) and torch.allclose(gb2, 2 * gb_ref, rtol=0, atol=1e-14)
+    assert torch.equal(gb1, gb2) and torch.equal(gb2, gb3) and gb2.data_ptr() != gb3.data_ptr()
+    L = fn(a, b)
+    L.backward()
+    assert torch.allclose(a.grad, want, rtol=0, atol=1e-14) and torch.allclose(b.grad, gb_ref, rtol=0, atol=1e-14)
 
 
 @needs_cpp

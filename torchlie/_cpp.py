@@ -781,8 +781,13 @@ def _register() -> Dict[str, Callable]:
                 grad = _launch_fake(f"{e.name}_reduce_and_grad", (X, Y), e.shapes, e.shapes[0])
                 return X.new_empty(()), grad
 
+            def reduce_and_grads_fake(X, Y, mean, e=e):
+                grad = _launch_fake(f"{e.name}_reduce_and_grads", (X, Y), e.shapes, e.shapes[0])
+                return X.new_empty(()), grad, Y.new_empty(Y.shape)
+
             torch.library.register_fake(f"torchlie::{e.name}_reduce", reduce_fake)
             torch.library.register_fake(f"torchlie::{e.name}_reduce_and_grad", reduce_and_grad_fake)
+            torch.library.register_fake(f"torchlie::{e.name}_reduce_and_grads", reduce_and_grads_fake)
             _register_fake(f"{e.name}_backward_first", ((),) + e.shapes, e.shapes[0])
             for kind in _elementwise.LOSS_KINDS:
                 ops[e.name + kind] = getattr(torch.ops.torchlie, e.name + kind).default
@@ -797,11 +802,10 @@ def _register() -> Dict[str, Callable]:
 
 
 def _register_reduce_and_grad_autograd(e) -> None:
-    """The derivative of a loss's ``<name>_reduce_and_grad`` defined from Python (the C++ library's autograd kernel
-    calls the two ops it fuses instead, csrc/ops.cpp: reduce_and_grad_kernel): the reduction's gradients, and the
-    vjp of X's gradient,
-    ``<name>_backward_first`` of the unit cotangent (the stacked backward's vjp with a zero cotangent for Y's
-    gradient)."""
+    """The derivatives of a loss's ``<name>_reduce_and_grad`` and ``<name>_reduce_and_grads`` defined from Python
+    (the C++ library's autograd kernels call the ops they fuse instead, csrc/ops.cpp: reduce_and_grad_kernel): the
+    reduction's gradients, and the vjp of the unit cotangent's gradients (the stacked backward's, with a zero
+    cotangent for Y's gradient where the op has X's alone)."""
     ops = torch.ops.torchlie
     first = getattr(ops, f"{e.name}_backward_first").default
     vjp = getattr(ops, f"{e.name}_backward_vjp").default
@@ -811,15 +815,16 @@ def _register_reduce_and_grad_autograd(e) -> None:
         ctx.save_for_backward(X, Y)
         ctx.mean = mean
 
-    def backward(ctx, g_value, g_grad):
+    def backward(ctx, g_value, g_X, g_Y=None):
         X, Y = ctx.saved_tensors
         batch = X.shape[:X.dim() - len(e.shapes[0])]
         G = (g_value / batch.numel() if ctx.mean else g_value).expand(batch)
-        both = torch.stack((g_grad, torch.zeros_like(g_grad)), g_grad.dim() - len(e.shapes[0]))
+        both = torch.stack((g_X, torch.zeros_like(g_X) if g_Y is None else g_Y), g_X.dim() - len(e.shapes[0]))
         _, vX, vY = vjp(both, e.unit_cotangent(X, ctx.mean), X, Y)
         return first(G, X, Y) + vX, first(G, Y, X) + vY, None
 
     torch.library.register_autograd(f"torchlie::{e.name}_reduce_and_grad", backward, setup_context=save)
+    torch.library.register_autograd(f"torchlie::{e.name}_reduce_and_grads", backward, setup_context=save)
 
 
 def _register_kinematics() -> None:
@@ -909,11 +914,12 @@ def _in_dtype_reduce(fn: Callable) -> Callable:
 
 
 def _in_dtype_reduce_and_grad(fn: Callable) -> Callable:
-    """:func:`_in_dtype_reduce` for a loss's ``<name>_reduce_and_grad``: the reduction and a contiguous gradient."""
+    """:func:`_in_dtype_reduce` for a loss's ``<name>_reduce_and_grad`` (and ``_reduce_and_grads``): the reduction
+    and contiguous gradients."""
 
     def kernel(X, Y, mean):
-        value, grad = fn(_c.upcast(X), _c.upcast(Y), mean)
-        return value.to(X.dtype), grad.to(X.dtype).contiguous()
+        value, *grads = fn(_c.upcast(X), _c.upcast(Y), mean)
+        return (value.to(X.dtype),) + tuple(g.to(X.dtype).contiguous() for g in grads)
 
     return kernel
 
@@ -942,6 +948,8 @@ def _define_python_ops() -> None:
             lib.impl(f"{e.name}_reduce", _in_dtype_reduce(e.reduce_reference), "CompositeExplicitAutograd")
             lib.impl(f"{e.name}_backward_first", _in_dtype(e.backward_first_reference), "CompositeExplicitAutograd")
             lib.impl(f"{e.name}_reduce_and_grad", _in_dtype_reduce_and_grad(e.reduce_and_grad_reference),
+                     "CompositeExplicitAutograd")
+            lib.impl(f"{e.name}_reduce_and_grads", _in_dtype_reduce_and_grad(e.reduce_and_grads_reference),
                      "CompositeExplicitAutograd")
         if e.jets:
             lib.impl(f"{e.name}_jvp", _in_dtype(e.jvp_reference), "CompositeExplicitAutograd")

@@ -15,7 +15,8 @@ backward node cost as much as the loss itself. A loss is symmetric in its inputs
 the reduction's backward calls where only one input needs a gradient (a prediction against a fixed target): it
 writes half of what the stacked ``<name>_backward`` writes; and ``<name>_reduce_and_grad(X, Y, mean)``, the
 reduction and X's gradient for a unit cotangent in one pass over the inputs, which the reduction's forward calls
-where an input requires grad, so that its backward only scales that gradient. An op whose forward formula differentiates as its
+where an input requires grad, so that its backward only scales that gradient (``<name>_reduce_and_grads``: the
+same with both inputs' gradients, where both do). An op whose forward formula differentiates as its
 reference (``jets``) also has ``<name>_jvp``, its forward-mode derivative (torch.func, forward-mode AD:
 ``torchlie/_transforms.py``).
 
@@ -104,6 +105,8 @@ class ElementOp:
             return f"({inputs}, bool mean) -> Tensor"
         if kind == "_reduce_and_grad":
             return f"({inputs}, bool mean) -> (Tensor, Tensor)"
+        if kind == "_reduce_and_grads":
+            return f"({inputs}, bool mean) -> (Tensor, Tensor, Tensor)"
         if kind == "_jvp":
             return f"({inputs}, Tensor tangent) -> Tensor"
         outs = ", ".join(["Tensor"] * (len(self.args) + 1))
@@ -137,6 +140,12 @@ class ElementOp:
         unit cotangent of it."""
         return self.reduce_reference(X, Y, mean), self.backward_first_reference(self.unit_cotangent(X, mean), X, Y)
 
+    def reduce_and_grads_reference(self, X: Tensor, Y: Tensor, mean: bool) -> Tuple[Tensor, Tensor, Tensor]:
+        """A loss's ``<name>_reduce_and_grads`` from the Python reference: the reduction and the gradients of X and Y
+        for a unit cotangent of it."""
+        grads = self.split(self.backward_reference(self.unit_cotangent(X, mean), X, Y))
+        return (self.reduce_reference(X, Y, mean),) + grads
+
     def jvp_reference(self, *args: Tensor) -> Tensor:
         """The jvp op from the Python reference: the output's tangent, the inputs' tangents in one (the backward
         op's layout, :meth:`join`) after the inputs."""
@@ -160,4 +169,4 @@ class ElementOp:
 
 ELEMENT_OPS: Dict[str, ElementOp] = {}  # by name, in definition order (csrc/constants.h lists them)
 KINDS = ("", "_backward", "_backward_vjp")  # the three ops of each element op
-LOSS_KINDS = ("_reduce", "_backward_first", "_reduce_and_grad")  # and those of a loss
+LOSS_KINDS = ("_reduce", "_backward_first", "_reduce_and_grad", "_reduce_and_grads")  # and those of a loss

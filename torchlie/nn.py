@@ -336,15 +336,15 @@ def rotation_angle(R: Tensor) -> Tensor:
 def geodesic_loss(R_pred: Tensor, R_true: Tensor, reduction: str = "mean") -> Tensor:
     """Angle of R_predᵀ·R_true in radians (:func:`rotation_angle` of the product, docs/theory.md eqs. 50–51);
     exact at every angle, gradient 0 at zero error and one-sided at π; ``(..., 3, 3), (..., 3, 3) ->`` scalar or
-    ``(...)``. With the C++ backend, a mean or sum whose input requires grad computes that input's gradient in
-    the same pass as the loss (the backward then only scales it): the forward costs more, the forward and backward
+    ``(...)``. With the C++ backend, a mean or sum whose inputs require grad computes their gradients in the
+    same pass as the loss (the backward then only scales them): the forward costs more, the forward and backward
     together less."""
     return _loss("nn.geodesic_loss", _relative_angle_op, R_pred, R_true, ("R_pred", "R_true"), reduction)
 
 
 def chordal_loss(R_pred: Tensor, R_true: Tensor, reduction: str = "mean") -> Tensor:
-    """‖R_pred − R_true‖²_F; ``(..., 3, 3), (..., 3, 3) ->`` scalar or ``(...)``. A mean or sum whose input
-    requires grad computes its gradient in the forward pass, as :func:`geodesic_loss` does."""
+    """‖R_pred − R_true‖²_F; ``(..., 3, 3), (..., 3, 3) ->`` scalar or ``(...)``. A mean or sum whose inputs
+    require grad computes their gradients in the forward pass, as :func:`geodesic_loss` does."""
     return _loss("nn.chordal_loss", _chordal_op, R_pred, R_true, ("R_pred", "R_true"), reduction)
 
 
