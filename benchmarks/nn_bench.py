@@ -4,7 +4,8 @@
 
 For every layer (SO2Exp … SO3FromSymmetricMatrix) and loss (geodesic_loss, chordal_loss, se3_loss,
 rotation_angle), at batch 256 and 10⁵, float32: the time per call of the forward and of forward+backward (the
-output's sum, ``torch.autograd.grad`` to the input), eager and under ``torch.compile(fullgraph=True)`` (the peers
+output's sum, ``torch.autograd.grad`` to the first input, the only one requiring grad: a loss's prediction
+against a fixed target), eager and under ``torch.compile(fullgraph=True)`` (the peers
 compile too: each is timed on its fastest path, eager or compiled, and both are printed), side by side with
 the equivalents installed here:
 
@@ -131,13 +132,19 @@ def _call(fn, inputs, backward):
     if not backward:
         with torch.no_grad():
             return lambda: fn(*inputs)
-    leaves = [x.detach().requires_grad_() for x in inputs]
+    leaves = _leaves(inputs)
 
     def run():
         y = fn(*leaves)
         torch.autograd.grad(y.sum(), leaves[0])
 
     return run
+
+
+def _leaves(inputs):
+    """The inputs of a forward+backward: the first requires grad (a layer's input, a loss's prediction), the others
+    (a loss's target) do not."""
+    return [inputs[0].detach().requires_grad_()] + [x.detach() for x in inputs[1:]]
 
 
 def _inner(run, target=2e-3):
@@ -204,7 +211,7 @@ def bench_pieces(repeats, compile_, only=None):
 
 
 def _call_compiled_sum(cfn, inputs):
-    leaves = [x.detach().requires_grad_() for x in inputs]
+    leaves = _leaves(inputs)
 
     def run():
         torch.autograd.grad(cfn(*leaves), leaves[0])
