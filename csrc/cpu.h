@@ -27,22 +27,14 @@ constexpr int64_t kGrain = 1024;  // ~20–200 ns per element: chunks of 1024 el
 
 template <typename Op, typename T>
 void cpu_loop(int64_t n, const Arg* args, void* out_) {
-  constexpr int K1 = Outputs<Op>::k1, K2 = Outputs<Op>::k2, K3 = Outputs<Op>::k3;
   const auto outs = output_ptrs<Op, T>(out_);
   at::parallel_for(0, n, kGrain, [&](int64_t begin, int64_t end) {
-    T b0[Op::k0 > 0 ? Op::k0 : 1], b1[Op::k1 > 0 ? Op::k1 : 1], b2[Op::k2 > 0 ? Op::k2 : 1], y[Op::kout];
+    T b0[Op::k0 > 0 ? Op::k0 : 1], b1[Op::k1 > 0 ? Op::k1 : 1], b2[Op::k2 > 0 ? Op::k2 : 1];
     for (int64_t i = begin; i < end; ++i) {
       const T* x0 = element<T, Op::k0>(args[0], i, b0);
       const T* x1 = Op::nin > 1 ? element<T, Op::k1>(args[1], i, b1) : nullptr;
       const T* x2 = Op::nin > 2 ? element<T, Op::k2>(args[2], i, b2) : nullptr;
-      if constexpr (K2 == 0) {
-        Op::template apply<T>(x0, x1, x2, outs[0] + i * Op::kout);
-      } else {  // two or three outputs
-        Op::template apply<T>(x0, x1, x2, y);
-        for (int k = 0; k < K1; ++k) outs[0][i * K1 + k] = y[k];
-        for (int k = 0; k < K2; ++k) outs[1][i * K2 + k] = y[K1 + k];
-        for (int k = 0; k < K3; ++k) outs[2][i * K3 + k] = y[K1 + K2 + k];
-      }
+      apply_element<Op>(x0, x1, x2, i, outs[0], outs[1], outs[2]);
     }
   });
 }

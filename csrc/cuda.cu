@@ -23,16 +23,7 @@ __global__ void cuda_loop(int64_t n, Arg a0, Arg a1, Arg a2, T* out, T* out2, T*
   const T* x0 = element<T, Op::k0>(a0, i, b0);
   const T* x1 = Op::nin > 1 ? element<T, Op::k1>(a1, i, b1) : nullptr;
   const T* x2 = Op::nin > 2 ? element<T, Op::k2>(a2, i, b2) : nullptr;
-  constexpr int K1 = Outputs<Op>::k1, K2 = Outputs<Op>::k2, K3 = Outputs<Op>::k3;
-  if constexpr (K2 == 0) {
-    Op::template apply<T>(x0, x1, x2, out + i * Op::kout);
-  } else {  // two or three outputs
-    T y[Op::kout];
-    Op::template apply<T>(x0, x1, x2, y);
-    for (int k = 0; k < K1; ++k) out[i * K1 + k] = y[k];
-    for (int k = 0; k < K2; ++k) out2[i * K2 + k] = y[K1 + k];
-    for (int k = 0; k < K3; ++k) out3[i * K3 + k] = y[K1 + K2 + k];
-  }
+  apply_element<Op>(x0, x1, x2, i, out, out2, out3);
 }
 
 template <typename Op>

@@ -22,35 +22,23 @@ struct Arg {
 };
 
 // Loops Op::apply over N batch elements of dtype float or double; out is (N, Op::kout) contiguous, or for an op
-// with two or three outputs (Op::kfirst, Op::ksecond: Outputs below) an array of their data pointers, each output
+// with two or three outputs (Op::kfirst and Op::ksecond: Outputs below) an array of their data pointers, each output
 // (N, its entries) contiguous (output_ptrs).
 using Kernel = void (*)(int64_t n, const Arg* args, void* out, at::ScalarType dtype);
 
-// The entries per element of each of an op's outputs, k1, k2 and k3 (0: no such output): all of Op::kout in one;
-// for an op with Op::kfirst (a loss's gradient and value, rotation.h: TORCHLIE_EOP_VALUE_AND_FIRST) kfirst, then
-// the rest; with Op::ksecond too (both gradients and the value: TORCHLIE_EOP_VALUE_AND_GRADS) kfirst, ksecond, then
-// the rest. Op::apply writes the Op::kout entries of all of them one after the other.
+// The entries per element of each of an op's outputs, k1, k2 and k3 (0: no such output): all of Op::kout in one,
+// or for an op with Op::kfirst and Op::ksecond (a loss's gradients and value, rotation.h:
+// TORCHLIE_EOP_VALUE_AND_GRADS) kfirst, ksecond, then the rest. Op::apply writes the Op::kout entries of all of them
+// one after the other.
 template <typename Op, typename = void>
-struct FirstOutput {
-  static constexpr int k = Op::kout;
-};
-template <typename Op>
-struct FirstOutput<Op, std::void_t<decltype(Op::kfirst)>> {
-  static constexpr int k = Op::kfirst;
-};
-template <typename Op, typename = void>
-struct SecondOutput {
-  static constexpr int k = Op::kout - FirstOutput<Op>::k;
-};
-template <typename Op>
-struct SecondOutput<Op, std::void_t<decltype(Op::ksecond)>> {
-  static constexpr int k = Op::ksecond;
-};
-template <typename Op>
 struct Outputs {
-  static constexpr int k1 = FirstOutput<Op>::k, k2 = SecondOutput<Op>::k, k3 = Op::kout - k1 - k2;
-  static constexpr int count = 1 + (k2 > 0) + (k3 > 0);
-  static_assert(k1 > 0 && k2 >= 0 && k3 >= 0 && (k2 > 0 || k3 == 0), "an op's outputs have entries, in order");
+  static constexpr int k1 = Op::kout, k2 = 0, k3 = 0, count = 1;
+};
+template <typename Op>
+struct Outputs<Op, std::void_t<decltype(Op::kfirst), decltype(Op::ksecond)>> {
+  static constexpr int k1 = Op::kfirst, k2 = Op::ksecond, k3 = Op::kout - k1 - k2;
+  static constexpr int count = 2 + (k3 > 0);
+  static_assert(k1 > 0 && k2 > 0 && k3 >= 0, "an op's outputs have entries");
 };
 
 // A kernel's output pointers: out itself (and nulls), or those that out points to for an op with several outputs
@@ -141,6 +129,22 @@ C10_HOST_DEVICE inline const T* element(const Arg& a, int64_t i, T* buf) {
   if (a.s1 == 1 && a.s0 == K) return p + i * K;
   for (int k = 0; k < K; ++k) buf[k] = p[i * a.s0 + k * a.s1];
   return buf;
+}
+
+// Op::apply on element i's inputs, its entries stored in the op's outputs (Outputs above, pointers from output_ptrs):
+// written in place for one output, else computed into y and split
+template <typename Op, typename T>
+C10_HOST_DEVICE inline void apply_element(const T* x0, const T* x1, const T* x2, int64_t i, T* out, T* out2, T* out3) {
+  constexpr int K1 = Outputs<Op>::k1, K2 = Outputs<Op>::k2, K3 = Outputs<Op>::k3;
+  if constexpr (K2 == 0) {
+    Op::template apply<T>(x0, x1, x2, out + i * Op::kout);
+  } else {
+    T y[Op::kout];
+    Op::template apply<T>(x0, x1, x2, y);
+    for (int k = 0; k < K1; ++k) out[i * K1 + k] = y[k];
+    for (int k = 0; k < K2; ++k) out2[i * K2 + k] = y[K1 + k];
+    for (int k = 0; k < K3; ++k) out3[i * K3 + k] = y[K1 + K2 + k];
+  }
 }
 
 // m.impl of an element op and its backward (csrc/rotation.h), with one or two inputs, for one device

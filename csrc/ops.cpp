@@ -97,14 +97,33 @@ struct LogBackwardFunction : public torch::autograd::Function<LogBackwardFunctio
 
 // Without a gradient to record, the Function (a graph node, saved tensors) is skipped: at batch 1 it is
 // a third of the call.
-template <typename Fn, typename... Args>
-at::Tensor autograd_kernel(const char* name, const Args&... args) {
-  if (!(at::GradMode::is_enabled() && (args.requires_grad() || ...))) {
-    static auto op = find(name).template typed<at::Tensor(const Args&...)>();
+inline bool records(const at::Tensor& t) { return t.requires_grad(); }
+inline bool records(bool) { return false; }
+// an argument's type in an op's signature: tensors by const reference, flags by value
+template <typename A>
+struct Param {
+  using type = const A&;
+};
+template <>
+struct Param<bool> {
+  using type = bool;
+};
+
+// The op `name` (returning Result) below autograd where no argument records a gradient, else with_grad(). The op's
+// handle is a static of each instantiation: every caller passes a with_grad of its own type, one per op.
+template <typename Result, typename WithGrad, typename... Args>
+Result unless_recorded(const char* name, const WithGrad& with_grad, const Args&... args) {
+  if (!(at::GradMode::is_enabled() && (records(args) || ...))) {
+    static auto op = find(name).template typed<Result(typename Param<Args>::type...)>();
     at::AutoDispatchBelowADInplaceOrView guard;
     return op.call(args...);
   }
-  return Fn::apply(args...);
+  return with_grad();
+}
+
+template <typename Fn, typename... Args>
+at::Tensor autograd_kernel(const char* name, const Args&... args) {
+  return unless_recorded<at::Tensor>(name, [&] { return Fn::apply(args...); }, args...);
 }
 
 #define TORCHLIE_NAMES(grp, Grp, DOF, N, READ, ...)                                       \
@@ -207,6 +226,16 @@ inline at::Tensor divided(const at::Tensor& g, const c10::SymInt& count) {
   return g.div(c10::Scalar(count));
 }
 
+// The cotangent of each element's loss from the reduction's g: g / N (mean) or g, expanded to the batch (symbolic
+// sizes: under torch.compile(dynamic=True) plain sizes() would specialise it; an empty batch divides by 0 a
+// gradient expanded to nothing)
+inline at::Tensor per_element(const at::Tensor& g, c10::SymIntArrayRef batch, bool mean) {
+  if (!mean) return g.expand_symint(batch);
+  c10::SymInt count = 1;
+  for (const auto& b : batch) count = count * b;
+  return divided(g, count).expand_symint(batch);
+}
+
 // A loss's <op>_reduce(X, Y, mean): the mean or sum over the batch, one graph node. Its forward also computes
 // the gradients of the inputs that require grad, in the same pass over the inputs (<op>_reduce_and_grad for one: X's,
 // else Y's, the loss being symmetric; <op>_reduce_and_grads for both), so that its backward only scales them by the
@@ -261,30 +290,19 @@ struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> 
         if (need[k]) out[k] = scaled(std::move(saved[2 + k]), grads[0]);
       return out;
     }
-    if (held >= 0) {
-      if (need[held]) out[held] = scaled(std::move(saved[2]), grads[0]);
-      if (!need[1 - held]) return out;
-    }
-    // symbolic sizes: under torch.compile(dynamic=True) plain sizes() would specialise the batch
-    const auto sizes = X.sym_sizes();
-    const auto batch = sizes.slice(0, sizes.size() - Names::rank);
-    at::Tensor g = grads[0];
-    if (ctx->saved_data["mean"].toBool()) {  // an empty batch divides by 0 a gradient expanded to nothing
-      c10::SymInt count = 1;
-      for (const auto& b : batch) count = count * b;
-      g = divided(g, count);
-    }
-    const at::Tensor G = g.expand_symint(batch);
-    // one input's gradient alone (the other's is held, or not needed): the loss is symmetric, so one op serves either
-    if (held == 0 || (held < 0 && need[1] && !need[0])) {
-      out[1] = op_first.call(G, Y, X);
-    } else if (held == 1 || need[0] != need[1]) {
-      out[0] = op_first.call(G, X, Y);
-    } else {
+    if (held >= 0 && need[held]) out[held] = scaled(std::move(saved[2]), grads[0]);
+    // the gradients still to compute: both in one op, or one alone (the loss is symmetric, so one op serves either)
+    const bool want[2] = {need[0] && held != 0, need[1] && held != 1};
+    if (!want[0] && !want[1]) return out;
+    const at::Tensor G = per_element(grads[0], X.sym_sizes().slice(0, X.dim() - Names::rank),
+                                     ctx->saved_data["mean"].toBool());
+    if (want[0] && want[1]) {
       const at::Tensor both = op.call(G, X, Y);
       const int64_t dim = both.dim() - Names::rank - 1;
       out[0] = both.select(dim, 0);
       out[1] = both.select(dim, 1);
+    } else {
+      out[want[0] ? 0 : 1] = want[0] ? op_first.call(G, X, Y) : op_first.call(G, Y, X);
     }
     return out;
   }
@@ -304,34 +322,18 @@ struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> 
   }
 };
 
-// 1/N (mean) or 1 expanded to X's batch, in X's dtype, with symbolic sizes under tracing (csrc/launch.cpp's
-// unit_cotangent, differentiable)
-inline at::Tensor unit_cotangent_symint(const at::Tensor& X, c10::SymIntArrayRef batch, bool mean) {
-  at::Tensor unit = at::ones({}, X.options());
-  if (mean) {
-    c10::SymInt count = 1;
-    for (const auto& b : batch) count = count * b;
-    unit = divided(unit, count);
-  }
-  return unit.expand_symint(batch);
-}
-
 // A loss's <op>_reduce_and_grad(X, Y, mean) called directly (the reduction's forward calls it below autograd):
 // where a gradient is needed, the two ops it fuses, each with its own derivatives: the reduction, and
-// <op>_backward_first of the unit cotangent (1/N or 1, with symbolic sizes under tracing)
+// <op>_backward_first of the unit cotangent (1/N or 1, csrc/launch.cpp's unit_cotangent, differentiable)
 template <typename Names>
 std::tuple<at::Tensor, at::Tensor> reduce_and_grad_kernel(const at::Tensor& X, const at::Tensor& Y, bool mean) {
-  if (!(at::GradMode::is_enabled() && (X.requires_grad() || Y.requires_grad()))) {
-    static auto op = find(Names::reduce_and_grad)
-                         .template typed<std::tuple<at::Tensor, at::Tensor>(const at::Tensor&, const at::Tensor&, bool)>();
-    at::AutoDispatchBelowADInplaceOrView guard;
-    return op.call(X, Y, mean);
-  }
-  static auto reduce = find(Names::reduce).template typed<at::Tensor(const at::Tensor&, const at::Tensor&, bool)>();
-  static auto first = find(Names::backward_first)
-                          .template typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
-  const auto batch = X.sym_sizes().slice(0, X.dim() - Names::rank);
-  return {reduce.call(X, Y, mean), first.call(unit_cotangent_symint(X, batch, mean), X, Y)};
+  return unless_recorded<std::tuple<at::Tensor, at::Tensor>>(Names::reduce_and_grad, [&] {
+    static auto reduce = find(Names::reduce).template typed<at::Tensor(const at::Tensor&, const at::Tensor&, bool)>();
+    static auto first = find(Names::backward_first)
+                            .template typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
+    const at::Tensor unit = per_element(at::ones({}, X.options()), X.sym_sizes().slice(0, X.dim() - Names::rank), mean);
+    return std::make_tuple(reduce.call(X, Y, mean), first.call(unit, X, Y));
+  }, X, Y, mean);
 }
 
 // A loss's <op>_reduce_and_grads(X, Y, mean) called directly, the same: the reduction and the two halves of the
@@ -339,20 +341,15 @@ std::tuple<at::Tensor, at::Tensor> reduce_and_grad_kernel(const at::Tensor& X, c
 template <typename Names>
 std::tuple<at::Tensor, at::Tensor, at::Tensor> reduce_and_grads_kernel(const at::Tensor& X, const at::Tensor& Y,
                                                                        bool mean) {
-  if (!(at::GradMode::is_enabled() && (X.requires_grad() || Y.requires_grad()))) {
-    static auto op = find(Names::reduce_and_grads)
-                         .template typed<std::tuple<at::Tensor, at::Tensor, at::Tensor>(const at::Tensor&,
-                                                                                        const at::Tensor&, bool)>();
-    at::AutoDispatchBelowADInplaceOrView guard;
-    return op.call(X, Y, mean);
-  }
-  static auto reduce = find(Names::reduce).template typed<at::Tensor(const at::Tensor&, const at::Tensor&, bool)>();
-  static auto backward = find(Names::backward)
-                             .template typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
-  const auto batch = X.sym_sizes().slice(0, X.dim() - Names::rank);
-  const at::Tensor both = backward.call(unit_cotangent_symint(X, batch, mean), X, Y);
-  const int64_t dim = both.dim() - Names::rank - 1;
-  return {reduce.call(X, Y, mean), both.select(dim, 0), both.select(dim, 1)};
+  return unless_recorded<std::tuple<at::Tensor, at::Tensor, at::Tensor>>(Names::reduce_and_grads, [&] {
+    static auto reduce = find(Names::reduce).template typed<at::Tensor(const at::Tensor&, const at::Tensor&, bool)>();
+    static auto backward = find(Names::backward)
+                               .template typed<at::Tensor(const at::Tensor&, const at::Tensor&, const at::Tensor&)>();
+    const at::Tensor unit = per_element(at::ones({}, X.options()), X.sym_sizes().slice(0, X.dim() - Names::rank), mean);
+    const at::Tensor both = backward.call(unit, X, Y);
+    const int64_t dim = both.dim() - Names::rank - 1;
+    return std::make_tuple(reduce.call(X, Y, mean), both.select(dim, 0), both.select(dim, 1));
+  }, X, Y, mean);
 }
 
 // A loss's <op>_backward_first(grad, X, Y), the gradient of X alone; its derivative is that of the stacked
@@ -459,12 +456,8 @@ using T_ = at::Tensor;
 
 #define TORCHLIE_AUTOGRAD_LOSS(op, Name, m)                                                  \
   m.impl(#op "_reduce", [](const T_& a, const T_& b, bool mean) {                            \
-    if (!(at::GradMode::is_enabled() && (a.requires_grad() || b.requires_grad()))) {         \
-      static auto op_ = find(Name##Names::reduce).typed<at::Tensor(const T_&, const T_&, bool)>(); \
-      at::AutoDispatchBelowADInplaceOrView guard;                                            \
-      return op_.call(a, b, mean);                                                           \
-    }                                                                                        \
-    return ReduceFunction<Name##Names>::apply(a, b, mean);                                   \
+    return unless_recorded<T_>(Name##Names::reduce, [&] { return ReduceFunction<Name##Names>::apply(a, b, mean); }, \
+                               a, b, mean);                                                  \
   });                                                                                        \
   m.impl(#op "_backward_first", [](const T_& g, const T_& a, const T_& b) {                  \
     return autograd_kernel<BackwardFirstFunction<Name##Names>>(Name##Names::backward_first, g, a, b); \

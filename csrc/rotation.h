@@ -501,28 +501,17 @@ C10_HOST_DEVICE inline void so3_chordal_value_and_grads(const T* g, const T* R1,
     }                                                                              \
   };
 
-// A loss's <op>_reduce_and_grad kernel: FN writes the first input's gradient for the cotangent g (K entries, the
-// first output), then the element's value (the second), in one pass over the two K-entry inputs; both marked as
-// the loss and its backward_first mark theirs
-#define TORCHLIE_EOP_VALUE_AND_FIRST(NAME, FN, K)                                          \
-  struct NAME {                                                                            \
-    static constexpr int nin = 3, k0 = 1, k1 = K, k2 = K, kfirst = K, kout = K + 1;        \
-    template <typename T>                                                                  \
-    C10_HOST_DEVICE static void apply(const T* g, const T* a, const T* b, T* out) {        \
-      FN(g, a, b, out);                                                                    \
-      mark<K + 1>(out, nonfinite<K>(a) + nonfinite<K>(b));                                 \
-    }                                                                                      \
-  };
-
-// A loss's <op>_reduce_and_grads kernel: the same with both inputs' gradients (K entries each, the first two
-// outputs) before the value (the third)
-#define TORCHLIE_EOP_VALUE_AND_GRADS(NAME, FN, K)                                                        \
+// A loss's <op>_reduce_and_grad (GRADS 1) and <op>_reduce_and_grads (GRADS 2) kernels: FN writes the gradients of
+// the first GRADS inputs for the cotangent g (K entries each, one output each), then the element's value (the last
+// output), in one pass over the two K-entry inputs; all marked as the loss and its backward ops mark theirs
+#define TORCHLIE_EOP_VALUE_AND_GRADS(NAME, FN, K, GRADS)                                                 \
   struct NAME {                                                                                          \
-    static constexpr int nin = 3, k0 = 1, k1 = K, k2 = K, kfirst = K, ksecond = K, kout = 2 * K + 1;     \
+    static constexpr int nin = 3, k0 = 1, k1 = K, k2 = K, kfirst = K, ksecond = GRADS == 2 ? K : 1,      \
+                         kout = GRADS * K + 1;                                                           \
     template <typename T>                                                                                \
     C10_HOST_DEVICE static void apply(const T* g, const T* a, const T* b, T* out) {                      \
       FN(g, a, b, out);                                                                                  \
-      mark<2 * K + 1>(out, nonfinite<K>(a) + nonfinite<K>(b));                                           \
+      mark<GRADS * K + 1>(out, nonfinite<K>(a) + nonfinite<K>(b));                                       \
     }                                                                                                    \
   };
 
@@ -531,8 +520,8 @@ TORCHLIE_EOP2(So3AngleBackwardOp, so3_angle_backward, 1, 9, 9, nonfinite<9>(b))
 TORCHLIE_EOP2(So3RelativeAngleOp, so3_relative_angle, 9, 9, 1, nonfinite<9>(a) + nonfinite<9>(b))
 TORCHLIE_EOP3(So3RelativeAngleBackwardOp, so3_relative_angle_backward, 1, 9, 9, 18)
 TORCHLIE_EOP3(So3RelativeAngleBackwardFirstOp, so3_relative_angle_backward_first, 1, 9, 9, 9)
-TORCHLIE_EOP_VALUE_AND_FIRST(So3RelativeAngleValueAndFirstOp, so3_relative_angle_value_and_first, 9)
-TORCHLIE_EOP_VALUE_AND_GRADS(So3RelativeAngleValueAndGradsOp, so3_relative_angle_value_and_grads, 9)
+TORCHLIE_EOP_VALUE_AND_GRADS(So3RelativeAngleValueAndFirstOp, so3_relative_angle_value_and_first, 9, 1)
+TORCHLIE_EOP_VALUE_AND_GRADS(So3RelativeAngleValueAndGradsOp, so3_relative_angle_value_and_grads, 9, 2)
 TORCHLIE_EOP1(So3FromSixdOp, so3_from_sixd, 6, 9)
 TORCHLIE_EOP2(So3FromSixdBackwardOp, so3_from_sixd_backward, 9, 6, 6, nonfinite<6>(b))
 TORCHLIE_EOP1(So3FromQuaternionOp, so3_from_quaternion, 4, 9)
@@ -544,7 +533,7 @@ TORCHLIE_EOP2(So3ProjectBackwardOp, so3_project_backward, 9, 9, 9, nonfinite<9>(
 TORCHLIE_EOP2(So3ChordalOp, so3_chordal, 9, 9, 1, nonfinite<9>(a) + nonfinite<9>(b))
 TORCHLIE_EOP3(So3ChordalBackwardOp, so3_chordal_backward, 1, 9, 9, 18)
 TORCHLIE_EOP3(So3ChordalBackwardFirstOp, so3_chordal_backward_first, 1, 9, 9, 9)
-TORCHLIE_EOP_VALUE_AND_FIRST(So3ChordalValueAndFirstOp, so3_chordal_value_and_first, 9)
-TORCHLIE_EOP_VALUE_AND_GRADS(So3ChordalValueAndGradsOp, so3_chordal_value_and_grads, 9)
+TORCHLIE_EOP_VALUE_AND_GRADS(So3ChordalValueAndFirstOp, so3_chordal_value_and_first, 9, 1)
+TORCHLIE_EOP_VALUE_AND_GRADS(So3ChordalValueAndGradsOp, so3_chordal_value_and_grads, 9, 2)
 
 }  // namespace torchlie
