@@ -817,8 +817,7 @@ def _register_reduce_and_grad_autograd(e) -> None:
 
     def backward(ctx, g_value, g_X, g_Y=None):
         X, Y = ctx.saved_tensors
-        batch = X.shape[:X.dim() - len(e.shapes[0])]
-        G = (g_value / batch.numel() if ctx.mean else g_value).expand(batch)
+        G = e.per_element(g_value, X, ctx.mean)
         both = torch.stack((g_X, torch.zeros_like(g_X) if g_Y is None else g_Y), g_X.dim() - len(e.shapes[0]))
         _, vX, vY = vjp(both, e.unit_cotangent(X, ctx.mean), X, Y)
         return first(G, X, Y) + vX, first(G, Y, X) + vY, None
@@ -992,8 +991,7 @@ def _register_element_autograd(e) -> None:
 
     def reduce_backward(ctx, grad):
         X, Y = ctx.saved_tensors
-        n = X.shape[:X.dim() - len(e.shapes[0])]
-        g = (grad / n.numel() if ctx.mean else grad).expand(n)  # an empty batch: a gradient expanded to nothing
+        g = e.per_element(grad, X, ctx.mean)
         need_x, need_y = ctx.needs_input_grad[:2]
         if need_x != need_y:  # one input needs a gradient: the loss is symmetric, so one op serves either
             return (first(g, X, Y), None, None) if need_x else (None, first(g, Y, X), None)

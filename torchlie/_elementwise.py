@@ -128,12 +128,15 @@ class ElementOp:
         _, pullback = torch.func.vjp(lambda X: self.forward(X, Y), X)
         return pullback(grad)[0]
 
-    def unit_cotangent(self, X: Tensor, mean: bool) -> Tensor:
-        """The cotangent of each element's value when the loss is their mean (1/N) or sum (1), expanded to X's
-        batch shape (the C++ ops' ``unit_cotangent``, csrc/launch.cpp)."""
+    def per_element(self, g: Tensor, X: Tensor, mean: bool) -> Tensor:
+        """The cotangent of each element's value from a loss's cotangent ``g``: g / N for the mean, g for the sum,
+        expanded to X's batch shape (an empty batch: a gradient expanded to nothing; csrc/ops.cpp: per_element)."""
         batch = X.shape[:X.dim() - len(self.shapes[0])]
-        one = torch.ones((), dtype=X.dtype, device=X.device)
-        return (one / batch.numel() if mean else one).expand(batch)
+        return (g / batch.numel() if mean else g).expand(batch)
+
+    def unit_cotangent(self, X: Tensor, mean: bool) -> Tensor:
+        """:meth:`per_element` of a unit cotangent (the C++ ops' ``unit_cotangent``, csrc/launch.cpp)."""
+        return self.per_element(torch.ones((), dtype=X.dtype, device=X.device), X, mean)
 
     def reduce_and_grad_reference(self, X: Tensor, Y: Tensor, mean: bool) -> Tuple[Tensor, Tensor]:
         """A loss's ``<name>_reduce_and_grad`` from the Python reference: the reduction and the gradient of X for a
