@@ -131,6 +131,33 @@ def test_so3_log_at_pi_regression_generic_branch_divides_by_sin():
     assert (tl.so3.log(tl.so3.exp(w)) - w).abs().max() < 1e-14
 
 
+def test_so3_log_formula_differentiates_to_jr_inverse_at_every_angle():
+    # SE(3)'s and Sim(3)'s logs call the SO(3) formula, and their tests differentiate it by autograd: its
+    # branches must give the exact derivative d log(R0·exp(δ))/dδ = Jr(ω0)⁻¹ where selected and stay finite
+    # where not (at R0 = I the near-π column is 0, at θ = 0 the generic ratio is 0/0)
+    from torchlie import so3
+
+    gen = torch.Generator().manual_seed(3)
+    n = torch.nn.functional.normalize(torch.randn(3, dtype=torch.float64, generator=gen), dim=0)
+    for theta in (0.0, 1e-12, 0.3, 2.0, 2 * math.pi / 3 - 1e-9, 2 * math.pi / 3 + 1e-9, 3.0, math.pi - 1e-6):
+        w0 = theta * n
+        R0 = so3._exp_impl(w0)
+        J = torch.autograd.functional.jacobian(lambda d: so3._log_impl(R0 @ so3._exp_impl(d)),
+                                               torch.zeros(3, dtype=torch.float64))
+        assert torch.isfinite(J).all(), theta
+        assert (J - tl.so3.jac_right_inv(w0)).abs().max() < 1e-9, theta
+
+
+def test_so3_log_regression_float32_angle_whose_sin_squared_underflows():
+    # at θ = 1e-30 in float32, |v|² = (2 sin θ)² underflows to 0: the ratio θ/(2 sin θ) must take its limit ½
+    # there (a ratio of 0 returned ω = 0)
+    w = torch.tensor([1e-30, -2e-30, 2e-30], dtype=torch.float32)
+    for backend in ("python", "cpp"):
+        with tl.use_backend(backend):
+            got = tl.so3.log(tl.so3.exp(w))
+        assert ((got - w).abs() <= 1e-6 * w.abs()).all(), (backend, got)
+
+
 def test_exp_of_large_angles_and_log_principal_value():
     w = torch.tensor([0.0, 0.0, 2 * math.pi + 0.5], dtype=torch.float64)
     R = tl.so3.exp(w)

@@ -105,8 +105,10 @@ def _taylor(key: str, terms: int, derivative: bool) -> Tuple[float, ...]:
 
 
 def _horner(s: Tensor, c: Sequence[float]) -> Tensor:
-    out = torch.full_like(s, c[-1])
-    for ck in reversed(c[:-1]):
+    if len(c) == 1:
+        return torch.full_like(s, c[0])
+    out = s * c[-1] + c[-2]
+    for ck in reversed(c[:-2]):
         out = out * s + ck
     return out
 
@@ -186,17 +188,20 @@ class Coefficients:
         small_s = threshold(s.dtype, "small")
         self._s = s
         self._terms = int(threshold(s.dtype, "terms"))
-        self._small = s < small_s
-        # "Safe where" (docs/theory.md eq. 5): the closed-form branch is evaluated at a substitute s where it
-        # is finite, so the branch torch.where discards carries no NaN/Inf into the gradient (0·NaN = NaN).
-        self._closed = _ClosedForms(torch.where(self._small, torch.full_like(s, 2.0 * small_s), s))
+        # the branch: lerp(closed, series, w) with w = 1 below the threshold, else 0, selects exactly where both
+        # are finite (and several times faster than torch.where here). "Safe where" (docs/theory.md eq. 5): each
+        # branch is evaluated where it is finite, the closed forms at s + 2·small below the threshold and the
+        # series at min(s, small), so the discarded branch carries no NaN/Inf into the value or the gradient.
+        self._small = (s < small_s).to(s.dtype)
+        self._closed = _ClosedForms(torch.add(s, self._small, alpha=2.0 * small_s))
+        self._series_s = s.clamp_max(small_s)
         self._memo: Dict[str, Tensor] = {}
 
     def _get(self, key: str, derivative: bool) -> Tensor:
         name = "d" + key if derivative else key
         if name not in self._memo:
-            series = _horner(self._s, _taylor(key, self._terms, derivative))
-            self._memo[name] = torch.where(self._small, series, self._closed[name])
+            series = _horner(self._series_s, _taylor(key, self._terms, derivative))
+            self._memo[name] = torch.lerp(self._closed[name], series, self._small)
         return self._memo[name]
 
     A = property(lambda self: self._get("A", False), doc="sin θ / θ")
@@ -418,6 +423,7 @@ def exp_log_functions(
     jac_right: Callable[[Tensor], Tensor],
     jac_right_inv: Callable[[Tensor], Tensor],
     read: Callable[[Tensor], Tensor] = lambda X: X,
+    log_marks: bool = False,
     jac_right_transpose_mv: Optional[Callable[[Tensor, Tensor], Tensor]] = None,
     jac_right_inv_transpose_mv: Optional[Callable[[Tensor, Tensor], Tensor]] = None,
     dual_of_transpose_product: Optional[Callable[[Tensor, Tensor], Tensor]] = None,
@@ -427,7 +433,8 @@ def exp_log_functions(
     Non-finite input (README "Non-finite input"): ``read(X)`` is the part of a group element the log
     reads (all of a rotation, the top rows of a homogeneous matrix). A batch element with a NaN or ±Inf
     there, or in a tangent given to exp, gets NaN in every output entry and in every entry of the
-    gradient with respect to what was read, as the C++ kernels do (csrc/lie.h: nonfinite).
+    gradient with respect to what was read, as the C++ kernels do (csrc/lie.h: nonfinite). ``log_marks``:
+    ``log_impl`` gives those NaN itself (the marker is then not computed again from ``read(X)``).
 
     exp:  dX = X·hat(Jr(ξ)·dξ), so the gradient is ξ̄ = Jr(ξ)ᵀ·dual(Xᵀ·Ḡ), where ``dual(M)`` is the
           vector with ⟨M, hat(δ)⟩ = dual(M)·δ for every δ (for SO(3): vee(M − Mᵀ)).
@@ -459,6 +466,8 @@ def exp_log_functions(
     # log marks its output, not its input: a pass over the tangent instead of one over the matrix, and the
     # same values (an element with a non-finite entry read is all NaN either way; the others are untouched)
     def log_forward(X):
+        if log_marks:
+            return log_impl(X)
         return log_impl(X) * (1.0 + nonfinite(read(X), 2)[..., 0])
 
     def exp_backward(ctx, grad):

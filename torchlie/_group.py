@@ -165,7 +165,8 @@ class Group:
       ``jac_right_inv_transpose_mv(xi, v)`` = Jr(ξ)⁻ᵀ·v without forming the matrix, and
       ``dual_of_transpose_product(X, G)`` = dual(Xᵀ·G) without the matrix product;
     * ``read(X)``: the part of an element the maps read (all of a rotation; the top rows of a homogeneous
-      matrix, whose last row is constant) — the non-finite rule looks there.
+      matrix, whose last row is constant) — the non-finite rule looks there; ``log_marks``: whether ``log``
+      applies that rule itself (else its output is marked from ``read(X)``, one more pass over the matrix).
 
     ``cpp``: whether csrc/ has exp and log kernels for it; ``cpp_inverse``: whether it has kernels of the group's
     own ``inverse`` (and so of minus; the transpose and the rigid inverse have generic ones); ``cpp_tangent_maps``: whether it has kernels of the
@@ -179,7 +180,8 @@ class Group:
 
     def __init__(self, name: str, *, dof: int, n: int, point_dim: int, tangent: str, element: str, what: str,
                  exp, log, hat, dual, vee, log_tangent, log_cotangent, jac_right, jac_right_inv, compose,
-                 inverse, act, adjoint, act_jacobian, check, project, rand, read=_read_all, cpp: bool = False,
+                 inverse, act, adjoint, act_jacobian, check, project, rand, read=_read_all,
+                 log_marks: bool = False, cpp: bool = False,
                  cpp_tangent_maps: bool = False, docs: Optional[Dict[str, str]] = None,
                  jac_right_transpose_mv=None, jac_right_inv_transpose_mv=None, dual_of_transpose_product=None,
                  cpp_inverse: bool = False):
@@ -196,7 +198,7 @@ class Group:
         # the entries of an element the maps read (the C++ kernels' non-finite rule, csrc/lie.h READ)
         self.read_entries = int(read(torch.empty(n, n, device="meta")).numel())
         self.maps = _c.exp_log_functions(name.upper(), exp, log, hat, dual, log_tangent, log_cotangent,
-                                         jac_right, jac_right_inv, read=read,
+                                         jac_right, jac_right_inv, read=read, log_marks=log_marks,
                                          jac_right_transpose_mv=jac_right_transpose_mv,
                                          jac_right_inv_transpose_mv=jac_right_inv_transpose_mv,
                                          dual_of_transpose_product=dual_of_transpose_product)

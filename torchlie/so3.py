@@ -72,44 +72,48 @@ def _pick(x: Tensor, k: Tensor, dim: int) -> Tensor:
 
 
 def _log_impl(R: Tensor) -> Tensor:
-    """Principal logarithm, |ω| ≤ π, accurate at every angle including θ = π.
+    """Principal logarithm, |ω| ≤ π, accurate at every angle including θ = π; an element with a non-finite entry
+    is all NaN (the group's non-finite rule, applied here: ``log_marks``).
 
-    θ = atan2(|v|/2, (tr R − 1)/2) with v = vee(R − Rᵀ) = 2 sin θ·n (docs/theory.md eq. 9; atan2 rather than
-    arccos, which loses half the digits near 0 and π). Away from π, ω = v·θ/(2 sin θ) (eq. 10). Near π,
-    where eq. 10 divides by sin θ → 0, the axis comes from the symmetric part, S = (R + Rᵀ)/2 − cos θ·I =
-    (1 − cos θ)·nnᵀ (eq. 11): its column k of the largest diagonal entry gives ±n, and the sign is the one
-    that makes n·v ≥ 0. At θ = π exactly either sign is a valid logarithm; n·v = 0 picks +. log(I) is the
-    zero matrix. Every step is on the entries (one pass each over (...,) tensors, no (..., 3, 3) temporary).
+    θ = atan2(|v|, tr R − 1) with v = vee(R − Rᵀ) = 2 sin θ·n (docs/theory.md eq. 9, both arguments doubled;
+    atan2 rather than arccos, which loses half the digits near 0 and π). Away from π, ω = v·θ/(2 sin θ)
+    (eq. 10), the ratio of the two numbers θ was computed from (to a few ulp at every θ > 0), ½ where |v|
+    underflows to 0. Near π (cos θ < pi_cos), where eq. 10 divides by sin θ → 0, the axis comes from the
+    symmetric part, S = (R + Rᵀ)/2 − cos θ·I = (1 − cos θ)·nnᵀ (eq. 11): its column k of the first largest
+    diagonal entry is (1 − cos θ)·n_k·n, and the sign is the one that makes n·v ≥ 0 (at θ = π exactly either
+    sign is a valid logarithm; n·v = 0 picks +). log(I) is the zero matrix.
+
+    Written for large batches: every step is one pass over ``(...,)`` tensors (the nine entries are read as
+    strided views; no ``(..., 3, 3)`` temporary), and the branches are blends ``lerp(a, b, w)`` with w ∈ {0, 1},
+    which select exactly (``torch.where`` takes several times longer here). The marker reads all nine entries
+    through v and tr R − 1: one of them non-finite makes the element NaN (as do entries beyond about a ninth of
+    the dtype's largest value, whose sum overflows; such a matrix is far from the group).
     """
+    dtype = R.dtype
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = R.flatten(-2).unbind(-1)
-    v = torch.stack([r21 - r12, r02 - r20, r10 - r01], -1)
-    cos = 0.5 * (r00 + r11 + r22 - 1.0)
-    sin = 0.5 * torch.linalg.vector_norm(v, dim=-1)
-    theta = torch.atan2(sin, cos)
-    # generic branch (θ ≤ 2π/3): ω = v·θ/(2 sin θ), the ratio of the two numbers θ was computed from (both to
-    # rounding, so to a few ulp at every θ > 0), and its limit ½ at θ = 0 (safe where: no 0/0 in a gradient)
-    near_pi = cos < _c.threshold(R.dtype, "pi_cos")
-    positive = sin > 0
-    ratio = torch.where(positive, theta / torch.where(positive, 2.0 * sin, torch.ones_like(sin)), 0.5)
-    omega_generic = v * ratio[..., None]
-    # near-π branch: S's diagonal d and its off-diagonal entries p; column k (the first largest d_k) is
-    # (1 − cos)·n_k·n. The column is picked by where chains (a gather guards on the batch size under
-    # torch.compile(dynamic=True)); an unpicked entry, even NaN, never reaches the result or its gradient.
-    d0, d1, d2 = r00 - cos, r11 - cos, r22 - cos
-    p01, p02, p12 = 0.5 * (r01 + r10), 0.5 * (r02 + r20), 0.5 * (r12 + r21)
-    k0 = (d0 >= d1) & (d0 >= d2)
-    k1 = d1 >= d2
-    col = torch.stack([
-        torch.where(k0, d0, torch.where(k1, p01, p02)),
-        torch.where(k0, p01, torch.where(k1, d1, p12)),
-        torch.where(k0, p02, torch.where(k1, p12, d2)),
-    ], -1)
-    norm = torch.linalg.vector_norm(col, dim=-1, keepdim=True)
-    norm = torch.where(near_pi[..., None], norm, torch.ones_like(norm))  # safe where
-    n = col / norm
-    sign = torch.where((n * v).sum(-1, keepdim=True) < 0, -1.0, 1.0).to(R.dtype)
-    omega_pi = (sign * theta[..., None]) * n
-    return torch.where(near_pi[..., None], omega_pi, omega_generic)
+    v0, v1, v2 = r21 - r12, r02 - r20, r10 - r01
+    c2 = (r00 + r11).add_(r22).sub_(1.0)  # 2 cos θ
+    ss = (v0 * v0).add_(v1 * v1).add_(v2 * v2)
+    zero = (ss == 0).to(dtype)
+    t = (ss + zero).sqrt()  # 2 sin θ, and 1 where it is 0 (no 1/0 there, in the value or the gradient)
+    theta = torch.atan2(t - zero, c2)
+    marker = (v0 + v1).add_(v2).add_(c2).mul_(0).add_(1.0)  # 1; NaN where an entry is not finite
+    ratio = torch.add(theta, zero, alpha=0.5) / t * marker  # θ/(2 sin θ); ½ where 2 sin θ is 0
+    near_pi = (c2 < 2.0 * _c.threshold(dtype, "pi_cos")).to(dtype)
+    # near π: S's diagonal d and off-diagonal entries p, and column k of the first largest d_k
+    d0, d1, d2 = (torch.sub(r, c2, alpha=0.5) for r in (r00, r11, r22))
+    p01, p02, p12 = torch.lerp(r01, r10, 0.5), torch.lerp(r02, r20, 0.5), torch.lerp(r12, r21, 0.5)
+    k0 = ((d0 >= d1) & (d0 >= d2)).to(dtype)
+    k1 = (d1 >= d2).to(dtype)
+    col0 = torch.lerp(torch.lerp(p02, p01, k1), d0, k0)
+    col1 = torch.lerp(torch.lerp(p12, d1, k1), p01, k0)
+    col2 = torch.lerp(torch.lerp(d2, p12, k1), p02, k0)
+    # |col| ≥ (1 − cos θ)/√3 near π; elsewhere the + 1 keeps the unselected branch finite (col = 0 at R = I)
+    norm = (col0 * col0).add_(col1 * col1).add_(col2 * col2).add_(1.0 - near_pi).sqrt()
+    negative = ((col0 * v0).add_(col1 * v1).add_(col2 * v2) < 0).to(dtype)
+    scale = theta / norm * (1.0 - 2.0 * negative) * marker  # ±θ/|col|, the sign making n·v ≥ 0
+    return torch.stack([torch.lerp(v * ratio, col * scale, near_pi)
+                        for v, col in ((v0, col0), (v1, col1), (v2, col2))], -1)
 
 
 # The right Jacobian and its inverse share the form J = I + a(s)·ω^ + b(s)·ω^², s = |ω|²:
@@ -247,9 +251,9 @@ def _act_jacobian(R: Tensor, p: Tensor) -> Tensor:
 
 _G = _group.rotation_group(
     "so3", dof=3, n=3, tangent="omega", element="R", what="a rotation matrix", cpp=True, cpp_tangent_maps=True,
-    exp=_exp_impl, log=_log_impl, hat=skew3, dual=skew3_dual, vee=lambda M: 0.5 * skew3_dual(M),
-    log_tangent=_log_tangent, log_cotangent=_log_cotangent, jac_right=_jac_right_fn,
-    jac_right_inv=_jac_right_inv_fn, adjoint=lambda R: R, act_jacobian=_act_jacobian,
+    exp=_exp_impl, log=_log_impl, log_marks=True, hat=skew3, dual=skew3_dual,
+    vee=lambda M: 0.5 * skew3_dual(M), log_tangent=_log_tangent, log_cotangent=_log_cotangent,
+    jac_right=_jac_right_fn, jac_right_inv=_jac_right_inv_fn, adjoint=lambda R: R, act_jacobian=_act_jacobian,
     jac_right_transpose_mv=_jac_right_transpose_mv, jac_right_inv_transpose_mv=_jac_right_inv_transpose_mv,
     project=_project_op, rand=_rand,
     docs=dict(
