@@ -323,11 +323,30 @@ def block_upper(A: Tensor, B: Tensor, D: Tensor) -> Tensor:
 _TRAILING = {1: (-1,), 2: (-2, -1)}
 
 
+def sum_last(x: Tensor, keepdim: bool = False) -> Tensor:
+    """The sum over the last dim, for a short one (a tangent's, a row's) entry by entry: ``x.sum(-1)`` over a
+    dim of 3 takes ~10 ms at 10⁶ float64 elements here, the two adds of its entries ~2 ms. Summed in order."""
+    items = x.unbind(-1)
+    if not items or len(items) > 8:
+        return x.sum(-1, keepdim=keepdim)
+    out = items[0]
+    for item in items[1:]:
+        out = out + item
+    return out[..., None] if keepdim else out
+
+
+def sum_squares(v: Tensor, keepdim: bool = False) -> Tensor:
+    """Σ v_i² over the last dim (``(..., n) -> (...)``, or ``(..., 1)`` with ``keepdim``): :func:`sum_last`."""
+    return sum_last(v * v, keepdim)
+
+
 def nonfinite(x: Tensor, dims: int) -> Tensor:
     """0 per batch element whose last ``dims`` dims are finite, NaN where any entry is NaN or ±Inf.
 
     Shape: x's with the last ``dims`` dims kept as size 1.
     """
+    if dims == 1:
+        return sum_last(x * 0, keepdim=True)
     return (x * 0).sum(_TRAILING[dims], keepdim=True)
 
 

@@ -50,7 +50,7 @@ def _exp_impl(xi: Tensor) -> Tensor:
     """exp(ξ) = [[exp(φ), Jl(φ)·ρ], [0, 1]] (docs/theory.md eq. 19), assembled like so3's Rodrigues: one matrix
     product of the entries' factors with a constant layout, then B·φφᵀ added in place to the rotation block."""
     rho, phi = _split(xi)
-    s = (phi * phi).sum(-1)
+    s = _c.sum_squares(phi)
     k = Coefficients(s)  # one set of coefficients (and trigonometry) for both blocks
     A, B, C = k.A[..., None], k.B[..., None], k.C[..., None]
     cos = 1.0 - B * s[..., None]
@@ -66,7 +66,7 @@ def _log_impl(T: Tensor) -> Tensor:
     R, t = _rt(T)
     phi = so3._log_impl(R)
     # ρ = Jl(φ)⁻¹·t = t − ½φ×t + D·φ×(φ×t) (docs/theory.md eqs. 13, 20; finite at θ = π)
-    rho = so3._form_mv(-0.5, Coefficients((phi * phi).sum(-1, keepdim=True)).D, phi, t)
+    rho = so3._form_mv(-0.5, Coefficients(_c.sum_squares(phi, keepdim=True)).D, phi, t)
     return torch.cat([rho, phi], -1)
 
 
@@ -75,7 +75,7 @@ def _q_block(rho: Tensor, phi: Tensor) -> Tensor:
     ½ρ^ + C·(φ^ρ^ + ρ^φ^ + φ^ρ^φ^) + E·(φ^φ^ρ^ + ρ^φ^φ^ − 3φ^ρ^φ^) + F·(φ^ρ^φ^φ^ + φ^φ^ρ^φ^).
     A plain torch composition: autograd differentiates it (the coefficients are NaN-safe in every
     derivative)."""
-    k = Coefficients((phi * phi).sum(-1)[..., None, None])
+    k = Coefficients(_c.sum_squares(phi)[..., None, None])
     P, Rh = skew3(phi), skew3(rho)
     PR, RP = P @ Rh, Rh @ P
     PRP = PR @ P
@@ -113,7 +113,7 @@ def _jac_right_transpose_mv(xi: Tensor, v: Tensor) -> Tensor:
     product of skew matrices: transposed, it is reversed and signed by its length), without forming Jr."""
     rho, phi = _split(xi)
     v_rho, v_phi = _split(v)
-    k = Coefficients((phi * phi).sum(-1, keepdim=True))
+    k = Coefficients(_c.sum_squares(phi, keepdim=True))
     return torch.cat([so3._form_mv(k.B, k.C, phi, v_rho),
                       _q_mv(rho, phi, k, v_rho) + so3._form_mv(k.B, k.C, phi, v_phi)], -1)
 
@@ -122,7 +122,7 @@ def _jac_right_inv_transpose_mv(xi: Tensor, v: Tensor) -> Tensor:
     """Jr(ξ)⁻ᵀ·v = [w, Jr(φ)⁻ᵀ·(v_φ − Q(ρ, φ)·w)] with w = Jr(φ)⁻ᵀ·v_ρ (the transpose of eq. 23 at −ξ)."""
     rho, phi = _split(xi)
     v_rho, v_phi = _split(v)
-    k = Coefficients((phi * phi).sum(-1, keepdim=True))
+    k = Coefficients(_c.sum_squares(phi, keepdim=True))
     w = so3._form_mv(-0.5, k.D, phi, v_rho)
     return torch.cat([w, so3._form_mv(-0.5, k.D, phi, v_phi - _q_mv(rho, phi, k, w))], -1)
 

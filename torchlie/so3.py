@@ -53,7 +53,7 @@ def _rodrigues(omega: Tensor, s: Tensor, k: Coefficients) -> Tensor:
 
 def _exp_impl(omega: Tensor) -> Tensor:
     """Rodrigues (docs/theory.md eq. 8) with unnormalised ω, A = sin θ/θ, B = (1 − cos θ)/θ²."""
-    s = (omega * omega).sum(-1)
+    s = _c.sum_squares(omega)
     return _rodrigues(omega, s, Coefficients(s))
 
 
@@ -132,7 +132,7 @@ def _jr_inv_form(s: Tensor):
 
 def _jacobian_function(name: str, form_coefficients):
     def forward(omega: Tensor) -> Tensor:
-        a, b, _, _ = form_coefficients((omega * omega).sum(-1))
+        a, b, _, _ = form_coefficients(_c.sum_squares(omega))
         H = skew3(omega)
         eye = torch.eye(3, dtype=omega.dtype, device=omega.device)
         return eye + a[..., None, None] * H + b[..., None, None] * (H @ H)
@@ -141,7 +141,7 @@ def _jacobian_function(name: str, form_coefficients):
         # J = I + a·H + b·H², H = ω^, s = |ω|²:  ∂J/∂ω_k = 2ω_k(a'H + b'H²) + a·E_k + b·(E_k H + H E_k)
         # with E_k = hat(e_k); ⟨G, E_k⟩ = skew3_dual(G)_k and ⟨G, E_k H + H E_k⟩ = −skew3_dual(GH + HG)_k.
         (omega,) = ctx.saved_tensors
-        a, b, da, db = form_coefficients((omega * omega).sum(-1))
+        a, b, da, db = form_coefficients(_c.sum_squares(omega))
         H = skew3(omega)
         H2 = H @ H
         radial = 2.0 * (da * (G * H).sum((-1, -2)) + db * (G * H2).sum((-1, -2)))
@@ -149,9 +149,9 @@ def _jacobian_function(name: str, form_coefficients):
 
     def jvp(ctx, domega):
         (omega,) = ctx.saved_tensors
-        a, b, da, db = form_coefficients((omega * omega).sum(-1))
+        a, b, da, db = form_coefficients(_c.sum_squares(omega))
         H, dH = skew3(omega), skew3(domega)
-        ds = 2.0 * (omega * domega).sum(-1)
+        ds = 2.0 * _c.sum_last(omega * domega)
         return (
             (ds * da)[..., None, None] * H
             + (ds * db)[..., None, None] * (H @ H)
@@ -175,13 +175,13 @@ def _form_mv(a, b: Tensor, omega: Tensor, v: Tensor) -> Tensor:
 
 def _jac_right_transpose_mv(omega: Tensor, v: Tensor) -> Tensor:
     """Jr(ω)ᵀ·v = v + B·ω×v + C·ω×(ω×v) (docs/theory.md eq. 12), without forming Jr."""
-    k = Coefficients((omega * omega).sum(-1, keepdim=True))
+    k = Coefficients(_c.sum_squares(omega, keepdim=True))
     return _form_mv(k.B, k.C, omega, v)
 
 
 def _jac_right_inv_transpose_mv(omega: Tensor, v: Tensor) -> Tensor:
     """Jr(ω)⁻ᵀ·v = v − ½·ω×v + D·ω×(ω×v) (docs/theory.md eq. 13), without forming Jr⁻¹."""
-    return _form_mv(-0.5, Coefficients((omega * omega).sum(-1, keepdim=True)).D, omega, v)
+    return _form_mv(-0.5, Coefficients(_c.sum_squares(omega, keepdim=True)).D, omega, v)
 
 
 def _log_tangent(R: Tensor, dR: Tensor) -> Tensor:
