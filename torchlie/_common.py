@@ -483,11 +483,14 @@ def exp_log_functions(
         return exp_impl(xi * (1.0 + nonfinite(xi, 1)))
 
     # log marks its output, not its input: a pass over the tangent instead of one over the matrix, and the
-    # same values (an element with a non-finite entry read is all NaN either way; the others are untouched)
+    # same values (an element with a non-finite entry read is all NaN either way; the others are untouched).
+    # The marker is (Σ X)·0 over the entries read, as mark_output's: Σ X·0 would be exact, but its fresh
+    # temporary of X's size took 34 ms at 10⁶ float64 SE(3) elements here against 6 ms for the sum; the two differ
+    # only where the sum overflows (entries within a factor 12 of the dtype's largest value, far from the group)
     def log_forward(X):
         if log_marks:
             return log_impl(X)
-        return log_impl(X) * (1.0 + nonfinite(read(X), 2)[..., 0])
+        return log_impl(X) * (1.0 + read(X).sum((-2, -1))[..., None] * 0)
 
     def exp_backward(ctx, grad):
         xi, X = ctx.saved_tensors
