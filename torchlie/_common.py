@@ -356,15 +356,22 @@ def poison(x: Tensor, dims: int) -> Tensor:
     return x * (nonfinite(x, dims) + 1.0)
 
 
+def sum_marker(x: Tensor, dims: int) -> Tensor:
+    """(Σ x)·0 over the last ``dims`` dims (kept as size 1): 0 per batch element, NaN where an entry is not
+    finite, as :func:`nonfinite`, and also where the sum overflows (entries within a factor (entries per
+    element) of the dtype's largest value). One pass less than Σ x·0, whose fresh temporary of x's size is
+    most of its cost (34.4 against 5.8 ms at 10⁶ float64 (3, 4) blocks here)."""
+    return x.sum(_TRAILING[dims], keepdim=True) * 0
+
+
 def mark_output(out: Tensor, dims: int) -> Tensor:
     """The rule applied to the output of a product of its inputs (compose, act, inverse): there every entry
     read reaches an output entry through a product or a sum, so an element has a non-finite output entry
     exactly when it has a non-finite input entry, and marking the output (the ops of :func:`poison` once,
     instead of once per input) gives all-NaN values and gradients there. Elsewhere ``out`` itself, bit for
     bit."""
-    # Σ out·0 would be exact, Σ out is one pass less: it differs only where the sum overflows, i.e. for
-    # entries within a factor (entries per element) of the dtype's largest value, which are NaN here too
-    return out * (1.0 + out.sum(_TRAILING[dims], keepdim=True) * 0)
+    # sum_marker rather than nonfinite: they differ only where the sum overflows, which is NaN here too
+    return out * (1.0 + sum_marker(out, dims))
 
 
 def rigid_top(T: Tensor) -> Tensor:
@@ -484,13 +491,12 @@ def exp_log_functions(
 
     # log marks its output, not its input: a pass over the tangent instead of one over the matrix, and the
     # same values (an element with a non-finite entry read is all NaN either way; the others are untouched).
-    # The marker is (Σ X)·0 over the entries read, as mark_output's: Σ X·0 would be exact, but its fresh
-    # temporary of X's size took 34 ms at 10⁶ float64 SE(3) elements here against 6 ms for the sum; the two differ
-    # only where the sum overflows (entries within a factor 12 of the dtype's largest value, far from the group)
+    # The marker is sum_marker of the entries read, as mark_output's: it differs from nonfinite only where their
+    # sum overflows (entries within a factor 12 of the dtype's largest value, far from the group)
     def log_forward(X):
         if log_marks:
             return log_impl(X)
-        return log_impl(X) * (1.0 + read(X).sum((-2, -1))[..., None] * 0)
+        return log_impl(X) * (1.0 + sum_marker(read(X), 2)[..., 0])
 
     def exp_backward(ctx, grad):
         xi, X = ctx.saved_tensors

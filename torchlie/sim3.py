@@ -197,7 +197,7 @@ def _exp_impl(xi: Tensor) -> Tensor:
     its double series where σ and θ are both small. Any |φ|, any finite σ (up to the overflow of e^σ).
     """
     rho, phi, sigma = _split(xi)
-    s = (phi * phi).sum(-1)
+    s = _c.sum_squares(phi)
     k = Coefficients(s)
     a, b, c = _w_coefs(sigma, s, k)
     M = torch.exp(sigma)[..., None, None] * so3._rodrigues(phi, s, k)
@@ -214,7 +214,7 @@ def _log_impl(X: Tensor) -> Tensor:
     M, t = X[..., :3, :3], X[..., :3, 3]
     sigma = 0.5 * torch.log(_scale2(M))
     phi = so3._log_impl(M * torch.exp(-sigma)[..., None, None])
-    s = (phi * phi).sum(-1)
+    s = _c.sum_squares(phi)
     a, b, c = _w_coefs(sigma, s, Coefficients(s))
     alpha, beta, gamma = _w_inv_coefs(a, b, c, s)
     return torch.cat([_w_apply(alpha, beta, gamma, phi, t), phi, sigma[..., None]], -1)
@@ -288,7 +288,7 @@ def _log_cotangent(X: Tensor, u: Tensor) -> Tensor:
 # --------------------------------------------------------------------------------------------------
 def _jac_parts(xi: Tensor, inverse: bool):
     rho, phi, sigma = _split(xi)
-    s = (phi * phi).sum(-1)
+    s = _c.sum_squares(phi)
     k = Coefficients(s)
     a, b, c, da, b_s, c_s, b_sigma, c_sigma = _w_coefs(sigma, s, k, derivatives=True)
     R = so3._rodrigues(phi, s, k)
