@@ -47,9 +47,10 @@ constexpr int kLanes = sizeof(P) / sizeof(typename Real<P>::type);
 
 #ifdef __AVX2__
 // K packs of L lanes (pack k: entry k of L batch elements) -> the L elements' K contiguous entries each, a block
-// of L entries at a time by an L×L transpose in registers; the last block's rows, shorter than L, are stored
-// under a mask, so nothing outside the L elements is written; loads transpose the whole blocks the same way and
-// gather the last block's entries one by one (no read outside the L elements either).
+// of L entries at a time by an L×L transpose in registers; the last block's rows, shorter than L, by full stores
+// that the later ones overwrite (packs_to_rows), so nothing outside the L elements is written; loads transpose
+// the whole blocks the same way and gather the last block's entries one by one (no read outside the L elements
+// either).
 TORCHLIE_INLINE void transpose8(__m256* r) {
   __m256 t[8], u[8];
   for (int j = 0; j < 8; j += 2) {
@@ -77,15 +78,12 @@ TORCHLIE_INLINE void transpose4(__m256d* r) {
   r[3] = _mm256_permute2f128_pd(t1, t3, 0x31);
 }
 
-// one row of L entries of a pack's type: a load, a store, a store of its first n entries (n < L)
+// one row of L entries of a pack's type: a load, a store
 struct RowsF8 {
   using V = __m256;
   static constexpr int L = 8;
   static TORCHLIE_INLINE V load(const float* q) { return _mm256_loadu_ps(q); }
   static TORCHLIE_INLINE void store(float* o, V r) { _mm256_storeu_ps(o, r); }
-  static TORCHLIE_INLINE void store_first(float* o, int n, V r) {
-    _mm256_maskstore_ps(o, _mm256_cmpgt_epi32(_mm256_set1_epi32(n), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7)), r);
-  }
   static TORCHLIE_INLINE void transpose(V* r) { transpose8(r); }
 };
 
@@ -94,9 +92,6 @@ struct RowsD4 {
   static constexpr int L = 4;
   static TORCHLIE_INLINE V load(const double* q) { return _mm256_loadu_pd(q); }
   static TORCHLIE_INLINE void store(double* o, V r) { _mm256_storeu_pd(o, r); }
-  static TORCHLIE_INLINE void store_first(double* o, int n, V r) {
-    _mm256_maskstore_pd(o, _mm256_cmpgt_epi64(_mm256_set1_epi64x(n), _mm256_setr_epi64x(0, 1, 2, 3)), r);
-  }
   static TORCHLIE_INLINE void transpose(V* r) { transpose4(r); }
 };
 
@@ -115,19 +110,36 @@ TORCHLIE_INLINE void rows_to_packs(const typename Real<P>::type* q, P* packs) {
   }
 }
 
+// The partial block (the last K − whole entries of each row, fewer than L) is stored first, each row by a full
+// store of L entries that runs on into the next rows' first entries, which the later stores overwrite (the
+// whole blocks' stores, and for K < L the next rows' own); only the rows whose store would pass the end of the
+// L rows are stored entry by entry. No masked stores: AMD's (Zen 2's vmaskmovps) cost tens of cycles each.
 template <int K, typename P>
 TORCHLIE_INLINE void packs_to_rows(const P* packs, typename Real<P>::type* o) {
   using R = Rows<P>;
-  for (int k0 = 0; k0 < K; k0 += R::L) {
-    const int n = K - k0 < R::L ? K - k0 : R::L;
-    typename R::V r[R::L];
-    for (int j = 0; j < R::L; ++j)
-      r[j] = j < n ? reinterpret_cast<const typename R::V&>(packs[k0 + j].x) : typename R::V{};
+  using S = typename Real<P>::type;
+  constexpr int L = R::L, whole = K / L * L, n = K - whole;
+  if constexpr (n > 0) {
+    typename R::V r[L];
+    for (int j = 0; j < L; ++j)
+      r[j] = j < n ? reinterpret_cast<const typename R::V&>(packs[whole + j].x) : typename R::V{};
     R::transpose(r);
-    for (int l = 0; l < R::L; ++l) {
-      if (n == R::L) R::store(o + l * K + k0, r[l]);
-      else R::store_first(o + l * K + k0, n, r[l]);
+    for (int l = 0; l < L; ++l) {
+      S* q = o + l * K + whole;
+      if (l * K + whole + L <= L * K) {
+        R::store(q, r[l]);
+      } else {
+        alignas(32) S t[L];
+        R::store(t, r[l]);
+        for (int e = 0; e < n; ++e) q[e] = t[e];
+      }
     }
+  }
+  for (int k0 = 0; k0 < whole; k0 += L) {
+    typename R::V r[L];
+    for (int j = 0; j < L; ++j) r[j] = reinterpret_cast<const typename R::V&>(packs[k0 + j].x);
+    R::transpose(r);
+    for (int l = 0; l < L; ++l) R::store(o + l * K + k0, r[l]);
   }
 }
 #endif

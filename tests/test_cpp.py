@@ -229,6 +229,53 @@ def test_second_and_third_derivatives_against_finite_differences(g):
             assert torch.autograd.gradgradcheck(first, (xi,), fast_mode=True)
 
 
+# A batch whose chunks of at::parallel_for (2 threads, 1024 elements or more each) end inside a SIMD pack: the
+# elements compared alone are the first and last of the batch and those around the chunks' boundary
+_SPLIT_BATCH = 2 * 1024 + 19
+_ALONE = [*range(0, 19), *range(1020, 1050), *range(_SPLIT_BATCH - 19, _SPLIT_BATCH)]
+
+
+def _element_op_calls(dtype):
+    """(label, op, inputs, output index) for every element op's forward, backward and a loss's fused
+    gradients, with finite random inputs (the values need not be group elements for this comparison)"""
+    gen = torch.Generator().manual_seed(7)
+    rand = lambda *shape: torch.randn(_SPLIT_BATCH, *shape, generator=gen, dtype=dtype)  # noqa: E731
+    ops = torch.ops.torchlie
+    for op in _elementwise.ELEMENT_OPS.values():
+        inputs = tuple(rand(*shape) for shape in op.shapes)
+        yield op.name, getattr(ops, op.name).default, inputs, None
+        yield op.name + "_backward", getattr(ops, op.name + "_backward").default, (rand(*op.out_shape), *inputs), None
+        if op.loss:  # the sums' gradients (mean=False: the unit cotangent does not depend on the batch size)
+            yield op.name + "_backward_first", getattr(ops, op.name + "_backward_first").default, (rand(), *inputs), None
+            yield op.name + "_reduce_and_grad", getattr(ops, op.name + "_reduce_and_grad").default, (*inputs, False), 1
+            for k in (1, 2):
+                yield op.name + "_reduce_and_grads", getattr(ops, op.name + "_reduce_and_grads").default, (*inputs, False), k
+
+
+@needs_cpp
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_batched_kernels_store_each_element_as_computed_alone(dtype):
+    """Every C++ op's batch result, element by element, equals that element computed alone, bit for bit: the
+    kernels run whole SIMD packs through an in-register transpose whose full-width stores run on into the next
+    elements' entries (csrc/cpu.h: packs_to_rows), a pack's last lanes and a batch of one lane by lane."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        calls = list(_element_op_calls(dtype))
+        for g in CPP_GROUPS:
+            for kind, args in _op_inputs(g, (_SPLIT_BATCH,), dtype).items():
+                if not kind.endswith("_vjp"):  # the vjp ops are Python
+                    calls.append((f"{name(g)}_{kind}", _op(g, kind), args, None))
+        for label, op, args, index in calls:
+            pick = (lambda out: out) if index is None else (lambda out: out[index])  # noqa: E731
+            batched = pick(op(*args))
+            alone = torch.cat([pick(op(*(a[i:i + 1] if isinstance(a, torch.Tensor) else a for a in args)))
+                               for i in _ALONE])
+            torch.testing.assert_close(batched[_ALONE], alone, rtol=0, atol=0, equal_nan=True, msg=label)
+    finally:
+        torch.set_num_threads(threads)
+
+
 @needs_cpp
 @each_cpp_group
 def test_ops_accept_strided_expanded_and_half_inputs(g):
