@@ -49,8 +49,8 @@ constexpr int kLanes = sizeof(P) / sizeof(typename Real<P>::type);
 // K packs of L lanes (pack k: entry k of L batch elements) -> the L elements' K contiguous entries each, a block
 // of L entries at a time by an L×L transpose in registers; the last block's rows, shorter than L, by full stores
 // that the later ones overwrite (packs_to_rows), so nothing outside the L elements is written; loads transpose
-// the whole blocks the same way and gather the last block's entries one by one (no read outside the L elements
-// either).
+// the same way (the last block's rows by full loads and, at the end, masked ones: partial_rows_to_packs) or
+// gather a short last block's entries one by one (no read outside the L elements either).
 TORCHLIE_INLINE void transpose8(__m256* r) {
   __m256 t[8], u[8];
   for (int j = 0; j < 8; j += 2) {
@@ -78,11 +78,14 @@ TORCHLIE_INLINE void transpose4(__m256d* r) {
   r[3] = _mm256_permute2f128_pd(t1, t3, 0x31);
 }
 
-// one row of L entries of a pack's type: a load, a store
+// one row of L entries of a pack's type: a load, a load of its first n entries (n < L), a store
 struct RowsF8 {
   using V = __m256;
   static constexpr int L = 8;
   static TORCHLIE_INLINE V load(const float* q) { return _mm256_loadu_ps(q); }
+  static TORCHLIE_INLINE V load_first(const float* q, int n) {  // entries past the first n read as 0, not at all
+    return _mm256_maskload_ps(q, _mm256_cmpgt_epi32(_mm256_set1_epi32(n), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7)));
+  }
   static TORCHLIE_INLINE void store(float* o, V r) { _mm256_storeu_ps(o, r); }
   static TORCHLIE_INLINE void transpose(V* r) { transpose8(r); }
 };
@@ -91,6 +94,9 @@ struct RowsD4 {
   using V = __m256d;
   static constexpr int L = 4;
   static TORCHLIE_INLINE V load(const double* q) { return _mm256_loadu_pd(q); }
+  static TORCHLIE_INLINE V load_first(const double* q, int n) {
+    return _mm256_maskload_pd(q, _mm256_cmpgt_epi64(_mm256_set1_epi64x(n), _mm256_setr_epi64x(0, 1, 2, 3)));
+  }
   static TORCHLIE_INLINE void store(double* o, V r) { _mm256_storeu_pd(o, r); }
   static TORCHLIE_INLINE void transpose(V* r) { transpose4(r); }
 };
@@ -108,6 +114,20 @@ TORCHLIE_INLINE void rows_to_packs(const typename Real<P>::type* q, P* packs) {
     R::transpose(r);
     for (int j = 0; j < R::L; ++j) packs[k0 + j].x = reinterpret_cast<typename P::v&>(r[j]);
   }
+}
+
+// The partial block's n = K − E entries of L rows of K, as packs E to K − 1, loaded as packs_to_rows below stores
+// them: a full load per row, reading on into the next rows' entries, which the transpose leaves out, and a
+// masked load (no read past the L rows; unlike the masked stores, fast on AMD and Intel alike) for the rows
+// whose full load would pass their end
+template <int E, int K, typename P>
+TORCHLIE_INLINE void partial_rows_to_packs(const typename Real<P>::type* q, P* packs) {
+  using R = Rows<P>;
+  constexpr int L = R::L, n = K - E;
+  typename R::V r[L];
+  for (int l = 0; l < L; ++l) r[l] = l * K + E + L <= L * K ? R::load(q + l * K + E) : R::load_first(q + l * K + E, n);
+  R::transpose(r);
+  for (int j = 0; j < n; ++j) packs[E + j].x = reinterpret_cast<typename P::v&>(r[j]);
 }
 
 // The partial block (the last K − whole entries of each row, fewer than L) is stored first, each row by a full
@@ -154,8 +174,15 @@ TORCHLIE_INLINE void load_packs(const Arg& a, int64_t i, int m, P* packs) {
   if (m == L && a.s1 == 1 && a.s0 == K) {  // contiguous
     const S* q = p + i * K;
 #ifdef __AVX2__
-    constexpr int whole = K / L * L;  // entries in whole blocks of L, transposed in registers; the rest gathered
+    // entries in whole blocks of L, transposed in registers; the rest too where there are enough of them to pay
+    // for a transpose (at least 3 of 8 floats, 2 of 4 doubles: each gathered costs L loads and inserts), else
+    // gathered
+    constexpr int whole = K / L * L;
     if constexpr (whole > 0) rows_to_packs<whole, K, P>(q, packs);
+    if constexpr (K - whole >= (L == 8 ? 3 : 2)) {
+      partial_rows_to_packs<whole, K, P>(q, packs);
+      return;
+    }
 #else
     constexpr int whole = 0;
 #endif
