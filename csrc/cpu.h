@@ -116,6 +116,10 @@ TORCHLIE_INLINE void rows_to_packs(const typename Real<P>::type* q, P* packs) {
   }
 }
 
+// whether a full access of L entries from entry e of row l, of L rows of K entries, stays inside the L rows (the
+// partial block's loads and stores below)
+constexpr bool fits_in_rows(int l, int e, int K, int L) { return l * K + e + L <= L * K; }
+
 // The partial block's n = K − E entries of L rows of K, as packs E to K − 1, loaded as packs_to_rows below stores
 // them: a full load per row, reading on into the next rows' entries, which the transpose leaves out, and a
 // masked load (no read past the L rows; unlike the masked stores, fast on AMD and Intel alike) for the rows
@@ -125,7 +129,7 @@ TORCHLIE_INLINE void partial_rows_to_packs(const typename Real<P>::type* q, P* p
   using R = Rows<P>;
   constexpr int L = R::L, n = K - E;
   typename R::V r[L];
-  for (int l = 0; l < L; ++l) r[l] = l * K + E + L <= L * K ? R::load(q + l * K + E) : R::load_first(q + l * K + E, n);
+  for (int l = 0; l < L; ++l) r[l] = fits_in_rows(l, E, K, L) ? R::load(q + l * K + E) : R::load_first(q + l * K + E, n);
   R::transpose(r);
   for (int j = 0; j < n; ++j) packs[E + j].x = reinterpret_cast<typename P::v&>(r[j]);
 }
@@ -146,7 +150,7 @@ TORCHLIE_INLINE void packs_to_rows(const P* packs, typename Real<P>::type* o) {
     R::transpose(r);
     for (int l = 0; l < L; ++l) {
       S* q = o + l * K + whole;
-      if (l * K + whole + L <= L * K) {
+      if (fits_in_rows(l, whole, K, L)) {
         R::store(q, r[l]);
       } else {
         alignas(32) S t[L];

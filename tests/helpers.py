@@ -1,5 +1,6 @@
 """The one parametrising helper of the test suite: every group, batch shape and sample kind."""
 
+import contextlib
 import functools
 import math
 
@@ -23,6 +24,17 @@ THETAS = sorted(
     [0.0, 1e-12, 1e-8, 1e-6, 1e-4, 1e-3, 1e-2, 0.1, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 0.99]
     + _TAYLOR_EDGE + [1.5, 2.0] + _PI_SWITCH + [2.5, 3.0, math.pi - 1e-6, math.pi - 1e-9, math.pi]
 )
+
+
+@contextlib.contextmanager
+def torch_threads(n):
+    """torch's intra-op thread count set to n inside the block, and restored after it"""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
 
 
 def name(g):

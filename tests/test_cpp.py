@@ -24,7 +24,8 @@ from torch.library import opcheck
 import torchlie as tl
 from torchlie import _backend, _common, _cpp, _elementwise
 
-from helpers import KINDS, OPCHECK_CASES, THETAS, has_scale, name, rotation_part, sample_tangent, tangent_with_angle
+from helpers import (KINDS, OPCHECK_CASES, THETAS, has_scale, name, rotation_part, sample_tangent, tangent_with_angle,
+                     torch_threads)
 
 needs_cpp = pytest.mark.skipif(not tl.cpp_available(), reason=f"C++ backend {tl.cpp_status()}")
 REPO = Path(__file__).resolve().parent.parent
@@ -258,9 +259,7 @@ def test_batched_kernels_store_each_element_as_computed_alone(dtype):
     """Every C++ op's batch result, element by element, equals that element computed alone, bit for bit: the
     kernels run whole SIMD packs through an in-register transpose whose full-width stores run on into the next
     elements' entries (csrc/cpu.h: packs_to_rows), a pack's last lanes and a batch of one lane by lane."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(2)
-    try:
+    with torch_threads(2):
         calls = list(_element_op_calls(dtype))
         for g in CPP_GROUPS:
             for kind, args in _op_inputs(g, (_SPLIT_BATCH,), dtype).items():
@@ -272,8 +271,6 @@ def test_batched_kernels_store_each_element_as_computed_alone(dtype):
             alone = torch.cat([pick(op(*(a[i:i + 1] if isinstance(a, torch.Tensor) else a for a in args)))
                                for i in _ALONE])
             torch.testing.assert_close(batched[_ALONE], alone, rtol=0, atol=0, equal_nan=True, msg=label)
-    finally:
-        torch.set_num_threads(threads)
 
 
 @needs_cpp

@@ -10,6 +10,7 @@ from torch.library import opcheck
 
 import torchlie as tl
 from torchlie import kinematics as kin
+from helpers import torch_threads
 from test_kinematics import ALL, chain, random_q
 
 pytestmark = pytest.mark.skipif(not tl.cpp_available(), reason=f"C++ backend: {tl.cpp_status()}")
@@ -115,14 +116,10 @@ def test_float32_threads_and_strided_input():
     q = random_q(fk, 20000, seed=7)
     q_strided = torch.stack([q, q], -1)[..., 0]  # not contiguous
     assert not q_strided.is_contiguous()
-    threads = torch.get_num_threads()
-    try:
-        torch.set_num_threads(1)
+    with torch_threads(1):
         one = fk(q_strided), fk.jacobian(q_strided)
-        torch.set_num_threads(max(threads, 2))
+    with torch_threads(max(torch.get_num_threads(), 2)):
         many = fk(q), fk.jacobian(q)
-    finally:
-        torch.set_num_threads(threads)
     assert all(torch.equal(a, b) for a, b in zip(one, many))  # per element: no reduction across threads
     with tl.use_backend("python"):
         ref = fk(q[:64].double())
