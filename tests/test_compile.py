@@ -191,3 +191,53 @@ def test_where_chain_pick_equals_take_along_dim():
         (g,) = torch.autograd.grad((picked * w).sum(), x)
         (g_ref,) = torch.autograd.grad((ref * w).sum(), x)
         assert torch.equal(g, g_ref)
+
+
+# The public functions outside the group table with a direct path: under torch.compile, plain arguments (float32 or
+# float64, one batch shape) go straight to the traced op, reading few module attributes, each of which Dynamo
+# guards on every call of the compiled function (torchlie/_group.py: _traced_direct)
+def _rotations(n, dtype=torch.float32):
+    return tl.so3.rand(n, generator=torch.Generator().manual_seed(n), dtype=dtype)
+
+
+_TRACED_DIRECT = {
+    "so3.from_quaternion": (lambda q: tl.so3.from_quaternion(q), lambda n: (torch.randn(n, 4),)),
+    "so3.to_quaternion": (lambda R: tl.so3.to_quaternion(R), lambda n: (_rotations(n),)),
+    "nn.SO3FromSixD": (tl.nn.SO3FromSixD(), lambda n: (torch.randn(n, 6),)),
+    "nn.SO3FromSymmetricMatrix": (tl.nn.SO3FromSymmetricMatrix(), lambda n: (torch.randn(n, 10),)),
+    "nn.rotation_angle": (lambda R: tl.nn.rotation_angle(R), lambda n: (_rotations(n),)),
+    "nn.geodesic_loss": (lambda A, B: tl.nn.geodesic_loss(A, B), lambda n: (_rotations(n), _rotations(n + 1)[1:])),
+    "nn.chordal_loss": (lambda A, B: tl.nn.chordal_loss(A, B, "sum"), lambda n: (_rotations(n), _rotations(n + 1)[1:])),
+}
+
+
+@pytest.mark.parametrize("fn_name", list(_TRACED_DIRECT))
+def test_traced_direct_path_reads_few_module_attributes_and_falls_back(fn_name, torchlie_backend):
+    fn, make = _TRACED_DIRECT[fn_name]
+    guards, targets = [], []
+
+    def record(entries):
+        guards.extend(e.name for e in entries if e.is_global)
+        return [True] * len(entries)
+
+    def backend(gm, example_inputs):
+        targets.extend(str(node.target) for node in gm.graph.nodes
+                       if node.op == "call_function" and node.target is not getattr)  # getattr: x.is_cpu
+        return gm
+
+    compiled = torch.compile(fn, fullgraph=True, backend=backend, options={"guard_filter_fn": record})
+    args = make(4)
+    assert torch.equal(compiled(*args), fn(*args))
+    if torchlie_backend == "cpp":
+        # one op call, and at most 34 global guards (20 to 33 here; the full path installs 37 to 66)
+        assert [t for t in targets if "torchlie" in t] and len(targets) == 1, targets
+        assert len(guards) <= 34, guards
+    # what the traced test sends to the full path: float16 (computed in float32), and for the losses batch shapes
+    # that broadcast; the same values as eagerly
+    torch._dynamo.reset()
+    half = [a.half() for a in args]
+    assert torch.equal(compiled(*half), fn(*half))
+    if len(args) == 2:
+        torch._dynamo.reset()
+        pair = (args[0][:1], args[1])
+        assert torch.equal(compiled(*pair), fn(*pair))

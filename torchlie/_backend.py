@@ -31,7 +31,7 @@ CPP_EAGER: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.d
 _AVAILABLE = {"cpp": False, "status": "not available: not loaded yet"}
 _TRANSFORMS: Dict[str, Callable] = {"table": lambda: None}  # torchlie/_transforms.py: table
 _override = _BACKEND_OVERRIDE.get
-_is_compiling = torch.compiler.is_compiling
+_is_compiling = is_compiling = torch.compiler.is_compiling
 _peek_functorch = torch._C._functorch.peek_interpreter_stack
 _NAMES = ("cpp", "python")
 
@@ -65,6 +65,16 @@ def _traced_override():
     return None if state is None else state["cpp"]
 
 
+def traced_ops(x: Tensor) -> Optional[Dict[str, Callable]]:
+    """:func:`cpp_ops` under torch.compile: :data:`CPP_OPS` (the ``OpOverload``s, which Dynamo traces) where the
+    backend read when the function is traced is "cpp" and ``x``'s device has kernels, else None."""
+    cpp = _traced_override()
+    state = _BACKEND["default"] if cpp is None else BACKEND_CPP if cpp else BACKEND_PYTHON
+    if state["cpp"] and (x.is_cpu or (x.is_cuda and state["cuda"])):
+        return CPP_OPS
+    return None
+
+
 def cpp_ops(x: Tensor, transforms: bool = True) -> Optional[Dict[str, Callable]]:
     """The table of C++ ops that the maps of ``x`` call, or None for the Python Functions.
 
@@ -75,11 +85,7 @@ def cpp_ops(x: Tensor, transforms: bool = True) -> Optional[Dict[str, Callable]]
     where they cannot, and with ``transforms=False``: the kinematics ops have no such wrappers).
     """
     if _is_compiling():
-        cpp = _traced_override()
-        state = _BACKEND["default"] if cpp is None else BACKEND_CPP if cpp else BACKEND_PYTHON
-        if state["cpp"] and (x.is_cpu or (x.is_cuda and state["cuda"])):
-            return CPP_OPS
-        return None
+        return traced_ops(x)
     state = _override() or _BACKEND["default"]
     if not state["cpp"]:
         return None
@@ -100,7 +106,7 @@ def eager_ops(x) -> Optional[Dict[str, Callable]]:
     traces), torch.func transforms or forward-mode AD, not with membership checks on (``set_checks``), and only
     for a plain tensor on a device with kernels.
     """
-    if _CHECKS["on"] or not isinstance(x, Tensor) or _is_compiling():
+    if _is_compiling() or _CHECKS["on"] or not isinstance(x, Tensor):  # compiling first: each read is a guard
         return None
     state = _override() or _BACKEND["default"]
     if not state["cpp"] or not (x.is_cpu or (x.is_cuda and state["cuda"])):

@@ -659,6 +659,12 @@ def interpolation_t(fn: str, t, like: Tensor, batch: torch.Size) -> Tensor:
 _FULL_SET = frozenset((torch.float32, torch.float64))
 
 
+@constant_result
+def full_dtype(dtype: torch.dtype) -> bool:
+    """float32 or float64: the dtypes the C++ ops compute in (a constant under torch.compile: no guard on the set)."""
+    return dtype in _FULL_SET
+
+
 def plain_pair(X: Tensor, Y: Tensor, n: int) -> bool:
     """Whether two group-element arguments are the common case that needs no more validation and no cast:
     plain float32 or float64 tensors of one shape (..., n, n), dtype and device, with membership checks off.

@@ -33,7 +33,7 @@ import torch
 
 from . import _backend
 from . import _common as _c
-from ._common import Tensor, mark_output, mv, nonfinite, poison
+from ._common import _CHECKS, Tensor, mark_output, mv, nonfinite, poison
 from ._elementwise import ElementOp
 
 # every group's public functions, in this order (a group module's __all__ starts with these)
@@ -77,19 +77,44 @@ def _one_batch_with_vector(A: Tensor, v: Tensor) -> Tuple[Tensor, Tensor]:
 # broadcasting, which the ops refuse, to the full function, since a raised and caught error costs ~18 µs.
 # --------------------------------------------------------------------------------------------------
 _eager_ops = _backend.eager_ops
+_is_compiling = _backend.is_compiling
+_traced_ops = _backend.traced_ops
+_full_dtype = _c.full_dtype
 
 
-def try_direct(op: str, *args) -> Optional[Tensor]:
+def try_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], *args) -> Optional[Tensor]:
     """The op ``op`` of ``args`` on the direct path, or None where that path is not taken (the caller then runs its
     full function): the public functions outside the group table whose op has their semantics (the quaternion
-    maps, the nn losses and layers)."""
+    maps, the nn losses and layers). ``shapes``: the trailing shapes of the leading tensor arguments, which the
+    traced path below tests."""
     ops = _eager_ops(args[0])
     if ops is not None:
         try:
             return ops[op](*args)
         except RuntimeError:
             pass
+    elif _is_compiling():
+        return _traced_direct(op, shapes, args)
     return None
+
+
+def _traced_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], args) -> Optional[Tensor]:
+    """Under torch.compile: the traced op of ``args`` where they are plain — float32 or float64 tensors of one
+    dtype, device and batch shape, with the trailing ``shapes`` (one or two; non-empty) — else None: the full
+    function, traced, then validates them and raises its errors (and runs the membership checks of
+    ``set_checks(True)``). Dynamo guards every module attribute that a traced function reads, and each call of
+    the compiled function checks those guards again: the full paths install 37 to 66 global guards, this one
+    20 to 33 (tests/test_compile.py), which took 4–7 % off a compiled forward at batch 256 here."""
+    X, s0 = args[0], shapes[0]
+    if _CHECKS["on"] or not (isinstance(X, Tensor) and _full_dtype(X.dtype) and X.shape[-len(s0):] == s0):
+        return None
+    if len(shapes) == 2:
+        Y, s1 = args[1], shapes[1]
+        if not (isinstance(Y, Tensor) and Y.dtype == X.dtype and Y.device == X.device and Y.shape[-len(s1):] == s1
+                and Y.shape[:-len(s1)] == X.shape[:-len(s0)]):
+            return None
+    ops = _traced_ops(X)
+    return None if ops is None else ops[op](*args)
 
 
 # The two factories below inline try_direct's body: through it (one more call and *args) so3.exp at batch 1 took

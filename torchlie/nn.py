@@ -33,9 +33,10 @@ from typing import Optional, Tuple
 import torch
 from torch import nn
 
-from . import _group
 from . import _common as _c
 from . import se2, se3, so2, so3
+from ._backend import is_compiling as _is_compiling
+from ._group import try_direct
 from ._common import Tensor, skew3, skew3_dual
 from ._elementwise import ElementOp
 
@@ -122,7 +123,7 @@ def sixd_to_matrix(x: Tensor, eps: Optional[float] = None) -> Tensor:
     A batch element with a non-finite entry gives NaN.
     """
     if eps is None:
-        out = _group.try_direct("so3_from_sixd", x)
+        out = try_direct("so3_from_sixd", ((6,),), x)
         if out is not None:
             return out
     _c.check_shape("nn.sixd_to_matrix", x, (6,), "x")
@@ -218,7 +219,7 @@ class SO3FromSymmetricMatrix(nn.Module):
     """
 
     def forward(self, x: Tensor) -> Tensor:
-        out = _group.try_direct("so3_from_symmetric", x)
+        out = try_direct("so3_from_symmetric", ((10,),), x)
         if out is not None:
             return out
         _c.check_shape("nn.SO3FromSymmetricMatrix", x, (10,), "x")
@@ -303,9 +304,9 @@ def _loss(fn: str, op: ElementOp, X: Tensor, Y: Tensor, names: Tuple[str, str], 
     """A loss of two rotations: checked, broadcast to one batch shape, computed in float32 or float64, reduced.
     Float32 and float64 inputs of one shape go straight to the op (the direct path, torchlie/_group.py), which
     checks them itself."""
-    if (reduction in ("mean", "sum") and isinstance(X, Tensor) and isinstance(Y, Tensor) and X.shape == Y.shape
-            and X.dtype in _FULL):
-        out = _group.try_direct(op.name + "_reduce", X, Y, reduction == "mean")
+    if reduction in ("mean", "sum") and (_is_compiling() or (isinstance(X, Tensor) and isinstance(Y, Tensor)
+                                                            and X.shape == Y.shape and X.dtype in _FULL)):
+        out = try_direct(op.name + "_reduce", ((3, 3), (3, 3)), X, Y, reduction == "mean")
         if out is not None:
             return out
     _c.check_shape(fn, X, (3, 3), names[0])
@@ -326,7 +327,7 @@ def rotation_angle(R: Tensor) -> Tensor:
     skew3_dual(R) (docs/theory.md eq. 9), and the log's derivative: ½·n·skew3_dual(Rᵀ·dR) with n the unit axis
     (from the symmetric part near π, eq. 11; at π exactly, the log's choice of sign), 0 at the identity (the
     subgradient). A batch element with a non-finite entry gives NaN."""
-    out = _group.try_direct("so3_angle", R)
+    out = try_direct("so3_angle", ((3, 3),), R)
     if out is not None:
         return out
     _c.check_shape("nn.rotation_angle", R, (3, 3), "R")

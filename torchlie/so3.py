@@ -323,7 +323,7 @@ def to_quaternion(R: Tensor, order: str = "wxyz") -> Tensor:
     root and the division stay away from zero and gradients are finite at every angle, 180° included.
     """
     if order == "wxyz":  # the direct path (torchlie/_group.py)
-        out = _group.try_direct("so3_to_quaternion", R)
+        out = _group.try_direct("so3_to_quaternion", ((3, 3),), R)
         if out is not None:
             return out
     from ._quaternion import check_order, from_wxyz
@@ -358,7 +358,7 @@ def from_quaternion(q: Tensor, order: str = "wxyz") -> Tensor:
     (0 ↦ identity), in ``order``: ``"wxyz"`` (default) or ``"xyzw"`` (scipy's ``Rotation.from_quat``, ROS, PyPose).
     """
     if order == "wxyz":
-        out = _group.try_direct("so3_from_quaternion", q)
+        out = _group.try_direct("so3_from_quaternion", ((4,),), q)
         if out is not None:
             return out
     from ._quaternion import check_order, to_wxyz
