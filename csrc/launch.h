@@ -77,6 +77,13 @@ std::array<at::Tensor, 3> launch_outputs(const char* name, std::initializer_list
 // summed here, in double with compensation (aten::mean costs ~8 µs at batch 256, as much as the loss itself);
 // larger batches and other devices and dtypes by aten. An empty batch's mean is NaN, its sum 0, as aten's.
 at::Tensor reduce_losses(const at::Tensor& per, bool mean);
+// A loss computed over its inputs' entries instead of their elements, where the loss allows it (csrc/cpu.cpp: the
+// chordal loss of contiguous float32/float64 CPU inputs of one shape): {the mean or sum, the gradients of the first
+// `grads` inputs (0 to 2) for the unit cotangent}, the same values as the element kernels and reduce_losses give
+// but for the summation's rounding; false (out untouched) where the op (`name`, e.g. "so3_chordal") has no such
+// kernel or the inputs do not qualify.
+bool flat_loss(const char* name, const at::Tensor& X, const at::Tensor& Y, bool mean, int grads,
+               std::array<at::Tensor, 3>& out);
 // The cotangent of each element's loss when the loss is the mean (mean) or the sum over X's batch: 1/N or 1, one
 // 0-dim value in X's dtype expanded to X's batch shape (X's trailing shape: in)
 at::Tensor unit_cotangent(const at::Tensor& X, Trailing in, bool mean);
@@ -179,6 +186,8 @@ C10_HOST_DEVICE inline void apply_element(const T* x0, const T* x1, const T* x2,
 // m.impl of a loss's reduction (the element op, then its mean or sum) and of the gradient of its first input
 #define TORCHLIE_IMPL_LOSS(op, Name, m, KERNEL)                                                           \
   m.impl(#op "_reduce", [](const at::Tensor& a, const at::Tensor& b, bool mean) {                        \
+    std::array<at::Tensor, 3> flat;                                                                      \
+    if (flat_loss(#op, a, b, mean, 0, flat)) return flat[0];                                             \
     const at::Tensor per = launch_shapes(#op "_reduce", {a, b}, Name##Shapes::in, Name##Shapes::out,     \
                                          &KERNEL<Name##Op>);                                             \
     return reduce_losses(per, mean);                                                                     \
@@ -188,12 +197,16 @@ C10_HOST_DEVICE inline void apply_element(const T* x0, const T* x1, const T* x2,
                          &KERNEL<Name##BackwardFirstOp>);                                                \
   });                                                                                                    \
   m.impl(#op "_reduce_and_grad", [](const at::Tensor& a, const at::Tensor& b, bool mean) {               \
+    std::array<at::Tensor, 3> flat;                                                                      \
+    if (flat_loss(#op, a, b, mean, 1, flat)) return std::make_tuple(flat[0], flat[1]);                   \
     const auto out = launch_outputs(#op "_reduce_and_grad", {unit_cotangent(a, Name##Shapes::in[0], mean), a, b}, \
                                     Name##Shapes::backward_in, {Name##Shapes::in[0], Name##Shapes::out},   \
                                     &KERNEL<Name##ValueAndFirstOp>);                                       \
     return std::make_tuple(reduce_losses(out[1], mean), out[0]);                                          \
   });                                                                                                    \
   m.impl(#op "_reduce_and_grads", [](const at::Tensor& a, const at::Tensor& b, bool mean) {              \
+    std::array<at::Tensor, 3> flat;                                                                      \
+    if (flat_loss(#op, a, b, mean, 2, flat)) return std::make_tuple(flat[0], flat[1], flat[2]);          \
     const auto out = launch_outputs(#op "_reduce_and_grads", {unit_cotangent(a, Name##Shapes::in[0], mean), a, b}, \
                                     Name##Shapes::backward_in, {Name##Shapes::in[0], Name##Shapes::in[1],  \
                                     Name##Shapes::out}, &KERNEL<Name##ValueAndGradsOp>);                   \

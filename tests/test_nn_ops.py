@@ -11,7 +11,7 @@ from torch.autograd import gradcheck, gradgradcheck
 from torch.library import opcheck
 
 import torchlie as tl
-from helpers import OPCHECK_CASES, THETAS
+from helpers import OPCHECK_CASES, THETAS, torch_threads
 from torchlie import _elementwise
 from torchlie import nn as tnn
 
@@ -515,6 +515,50 @@ def test_the_forward_gradient_is_scaled_fresh_and_safe_to_reuse(name):
     L = fn(a, b)
     L.backward()
     assert torch.allclose(a.grad, want, rtol=0, atol=1e-14) and torch.allclose(b.grad, gb_ref, rtol=0, atol=1e-14)
+
+
+@needs_cpp
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_chordal_loss_over_entries_agrees_with_its_element_kernels(dtype):
+    # contiguous float32/float64 CPU inputs of one shape take the kernel over the flat entries (csrc/cpu.cpp:
+    # flat_loss), the rest the element kernels (a transposed view of the same values here): the gradients bit for bit,
+    # the loss within the rounding of its sum, one result for every thread count, and the non-finite rule per element
+    # inside a block of 64 elements and across blocks
+    ops = torch.ops.torchlie
+    gen = torch.Generator().manual_seed(11)
+
+    def same(u, v):  # bit for bit, NaN where NaN
+        torch.testing.assert_close(u, v, rtol=0, atol=0, equal_nan=True)
+
+    for n in (1, 63, 64, 65, 1000, 5000):
+        X, Y = tl.so3.rand(n, generator=gen, dtype=dtype), tl.so3.rand(n, generator=gen, dtype=dtype)
+        if n >= 65:
+            X[64, 2, 1] = float("inf")  # the first element of the second block
+            Y[n - 1, 0, 0] = float("nan")
+        Xs, Ys = X.mT.contiguous().mT, Y.mT.contiguous().mT  # the same values, strided: the element kernels
+        assert not Xs.is_contiguous()
+        for mean in (False, True):
+            value, gX = ops.so3_chordal_reduce_and_grad(X, Y, mean)
+            value_s, gX_s = ops.so3_chordal_reduce_and_grad(Xs, Ys, mean)
+            both = ops.so3_chordal_reduce_and_grads(X, Y, mean)
+            both_s = ops.so3_chordal_reduce_and_grads(Xs, Ys, mean)
+            for u, v in ((gX, gX_s), (both[1], both_s[1]), (both[2], both_s[2]), (both[1], gX), (both[0], value),
+                         (ops.so3_chordal_reduce(X, Y, mean), value)):
+                same(u, v)
+            if n >= 65:
+                assert value.isnan() and value_s.isnan()
+                bad = torch.zeros(n, dtype=torch.bool)
+                bad[[64, n - 1]] = True
+                assert gX[bad].isnan().all() and not gX[~bad].isnan().any()
+            else:
+                torch.testing.assert_close(value, value_s, rtol=16 * torch.finfo(dtype).eps, atol=0)
+    X, Y = tl.so3.rand(5000, generator=gen, dtype=dtype), tl.so3.rand(5000, generator=gen, dtype=dtype)
+    with torch_threads(2):
+        value, gX = ops.so3_chordal_reduce_and_grad(X, Y, True)
+    with torch_threads(1):
+        value_1, gX_1 = ops.so3_chordal_reduce_and_grad(X, Y, True)
+    same(value, value_1)
+    same(gX, gX_1)
 
 
 @needs_cpp
