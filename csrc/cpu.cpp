@@ -2,7 +2,6 @@
 // losses' reductions; the element ops' are in cpu_element.cpp (csrc/cpu.h has the loops both use).
 #include <torch/library.h>
 
-#include <cmath>
 #include <cstring>
 #include <limits>
 
@@ -169,24 +168,20 @@ void chordal_flat(const T* a, const T* b, T* g1, T* g2, T scale, int64_t N, bool
                                entries);
     }
   });
-  double s = 0.0, c = 0.0;  // Neumaier's compensated sum of the blocks' sums, in order
+  CompensatedSum sum;  // the blocks' sums, in order
   bool finite = true;
   for (int64_t k = 0; k < blocks; ++k) {
-    const double x = parts[k].sum, t = s + x;
-    c += std::abs(s) >= std::abs(x) ? (s - t) + x : (x - t) + s;
-    s = t;
+    sum.add(parts[k].sum);
     if (!(parts[k].marker == T(0))) {  // a non-finite entry in this block: mark its elements' gradients
       finite = false;
       for (int64_t e = k * kBlockElements; e < std::min(N, (k + 1) * kBlockElements); ++e) {
-        const T m = T(1) + (nonfinite<9>(a + 9 * e) + nonfinite<9>(b + 9 * e));
-        for (int q = 0; q < 9; ++q) {
-          if (g1) g1[9 * e + q] = g1[9 * e + q] * m;
-          if (g2) g2[9 * e + q] = g2[9 * e + q] * m;
-        }
+        const T p = nonfinite<9>(a + 9 * e) + nonfinite<9>(b + 9 * e);
+        if (g1) mark<9>(g1 + 9 * e, p);
+        if (g2) mark<9>(g2 + 9 * e, p);
       }
     }
   }
-  double r = !finite ? std::numeric_limits<double>::quiet_NaN() : std::isfinite(s) ? s + c : s;
+  double r = finite ? sum.value() : std::numeric_limits<double>::quiet_NaN();
   if (mean) r /= static_cast<double>(N);
   *value = static_cast<T>(r);
 }
@@ -205,10 +200,8 @@ bool flat_loss(const char* name, const at::Tensor& X, const at::Tensor& Y, bool 
   out[0] = at::empty({}, X.options());
   for (int k = 0; k < grads; ++k) out[1 + k] = at::empty(X.sizes(), X.options());
   AT_DISPATCH_FLOATING_TYPES(dtype, "so3_chordal_flat", [&] {
-    // g2 = 2·g with g the unit cotangent's value (csrc/launch.cpp: unit_cotangent)
-    const scalar_t unit = !mean ? scalar_t(1)
-                          : dtype == at::kFloat ? static_cast<scalar_t>(1.0f / static_cast<float>(N))
-                                                : static_cast<scalar_t>(1.0 / static_cast<double>(N));
+    // g2 = 2·g with g the unit cotangent's value
+    const auto unit = static_cast<scalar_t>(unit_cotangent_value(N, dtype, mean));
     chordal_flat<scalar_t>(X.const_data_ptr<scalar_t>(), Y.const_data_ptr<scalar_t>(),
                            grads >= 1 ? out[1].data_ptr<scalar_t>() : nullptr,
                            grads >= 2 ? out[2].data_ptr<scalar_t>() : nullptr, scalar_t(2) * unit, N, mean,

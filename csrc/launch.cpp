@@ -97,14 +97,14 @@ at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inp
 at::Tensor unit_cotangent(const at::Tensor& X, Trailing in, bool mean) {
   const int64_t nbatch = std::max<int64_t>(X.dim() - in.rank, 0);
   const auto batch = X.sizes().slice(0, nbatch);
-  const int64_t N = c10::multiply_integers(batch);
-  const auto dtype = X.scalar_type();
-  // the kernels take one dtype: the inputs', computing half types in float32 (launch_shapes converts them); the
-  // value as aten's g / N of the mean's backward: the count converted to the dtype, then divided
-  double v = 1.0;
-  if (mean && dtype == at::kFloat) v = 1.0f / static_cast<float>(N);
-  else if (mean) v = 1.0 / static_cast<double>(N);
+  // the kernels take one dtype: the inputs', computing half types in float32 (launch_shapes converts them)
+  const double v = unit_cotangent_value(c10::multiply_integers(batch), X.scalar_type(), mean);
   return at::full({}, v, X.options()).expand(batch);
+}
+
+double unit_cotangent_value(int64_t N, at::ScalarType dtype, bool mean) {
+  if (!mean) return 1.0;
+  return dtype == at::kFloat ? 1.0f / static_cast<float>(N) : 1.0 / static_cast<double>(N);
 }
 
 at::Tensor reduce_losses(const at::Tensor& per, bool mean) {
@@ -116,13 +116,9 @@ at::Tensor reduce_losses(const at::Tensor& per, bool mean) {
   at::Tensor out = at::empty({}, per.options());
   AT_DISPATCH_FLOATING_TYPES(dtype, "reduce_losses", [&] {
     const scalar_t* p = per.const_data_ptr<scalar_t>();
-    double s = 0.0, c = 0.0;  // Neumaier's compensated sum
-    for (int64_t i = 0; i < N; ++i) {
-      const double x = static_cast<double>(p[i]), t = s + x;
-      c += std::abs(s) >= std::abs(x) ? (s - t) + x : (x - t) + s;
-      s = t;
-    }
-    double r = std::isfinite(s) ? s + c : s;  // ±Inf and NaN as the plain sum has them
+    CompensatedSum sum;
+    for (int64_t i = 0; i < N; ++i) sum.add(static_cast<double>(p[i]));
+    double r = sum.value();
     if (mean) r /= static_cast<double>(N);
     *out.data_ptr<scalar_t>() = static_cast<scalar_t>(r);
   });

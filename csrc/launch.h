@@ -8,6 +8,7 @@
 #include <c10/util/SmallVector.h>
 
 #include <array>
+#include <cmath>
 #include <initializer_list>
 #include <tuple>
 #include <type_traits>
@@ -87,6 +88,20 @@ bool flat_loss(const char* name, const at::Tensor& X, const at::Tensor& Y, bool 
 // The cotangent of each element's loss when the loss is the mean (mean) or the sum over X's batch: 1/N or 1, one
 // 0-dim value in X's dtype expanded to X's batch shape (X's trailing shape: in)
 at::Tensor unit_cotangent(const at::Tensor& X, Trailing in, bool mean);
+// Its value for N elements of dtype: aten's g / N of the mean's backward, the count converted to the dtype, then
+// divided (float32: in float)
+double unit_cotangent_value(int64_t N, at::ScalarType dtype, bool mean);
+
+// Neumaier's compensated sum in double, terms added in order; ±Inf and NaN as the plain sum has them
+struct CompensatedSum {
+  double s = 0.0, c = 0.0;
+  void add(double x) {
+    const double t = s + x;
+    c += std::abs(s) >= std::abs(x) ? (s - t) + x : (x - t) + s;
+    s = t;
+  }
+  double value() const { return std::isfinite(s) ? s + c : s; }
+};
 
 // The kinematics ops (csrc/kinematics.cpp): a call's chain of F frames and n joints, checked (shapes,
 // dtypes, devices, and the tree: parents before children, joint indices and types in range), and the batch
