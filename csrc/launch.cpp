@@ -23,15 +23,21 @@ at::Tensor launch(const char* name, int dof, int n, Kind kind, std::initializer_
   return launch_shapes(name, inputs, in, M, kernel);
 }
 
-std::array<at::Tensor, 3> launch_outputs(const char* name, std::initializer_list<at::Tensor> inputs,
-                                         const Trailing* in, std::initializer_list<Trailing> outs, Kernel kernel) {
-  const size_t count = inputs.size();
+namespace {
+
+// An op's inputs checked against their trailing shapes: one floating dtype (computed in `compute`: float32 for the
+// half types), one device, input 0's batch shape for all
+struct Checked {
+  at::ScalarType dtype, compute;
+  bool half;
+  c10::SmallVector<int64_t, 8> batch;
+  int64_t N;
+};
+
+Checked check_inputs(const char* name, const at::Tensor* ins, size_t count, const Trailing* in) {
   TORCH_CHECK(count >= 1 && count <= 3, "torchlie::", name, ": expected 1 to 3 inputs");
   at::IntArrayRef trailing[3];
   for (size_t j = 0; j < count; ++j) trailing[j] = at::IntArrayRef(in[j].d, in[j].rank);
-  const size_t nout = outs.size();
-  TORCH_CHECK(nout >= 1 && nout <= 3, "torchlie::", name, ": expected 1 to 3 outputs");
-  const at::Tensor* ins = inputs.begin();
   const at::Tensor& first = ins[0];
   const auto dtype = first.scalar_type();
   TORCH_CHECK(at::isFloatingType(dtype), "torchlie::", name, ": expected a floating dtype, got ", dtype);
@@ -50,43 +56,101 @@ std::array<at::Tensor, 3> launch_outputs(const char* name, std::initializer_list
   const bool half = dtype == at::kHalf || dtype == at::kBFloat16;
   const auto compute = half ? at::kFloat : dtype;
   TORCH_CHECK(compute == at::kFloat || compute == at::kDouble, "torchlie::", name, ": unsupported dtype ", dtype);
+  return {dtype, compute, half, c10::SmallVector<int64_t, 8>(batch.begin(), batch.end()), c10::multiply_integers(batch)};
+}
+
+// A new tensor of the batch shape + o, in the compute dtype, on input 0's device
+at::Tensor batch_output(const Checked& c, const at::Tensor& first, Trailing o) {
+  c10::SmallVector<int64_t, 8> shape(c.batch.begin(), c.batch.end());
+  shape.append(o.d, o.d + o.rank);
+  return at::empty(shape, first.options().dtype(c.compute));
+}
+
+// Input t (the compute dtype) as an (N, K) Arg: its data where contiguous, else a view where possible (zero-stride
+// expanded gradients stay unmaterialised) or a copy, kept alive in keep
+Arg as_arg(const at::Tensor& t, int64_t N, int64_t K, at::Tensor& keep) {
+  if (t.is_contiguous()) return {t.const_data_ptr(), K, 1};
+  keep = t.reshape({N, K});
+  return {keep.const_data_ptr(), keep.stride(0), keep.stride(1)};
+}
+
+}  // namespace
+
+std::array<at::Tensor, 3> launch_outputs(const char* name, std::initializer_list<at::Tensor> inputs,
+                                         const Trailing* in, std::initializer_list<Trailing> outs, Kernel kernel) {
+  const size_t count = inputs.size();
+  const size_t nout = outs.size();
+  TORCH_CHECK(nout >= 1 && nout <= 3, "torchlie::", name, ": expected 1 to 3 outputs");
+  const at::Tensor* ins = inputs.begin();
+  const at::Tensor& first = ins[0];
+  const Checked c = check_inputs(name, ins, count, in);
 
   c10::OptionalDeviceGuard guard;
   if (!first.is_cpu()) guard.reset_device(first.device());
-  const int64_t N = c10::multiply_integers(batch);
   std::array<at::Tensor, 3> out;
-  for (size_t k = 0; k < nout; ++k) {
-    const Trailing& o = outs.begin()[k];
-    c10::SmallVector<int64_t, 8> shape(batch.begin(), batch.end());
-    shape.append(o.d, o.d + o.rank);
-    out[k] = at::empty(shape, first.options().dtype(compute));
-  }
+  for (size_t k = 0; k < nout; ++k) out[k] = batch_output(c, first, outs.begin()[k]);
   const auto result = [&] {
-    if (half)
-      for (size_t k = 0; k < nout; ++k) out[k] = out[k].to(dtype);
+    if (c.half)
+      for (size_t k = 0; k < nout; ++k) out[k] = out[k].to(c.dtype);
     return out;
   };
-  if (N == 0) return result();
+  if (c.N == 0) return result();
 
-  at::Tensor keep[3];  // converted or reshaped inputs, alive until the kernel returns
+  at::Tensor keep[3], converted[3];  // converted or reshaped inputs, alive until the kernel returns
   Arg args[3] = {{nullptr, 0, 0}, {nullptr, 0, 0}, {nullptr, 0, 0}};
   for (size_t j = 0; j < count; ++j) {
-    const int64_t K = c10::multiply_integers(trailing[j]);
     const at::Tensor* t = &ins[j];
-    if (half) {
-      keep[j] = t->to(compute);
-      t = &keep[j];
+    if (c.half) {
+      converted[j] = t->to(c.compute);
+      t = &converted[j];
     }
-    if (t->is_contiguous()) {
-      args[j] = {t->const_data_ptr(), K, 1};
-    } else {  // a view where possible (zero-stride expanded gradients stay unmaterialised)
-      keep[j] = t->reshape({N, K});
-      args[j] = {keep[j].const_data_ptr(), keep[j].stride(0), keep[j].stride(1)};
-    }
+    args[j] = as_arg(*t, c.N, c10::multiply_integers(at::IntArrayRef(in[j].d, in[j].rank)), keep[j]);
   }
   void* ptrs[3] = {out[0].data_ptr(), nout > 1 ? out[1].data_ptr() : nullptr, nout > 2 ? out[2].data_ptr() : nullptr};
-  kernel(N, args, nout > 1 ? static_cast<void*>(ptrs) : ptrs[0], compute);
+  kernel(c.N, args, nout > 1 ? static_cast<void*>(ptrs) : ptrs[0], c.compute);
   return result();
+}
+
+std::array<at::Tensor, 3> reduce_loss(const char* name, const at::Tensor& X, const at::Tensor& Y, bool mean,
+                                      int grads, const Trailing* in, const Trailing* with_unit_in, Trailing value,
+                                      Kernel kernel) {
+  const at::Tensor inputs[2] = {X, Y};
+  const Checked c = check_inputs(name, inputs, 2, in);
+  if (!(X.is_cpu() && !c.half && c.N > 0 && c.N <= kSummedHere)) {
+    std::array<at::Tensor, 3> out;
+    if (grads == 0) {
+      out[0] = reduce_losses(launch_shapes(name, {X, Y}, in, value, kernel), mean);
+      return out;
+    }
+    const at::Tensor unit = unit_cotangent(X, in[0], mean);
+    const auto per = grads == 1 ? launch_outputs(name, {unit, X, Y}, with_unit_in, {in[0], value}, kernel)
+                                : launch_outputs(name, {unit, X, Y}, with_unit_in, {in[0], in[1], value}, kernel);
+    out[0] = reduce_losses(per[grads], mean);
+    for (int k = 0; k < grads; ++k) out[1 + k] = per[k];
+    return out;
+  }
+  // a small float or double CPU batch: the unit cotangent a zero-stride Arg and the per-element values a buffer
+  // here instead of tensors, summed as reduce_losses sums them (the aten calls cost as much as the loss at 256)
+  std::array<at::Tensor, 3> out;
+  out[0] = at::empty({}, X.options());
+  for (int k = 0; k < grads; ++k) out[1 + k] = batch_output(c, inputs[k], in[k]);
+  const double unit = unit_cotangent_value(c.N, c.dtype, mean);
+  const float unit_float = static_cast<float>(unit);
+  double per[kSummedHere];  // the values, as float or double
+  at::Tensor keep[2];
+  Arg args[3] = {{nullptr, 0, 0}, {nullptr, 0, 0}, {nullptr, 0, 0}};
+  const int first = grads == 0 ? 0 : 1;
+  if (grads > 0) args[0] = {c.dtype == at::kFloat ? static_cast<const void*>(&unit_float) : &unit, 0, 0};
+  for (int j = 0; j < 2; ++j)
+    args[first + j] = as_arg(inputs[j], c.N, c10::multiply_integers(at::IntArrayRef(in[j].d, in[j].rank)), keep[j]);
+  void* ptrs[3] = {static_cast<void*>(per), nullptr, nullptr};
+  for (int k = 0; k < grads; ++k) ptrs[k] = out[1 + k].data_ptr();
+  if (grads > 0) ptrs[grads] = per;
+  kernel(c.N, args, grads > 0 ? static_cast<void*>(ptrs) : ptrs[0], c.dtype);
+  AT_DISPATCH_FLOATING_TYPES(c.dtype, "reduce_loss", [&] {
+    *out[0].data_ptr<scalar_t>() = static_cast<scalar_t>(sum_losses(reinterpret_cast<const scalar_t*>(per), c.N, mean));
+  });
+  return out;
 }
 
 at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inputs, const Trailing* in,
@@ -107,20 +171,24 @@ double unit_cotangent_value(int64_t N, at::ScalarType dtype, bool mean) {
   return dtype == at::kFloat ? 1.0f / static_cast<float>(N) : 1.0 / static_cast<double>(N);
 }
 
+template <typename T>
+double sum_losses(const T* p, int64_t N, bool mean) {
+  CompensatedSum sum;
+  for (int64_t i = 0; i < N; ++i) sum.add(static_cast<double>(p[i]));
+  const double r = sum.value();
+  return mean ? r / static_cast<double>(N) : r;
+}
+template double sum_losses<float>(const float*, int64_t, bool);
+template double sum_losses<double>(const double*, int64_t, bool);
+
 at::Tensor reduce_losses(const at::Tensor& per, bool mean) {
-  constexpr int64_t kLoop = 4096;  // the largest batch summed here
   const auto dtype = per.scalar_type();
   const int64_t N = per.numel();
-  if (!per.is_cpu() || N > kLoop || !per.is_contiguous() || (dtype != at::kFloat && dtype != at::kDouble))
+  if (!per.is_cpu() || N > kSummedHere || !per.is_contiguous() || (dtype != at::kFloat && dtype != at::kDouble))
     return mean ? per.mean() : per.sum();
   at::Tensor out = at::empty({}, per.options());
   AT_DISPATCH_FLOATING_TYPES(dtype, "reduce_losses", [&] {
-    const scalar_t* p = per.const_data_ptr<scalar_t>();
-    CompensatedSum sum;
-    for (int64_t i = 0; i < N; ++i) sum.add(static_cast<double>(p[i]));
-    double r = sum.value();
-    if (mean) r /= static_cast<double>(N);
-    *out.data_ptr<scalar_t>() = static_cast<scalar_t>(r);
+    *out.data_ptr<scalar_t>() = static_cast<scalar_t>(sum_losses(per.const_data_ptr<scalar_t>(), N, mean));
   });
   return out;
 }

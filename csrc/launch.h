@@ -75,9 +75,21 @@ std::array<at::Tensor, 3> launch_outputs(const char* name, std::initializer_list
                                          const Trailing* in, std::initializer_list<Trailing> outs, Kernel kernel);
 
 // A loss's mean (or sum) of its per-element values (the <op>_reduce ops): a small float or double batch on the CPU
-// summed here, in double with compensation (aten::mean costs ~8 µs at batch 256, as much as the loss itself);
-// larger batches and other devices and dtypes by aten. An empty batch's mean is NaN, its sum 0, as aten's.
+// (at most kSummedHere elements) summed here by sum_losses, in double with compensation (aten::mean costs ~8 µs at
+// batch 256, as much as the loss itself); larger batches and other devices and dtypes by aten. An empty batch's
+// mean is NaN, its sum 0, as aten's.
+constexpr int64_t kSummedHere = 4096;
 at::Tensor reduce_losses(const at::Tensor& per, bool mean);
+template <typename T>
+double sum_losses(const T* per, int64_t N, bool mean);
+// A loss's <op>_reduce (grads 0: `kernel` the element op, inputs X and Y with trailing shapes in), <op>_reduce_and_grad
+// (grads 1) or <op>_reduce_and_grads (grads 2: `kernel` the op computing the gradients of the first `grads` inputs
+// for the unit cotangent g and the element's value from g, X, Y, trailing shapes with_unit_in): {the mean or sum,
+// the gradients}. A small float or double CPU batch passes g as a zero-stride value and keeps the per-element
+// values in a buffer (no tensors but the outputs); the rest build g (unit_cotangent) and sum with reduce_losses.
+std::array<at::Tensor, 3> reduce_loss(const char* name, const at::Tensor& X, const at::Tensor& Y, bool mean,
+                                      int grads, const Trailing* in, const Trailing* with_unit_in, Trailing value,
+                                      Kernel kernel);
 // A loss computed over its inputs' entries instead of their elements, where the loss allows it (csrc/cpu.cpp: the
 // chordal loss of contiguous float32/float64 CPU inputs of one shape): {the mean or sum, the gradients of the first
 // `grads` inputs (0 to 2) for the unit cotangent}, the same values as the element kernels and reduce_losses give
@@ -198,34 +210,32 @@ C10_HOST_DEVICE inline void apply_element(const T* x0, const T* x1, const T* x2,
                          &KERNEL<JvpOp<Name##Op>>);                                                        \
   });
 
-// m.impl of a loss's reduction (the element op, then its mean or sum) and of the gradient of its first input
+// m.impl of a loss's reduction (the element op, then its mean or sum), of the gradient of its first input, and of
+// the reduction fused with the gradients (launch.cpp: reduce_loss; flat_loss where the loss has a kernel over entries)
 #define TORCHLIE_IMPL_LOSS(op, Name, m, KERNEL)                                                           \
   m.impl(#op "_reduce", [](const at::Tensor& a, const at::Tensor& b, bool mean) {                        \
-    std::array<at::Tensor, 3> flat;                                                                      \
-    if (flat_loss(#op, a, b, mean, 0, flat)) return flat[0];                                             \
-    const at::Tensor per = launch_shapes(#op "_reduce", {a, b}, Name##Shapes::in, Name##Shapes::out,     \
-                                         &KERNEL<Name##Op>);                                             \
-    return reduce_losses(per, mean);                                                                     \
+    std::array<at::Tensor, 3> out;                                                                       \
+    if (flat_loss(#op, a, b, mean, 0, out)) return out[0];                                               \
+    return reduce_loss(#op "_reduce", a, b, mean, 0, Name##Shapes::in, Name##Shapes::backward_in,        \
+                       Name##Shapes::out, &KERNEL<Name##Op>)[0];                                         \
   });                                                                                                    \
   m.impl(#op "_backward_first", [](const at::Tensor& g, const at::Tensor& a, const at::Tensor& b) {      \
     return launch_shapes(#op "_backward_first", {g, a, b}, Name##Shapes::backward_in, Name##Shapes::in[0], \
                          &KERNEL<Name##BackwardFirstOp>);                                                \
   });                                                                                                    \
   m.impl(#op "_reduce_and_grad", [](const at::Tensor& a, const at::Tensor& b, bool mean) {               \
-    std::array<at::Tensor, 3> flat;                                                                      \
-    if (flat_loss(#op, a, b, mean, 1, flat)) return std::make_tuple(flat[0], flat[1]);                   \
-    const auto out = launch_outputs(#op "_reduce_and_grad", {unit_cotangent(a, Name##Shapes::in[0], mean), a, b}, \
-                                    Name##Shapes::backward_in, {Name##Shapes::in[0], Name##Shapes::out},   \
-                                    &KERNEL<Name##ValueAndFirstOp>);                                       \
-    return std::make_tuple(reduce_losses(out[1], mean), out[0]);                                          \
+    std::array<at::Tensor, 3> out;                                                                       \
+    if (!flat_loss(#op, a, b, mean, 1, out))                                                             \
+      out = reduce_loss(#op "_reduce_and_grad", a, b, mean, 1, Name##Shapes::in, Name##Shapes::backward_in, \
+                        Name##Shapes::out, &KERNEL<Name##ValueAndFirstOp>);                              \
+    return std::make_tuple(out[0], out[1]);                                                              \
   });                                                                                                    \
   m.impl(#op "_reduce_and_grads", [](const at::Tensor& a, const at::Tensor& b, bool mean) {              \
-    std::array<at::Tensor, 3> flat;                                                                      \
-    if (flat_loss(#op, a, b, mean, 2, flat)) return std::make_tuple(flat[0], flat[1], flat[2]);          \
-    const auto out = launch_outputs(#op "_reduce_and_grads", {unit_cotangent(a, Name##Shapes::in[0], mean), a, b}, \
-                                    Name##Shapes::backward_in, {Name##Shapes::in[0], Name##Shapes::in[1],  \
-                                    Name##Shapes::out}, &KERNEL<Name##ValueAndGradsOp>);                   \
-    return std::make_tuple(reduce_losses(out[2], mean), out[0], out[1]);                                  \
+    std::array<at::Tensor, 3> out;                                                                       \
+    if (!flat_loss(#op, a, b, mean, 2, out))                                                             \
+      out = reduce_loss(#op "_reduce_and_grads", a, b, mean, 2, Name##Shapes::in, Name##Shapes::backward_in, \
+                        Name##Shapes::out, &KERNEL<Name##ValueAndGradsOp>);                              \
+    return std::make_tuple(out[0], out[1], out[2]);                                                      \
   });
 
 // the ops of every group (csrc/constants.h: TORCHLIE_GROUPS) and every element op, for one device

@@ -458,6 +458,13 @@ def test_reduce_and_grad_is_the_reduction_and_the_gradients_in_one_op(name, dtyp
                 assert grad.shape == X.shape and grad.is_contiguous() and grad.dtype == dtype
                 assert grad.untyped_storage().nbytes() == grad.numel() * grad.element_size()  # its own storage
                 assert grad[0].isnan().all() and torch.equal(grad[1:], w[1:])
+        # strided and expanded inputs (read through their strides, or copied): the contiguous inputs' gradients,
+        # the reduction's value
+        Xs, Ys = Xc.mT.contiguous().mT, Y[:1].expand(n, 3, 3)
+        for mean in (False, True):
+            got, want = fused(Xs, Ys, mean), fused(Xc, Y[:1].repeat(n, 1, 1), mean)
+            assert torch.equal(got[0], reduce(Xs, Ys, mean))
+            assert all(torch.equal(u, v) for u, v in zip(got[1:], want[1:]))
     X, Y = tl.so3.rand(2, 3, generator=gen, dtype=torch.float64), tl.so3.rand(2, 3, generator=gen, dtype=torch.float64)
     with tl.use_backend("python"):
         ref = getattr(OPS[name], kind[1:] + "_reference")(X, Y, True)
