@@ -18,8 +18,8 @@ the equivalents installed here:
   exp and ``Se3`` log for se3_loss;
 * ``torch``: the plain expression where no library has the function (the chordal distance).
 
-Each cell is min / median / max over ``--repeats`` samples, a sample the mean of enough calls to take ~2 ms;
-the libraries are interleaved sample by sample. Then the training step — a 32→64→k MLP, the head, the geodesic
+Each cell is min / median / max over ``--repeats`` samples, a sample the mean of enough calls to take ~20 ms
+(SAMPLE_SECONDS), after a warm-up of as many calls again; the libraries are interleaved sample by sample. Then the training step — a 32→64→k MLP, the head, the geodesic
 loss (each library its own), SGD, batch 256 — for each head, eager and compiled, and the first compile of the
 step, each in a fresh process with an empty inductor cache. Last, the targets with the measured ratios: each piece's
 eager forward+backward ≥ 2× the fastest peer (eager or compiled), compiled never slower than the fastest compiled
@@ -147,11 +147,17 @@ def _leaves(inputs):
     return [inputs[0].detach().requires_grad_()] + [x.detach() for x in inputs[1:]]
 
 
-def _inner(run, target=2e-3):
+# A sample's length. With 2 ms samples (6 calls of a compiled forward+backward at batch 256), a stall of this
+# shared machine moved a cell's median of 5 by up to ~20 % between two runs of the same code (chordal_loss compiled
+# at 256: 1.13× and 0.94× of the fastest peer); the script's time goes to compiling, not to these samples.
+SAMPLE_SECONDS = 0.02
+
+
+def _inner(run, target=SAMPLE_SECONDS):
     t0 = time.perf_counter()
     run()
     dt = time.perf_counter() - t0
-    return max(1, min(1000, int(target / max(dt, 1e-7))))
+    return max(1, min(10_000, int(target / max(dt, 1e-7))))
 
 
 def time_interleaved(runs, repeats):
@@ -160,6 +166,9 @@ def time_interleaved(runs, repeats):
         for _ in range(3):
             run()
     inner = {name: _inner(run) for name, run in runs.items()}
+    for name, run in runs.items():  # a sample's worth more: the first calls after compiling are slower
+        for _ in range(inner[name]):
+            run()
     out = {name: [] for name in runs}
     for _ in range(repeats):
         for name, run in runs.items():
