@@ -19,9 +19,9 @@ the equivalents installed here:
 * ``torch``: the plain expression where no library has the function (the chordal distance).
 
 Each cell is min / median / max over ``--repeats`` samples, a sample the mean of enough calls to take ~20 ms
-(SAMPLE_SECONDS), after a warm-up of as many calls again; the libraries are interleaved sample by sample. Then the training step — a 32→64→k MLP, the head, the geodesic
-loss (each library its own), SGD, batch 256 — for each head, eager and compiled, and the first compile of the
-step, each in a fresh process with an empty inductor cache. Last, the targets with the measured ratios: each piece's
+(SAMPLE_SECONDS), after a warm-up of as many calls again; the libraries are interleaved sample by sample. Then the
+training step — a 32→64→k MLP, the head, the geodesic loss (each library its own), SGD, batch 256 — for each head,
+eager and compiled, and the first compile of the step, each in a fresh process with an empty inductor cache. Last, the targets with the measured ratios: each piece's
 eager forward+backward ≥ 2× the fastest peer (eager or compiled), compiled never slower than the fastest compiled
 peer, the training step faster than RoMa's, eager and compiled, and its first compile no longer than RoMa's.
 """

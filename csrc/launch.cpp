@@ -66,9 +66,11 @@ at::Tensor batch_output(const Checked& c, const at::Tensor& first, Trailing o) {
   return at::empty(shape, first.options().dtype(c.compute));
 }
 
-// Input t (the compute dtype) as an (N, K) Arg: its data where contiguous, else a view where possible (zero-stride
-// expanded gradients stay unmaterialised) or a copy, kept alive in keep
-Arg as_arg(const at::Tensor& t, int64_t N, int64_t K, at::Tensor& keep) {
+// Input t (the compute dtype, trailing shape in) as an (N, K) Arg, K its trailing entries: its data where
+// contiguous, else a view where possible (zero-stride expanded gradients stay unmaterialised) or a copy, kept alive
+// in keep
+Arg as_arg(const at::Tensor& t, int64_t N, Trailing in, at::Tensor& keep) {
+  const int64_t K = c10::multiply_integers(at::IntArrayRef(in.d, in.rank));
   if (t.is_contiguous()) return {t.const_data_ptr(), K, 1};
   keep = t.reshape({N, K});
   return {keep.const_data_ptr(), keep.stride(0), keep.stride(1)};
@@ -104,7 +106,7 @@ std::array<at::Tensor, 3> launch_outputs(const char* name, std::initializer_list
       converted[j] = t->to(c.compute);
       t = &converted[j];
     }
-    args[j] = as_arg(*t, c.N, c10::multiply_integers(at::IntArrayRef(in[j].d, in[j].rank)), keep[j]);
+    args[j] = as_arg(*t, c.N, in[j], keep[j]);
   }
   void* ptrs[3] = {out[0].data_ptr(), nout > 1 ? out[1].data_ptr() : nullptr, nout > 2 ? out[2].data_ptr() : nullptr};
   kernel(c.N, args, nout > 1 ? static_cast<void*>(ptrs) : ptrs[0], c.compute);
@@ -141,8 +143,7 @@ std::array<at::Tensor, 3> reduce_loss(const char* name, const at::Tensor& X, con
   Arg args[3] = {{nullptr, 0, 0}, {nullptr, 0, 0}, {nullptr, 0, 0}};
   const int first = grads == 0 ? 0 : 1;
   if (grads > 0) args[0] = {c.dtype == at::kFloat ? static_cast<const void*>(&unit_float) : &unit, 0, 0};
-  for (int j = 0; j < 2; ++j)
-    args[first + j] = as_arg(inputs[j], c.N, c10::multiply_integers(at::IntArrayRef(in[j].d, in[j].rank)), keep[j]);
+  for (int j = 0; j < 2; ++j) args[first + j] = as_arg(inputs[j], c.N, in[j], keep[j]);
   void* ptrs[3] = {static_cast<void*>(per), nullptr, nullptr};
   for (int k = 0; k < grads; ++k) ptrs[k] = out[1 + k].data_ptr();
   if (grads > 0) ptrs[grads] = per;
