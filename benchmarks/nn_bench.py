@@ -4,8 +4,8 @@
 
 For every layer (SO2Exp … SO3FromSymmetricMatrix) and loss (geodesic_loss, chordal_loss, se3_loss,
 rotation_angle), at batch 256 and 10⁵, float32: the time per call of the forward and of forward+backward (the
-output's sum, ``torch.autograd.grad`` to the first input, the only one requiring grad: a loss's prediction
-against a fixed target), eager and under ``torch.compile(fullgraph=True)`` (the peers
+output's sum, or a loss's scalar as it is, ``torch.autograd.grad`` to the first input, the only one requiring
+grad: a loss's prediction against a fixed target), eager and under ``torch.compile(fullgraph=True)`` (the peers
 compile too: each is timed on its fastest path, eager or compiled, and both are printed), side by side with
 the equivalents installed here:
 
@@ -128,6 +128,12 @@ def pieces():
 # --------------------------------------------------------------------------------------------------
 # timing
 # --------------------------------------------------------------------------------------------------
+def _scalar(y):
+    """What forward+backward differentiates: a loss's scalar as it is (``loss.backward()``: an extra ``.sum()``
+    costs a compiled torchlie loss a kernel that inductor fuses into a peer's), else the output's sum."""
+    return y if y.dim() == 0 else y.sum()
+
+
 def _call(fn, inputs, backward):
     if not backward:
         with torch.no_grad():
@@ -135,8 +141,7 @@ def _call(fn, inputs, backward):
     leaves = _leaves(inputs)
 
     def run():
-        y = fn(*leaves)
-        torch.autograd.grad(y.sum(), leaves[0])
+        torch.autograd.grad(_scalar(fn(*leaves)), leaves[0])
 
     return run
 
@@ -181,7 +186,7 @@ def time_interleaved(runs, repeats):
 
 def _compiled(fn, backward):
     if backward:
-        return torch.compile(lambda *x: fn(*x).sum(), fullgraph=True, dynamic=False)
+        return torch.compile(lambda *x: _scalar(fn(*x)), fullgraph=True, dynamic=False)
     return torch.compile(fn, fullgraph=True, dynamic=False)
 
 

@@ -11,6 +11,7 @@ import torch
 from torch._dynamo.backends.registry import lookup_backend
 
 import torchlie as tl
+from torchlie import _backend
 import public_api as api
 from helpers import each_group, name, point_dim, sample_tangent
 
@@ -211,27 +212,35 @@ _TRACED_DIRECT = {
 }
 
 
-@pytest.mark.parametrize("fn_name", list(_TRACED_DIRECT))
-def test_traced_direct_path_reads_few_module_attributes_and_falls_back(fn_name, torchlie_backend):
-    fn, make = _TRACED_DIRECT[fn_name]
-    guards, targets = [], []
+def _recorded_compile(fn, fullgraph=True):
+    """``fn`` compiled with a backend that records each graph's calls (getattr, x.is_cpu, left out) and a guard
+    filter that records the global guards: (compiled, guards, graphs)."""
+    guards, graphs = [], []
 
     def record(entries):
         guards.extend(e.name for e in entries if e.is_global)
         return [True] * len(entries)
 
     def backend(gm, example_inputs):
-        targets.extend(str(node.target) for node in gm.graph.nodes
-                       if node.op == "call_function" and node.target is not getattr)  # getattr: x.is_cpu
+        graphs.append([str(node.target) for node in gm.graph.nodes
+                       if node.op == "call_function" and node.target is not getattr])
         return gm
 
-    compiled = torch.compile(fn, fullgraph=True, backend=backend, options={"guard_filter_fn": record})
+    return torch.compile(fn, fullgraph=fullgraph, backend=backend, options={"guard_filter_fn": record}), guards, graphs
+
+
+@pytest.mark.parametrize("fn_name", list(_TRACED_DIRECT))
+def test_traced_direct_path_reads_few_module_attributes_and_falls_back(fn_name, torchlie_backend):
+    fn, make = _TRACED_DIRECT[fn_name]
+    compiled, guards, graphs = _recorded_compile(fn)
     args = make(4)
     assert torch.equal(compiled(*args), fn(*args))
     if torchlie_backend == "cpp":
-        # one op call, and at most 34 global guards (20 to 33 here; the full path installs 37 to 66)
+        # one op call, and at most 32 global guards inside the fixture's use_backend block (18 to 31 here; the
+        # full path installs 37 to 66; outside a block 12 to 25, test_traced_direct_path_follows_the_default_state)
+        targets = graphs[0]
         assert [t for t in targets if "torchlie" in t] and len(targets) == 1, targets
-        assert len(guards) <= 34, guards
+        assert len(guards) <= 32, guards
     # what the traced test sends to the full path: float16 (computed in float32), and for the losses batch shapes
     # that broadcast; the same values as eagerly
     torch._dynamo.reset()
@@ -241,3 +250,39 @@ def test_traced_direct_path_reads_few_module_attributes_and_falls_back(fn_name, 
         torch._dynamo.reset()
         pair = (args[0][:1], args[1])
         assert torch.equal(compiled(*pair), fn(*pair))
+
+
+@pytest.mark.skipif(not tl.cpp_available(), reason="the direct path's op is the C++ library's")
+@pytest.mark.parametrize("fn_name", ["so3.to_quaternion", "nn.geodesic_loss", "nn.rotation_angle"])
+def test_traced_direct_path_follows_the_default_state(fn_name, torchlie_backend):
+    """Outside use_backend, the traced direct path reads the backend and the checks flag through one guarded
+    entry (torchlie/_backend.py: TRACED_DIRECT): few guards, and set_checks / set_backend after compiling still
+    retrace (membership checks raise where the function checks membership; the Python backend calls no op)."""
+    if torchlie_backend == "python":
+        pytest.skip("runs once, outside the fixture's use_backend block, on the process default")
+    fn, make = _TRACED_DIRECT[fn_name]
+    torch._dynamo.reset()
+    compiled, guards, graphs = _recorded_compile(fn, fullgraph=False)  # a membership check reads data: a break
+    args = make(4)
+    bad = (args[0] * 2,) + tuple(args[1:])
+    outside = _backend._BACKEND_OVERRIDE.set(None)
+    try:
+        assert tl.get_backend() == "cpp"
+        assert torch.equal(compiled(*args), fn(*args))
+        assert len(graphs) == 1 and any("torchlie" in t for t in graphs[0]) and len(guards) <= 26, (graphs, guards)
+        tl.set_checks(True)
+        if fn_name == "so3.to_quaternion":
+            with pytest.raises(ValueError, match="rotation"):
+                compiled(*bad)
+        else:  # the losses and the angle take any matrix: the full path, traced again
+            assert torch.equal(compiled(*bad), fn(*bad)) and len(graphs) == 2, graphs
+        tl.set_checks(False)
+        assert torch.equal(compiled(*bad), fn(*bad))
+        tl.set_backend("python")
+        assert torch.allclose(compiled(*args), fn(*args), rtol=1e-6, atol=1e-6)
+        assert not any("torchlie" in t for t in graphs[-1]), graphs[-1]
+    finally:
+        tl.set_checks(False)
+        tl.set_backend("cpp")
+        _backend._BACKEND_OVERRIDE.reset(outside)
+        torch._dynamo.reset()

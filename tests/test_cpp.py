@@ -636,6 +636,7 @@ def selectable(monkeypatch):
     default = _backend._BACKEND["default"]
     yield
     _backend._BACKEND["default"] = default
+    _backend._derive_traced()
 
 
 def _seen():

@@ -20,7 +20,7 @@ from typing import Callable, Dict, Iterator, Optional
 import torch
 from torch.autograd import forward_ad as _forward_ad
 
-from ._common import _CHECKS, Tensor, constant_result
+from ._common import _CHECKS, _ON_SET_CHECKS, Tensor, constant_result
 
 BACKEND_PYTHON = {"cpp": False, "cuda": False}
 BACKEND_CPP = {"cpp": True, "cuda": False}  # "cuda": whether the loaded library has CUDA kernels
@@ -30,6 +30,12 @@ CPP_OPS: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.def
 CPP_EAGER: Dict[str, Callable] = {}  # "so3_exp" -> torch.ops.torchlie.so3_exp.default._op (one call less)
 _AVAILABLE = {"cpp": False, "status": "not available: not loaded yet"}
 _TRANSFORMS: Dict[str, Callable] = {"table": lambda: None}  # torchlie/_transforms.py: table
+# What the direct path traces under torch.compile where use_backend sets nothing, by device type: CPP_OPS, or None
+# where the default backend is "python" (or its library has no kernels for the device) or membership checks are on
+# (set_checks). Derived from _BACKEND and _CHECKS each time either changes (_derive_traced): a traced function
+# reads one entry of this dict, which Dynamo guards on every call of the compiled function, instead of the five
+# entries it is derived from.
+TRACED_DIRECT: Dict[str, Optional[Dict[str, Callable]]] = {"cpu": None, "cuda": None}
 _override = _BACKEND_OVERRIDE.get
 _is_compiling = is_compiling = torch.compiler.is_compiling
 _peek_functorch = torch._C._functorch.peek_interpreter_stack
@@ -45,6 +51,17 @@ def install(ops: Dict[str, Callable], cuda: bool, status: str, transforms: Calla
     CPP_EAGER.update({name: op._op for name, op in ops.items()})
     BACKEND_CPP["cuda"] = bool(cuda)
     _AVAILABLE.update(cpp=True, status=status)
+    _derive_traced()
+
+
+def _derive_traced() -> None:
+    """:data:`TRACED_DIRECT` from the default backend and the checks flag."""
+    state = _BACKEND["default"]
+    ops = CPP_OPS if state["cpp"] and not _CHECKS["on"] else None
+    TRACED_DIRECT.update(cpu=ops, cuda=ops if state["cuda"] else None)
+
+
+_ON_SET_CHECKS.append(_derive_traced)
 
 
 def unavailable(reason: str) -> None:
@@ -58,7 +75,7 @@ def backend_state() -> Dict[str, bool]:
 
 
 @constant_result
-def _traced_override():
+def traced_override():
     """Under torch.compile: use_backend's override when the function is traced (None, True for "cpp",
     False for "python")."""
     state = _BACKEND_OVERRIDE.get()
@@ -68,7 +85,7 @@ def _traced_override():
 def traced_ops(x: Tensor) -> Optional[Dict[str, Callable]]:
     """:func:`cpp_ops` under torch.compile: :data:`CPP_OPS` (the ``OpOverload``s, which Dynamo traces) where the
     backend read when the function is traced is "cpp" and ``x``'s device has kernels, else None."""
-    cpp = _traced_override()
+    cpp = traced_override()
     state = _BACKEND["default"] if cpp is None else BACKEND_CPP if cpp else BACKEND_PYTHON
     if state["cpp"] and (x.is_cpu or (x.is_cuda and state["cuda"])):
         return CPP_OPS
@@ -150,6 +167,7 @@ def set_backend(name: str) -> None:
     available). Threads and tasks inside a ``use_backend`` block keep that block's backend until it ends.
     """
     _BACKEND["default"] = _state("set_backend", name)
+    _derive_traced()
 
 
 @contextlib.contextmanager

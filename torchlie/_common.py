@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
-from typing import Callable, Dict, NamedTuple, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import torch
 
@@ -563,6 +563,7 @@ def cast(y: Tensor, dtype: torch.dtype) -> Tensor:
 # Input validation
 # --------------------------------------------------------------------------------------------------
 _CHECKS = {"on": False}
+_ON_SET_CHECKS: List[Callable[[], None]] = []  # called after set_checks: state derived from _CHECKS (torchlie/_backend.py)
 
 
 def set_checks(enabled: bool) -> None:
@@ -573,6 +574,8 @@ def set_checks(enabled: bool) -> None:
     in hot paths and under ``torch.compile``.
     """
     _CHECKS["on"] = bool(enabled)
+    for hook in _ON_SET_CHECKS:
+        hook()
 
 
 def get_checks() -> bool:

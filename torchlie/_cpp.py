@@ -1062,7 +1062,7 @@ def init() -> None:
     if _run_as_build_command():
         _STATE["deferred"] = True
         _unavailable("python -m torchlie.build loads it")
-        _backend._BACKEND["default"] = _backend.BACKEND_PYTHON
+        _backend.set_backend("python")
         return
     if env_flag("TORCHLIE_NO_EXT"):
         _unavailable("TORCHLIE_NO_EXT is set")

@@ -79,6 +79,8 @@ def _one_batch_with_vector(A: Tensor, v: Tensor) -> Tuple[Tensor, Tensor]:
 _eager_ops = _backend.eager_ops
 _is_compiling = _backend.is_compiling
 _traced_ops = _backend.traced_ops
+_traced_override = _backend.traced_override
+_TRACED_DIRECT = _backend.TRACED_DIRECT
 _full_dtype = _c.full_dtype
 
 
@@ -86,15 +88,16 @@ def try_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], *args) -> Optional[
     """The op ``op`` of ``args`` on the direct path, or None where that path is not taken (the caller then runs its
     full function): the public functions outside the group table whose op has their semantics (the quaternion
     maps, the nn losses and layers). ``shapes``: the trailing shapes of the leading tensor arguments, which the
-    traced path below tests."""
+    traced path below tests. (Compiling is asked first, though eager_ops asks again: under torch.compile every
+    function the trace passes through is a guard.)"""
+    if _is_compiling():
+        return _traced_direct(op, shapes, args)
     ops = _eager_ops(args[0])
     if ops is not None:
         try:
             return ops[op](*args)
         except RuntimeError:
             pass
-    elif _is_compiling():
-        return _traced_direct(op, shapes, args)
     return None
 
 
@@ -102,18 +105,23 @@ def _traced_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], args) -> Option
     """Under torch.compile: the traced op of ``args`` where they are plain — float32 or float64 tensors of one
     dtype, device and batch shape, with the trailing ``shapes`` (one or two; non-empty) — else None: the full
     function, traced, then validates them and raises its errors (and runs the membership checks of
-    ``set_checks(True)``). Dynamo guards every module attribute that a traced function reads, and each call of
-    the compiled function checks those guards again: the full paths install 37 to 66 global guards, this one
-    20 to 33 (tests/test_compile.py), which took 4–7 % off a compiled forward at batch 256 here."""
+    ``set_checks(True)``). Dynamo guards every module attribute and function that a traced function reads, and
+    each call of the compiled function checks those guards again: the full paths install 37 to 66 global
+    guards, this one 12 to 25 (tests/test_compile.py). The backend and the checks flag are read from one dict
+    (_backend.TRACED_DIRECT), unless a use_backend block was open when the function was traced: 8 guards
+    fewer than reading the state they derive from, ~3 µs (1 %) of a compiled forward+backward at batch 256."""
     X, s0 = args[0], shapes[0]
-    if _CHECKS["on"] or not (isinstance(X, Tensor) and _full_dtype(X.dtype) and X.shape[-len(s0):] == s0):
+    if not (isinstance(X, Tensor) and _full_dtype(X.dtype) and X.shape[-len(s0):] == s0):
         return None
     if len(shapes) == 2:
         Y, s1 = args[1], shapes[1]
         if not (isinstance(Y, Tensor) and Y.dtype == X.dtype and Y.device == X.device and Y.shape[-len(s1):] == s1
                 and Y.shape[:-len(s1)] == X.shape[:-len(s0)]):
             return None
-    ops = _traced_ops(X)
+    if _traced_override() is None:
+        ops = _TRACED_DIRECT["cpu"] if X.is_cpu else _TRACED_DIRECT["cuda"] if X.is_cuda else None
+    else:
+        ops = None if _CHECKS["on"] else _traced_ops(X)
     return None if ops is None else ops[op](*args)
 
 
