@@ -257,7 +257,7 @@ def test_traced_direct_path_reads_few_module_attributes_and_falls_back(fn_name, 
 def test_traced_direct_path_follows_the_default_state(fn_name, torchlie_backend):
     """Outside use_backend, the traced direct path reads the backend and the checks flag through one guarded
     entry (torchlie/_backend.py: TRACED_DIRECT): few guards, and set_checks / set_backend after compiling still
-    retrace (membership checks raise where the function checks membership; the Python backend calls no op)."""
+    retrace (membership checks raise; the Python backend calls no op)."""
     if torchlie_backend == "python":
         pytest.skip("runs once, outside the fixture's use_backend block, on the process default")
     fn, make = _TRACED_DIRECT[fn_name]
@@ -270,12 +270,9 @@ def test_traced_direct_path_follows_the_default_state(fn_name, torchlie_backend)
         assert tl.get_backend() == "cpp"
         assert torch.equal(compiled(*args), fn(*args))
         assert len(graphs) == 1 and any("torchlie" in t for t in graphs[0]) and len(guards) <= 26, (graphs, guards)
-        tl.set_checks(True)
-        if fn_name == "so3.to_quaternion":
-            with pytest.raises(ValueError, match="rotation"):
-                compiled(*bad)
-        else:  # the losses and the angle take any matrix: the full path, traced again
-            assert torch.equal(compiled(*bad), fn(*bad)) and len(graphs) == 2, graphs
+        tl.set_checks(True)  # the full path, traced again, checks membership
+        with pytest.raises(ValueError, match="is not a rotation matrix"):
+            compiled(*bad)
         tl.set_checks(False)
         assert torch.equal(compiled(*bad), fn(*bad))
         tl.set_backend("python")

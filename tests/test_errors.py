@@ -80,6 +80,30 @@ def test_set_checks_validates_group_elements(g):
         tl.set_checks(False)
 
 
+@pytest.mark.parametrize("fn_name, call, arg", [
+    ("geodesic_loss", lambda bad, R: tl.nn.geodesic_loss(bad, R), "R_pred"),
+    ("geodesic_loss", lambda bad, R: tl.nn.geodesic_loss(R, bad, "none"), "R_true"),
+    ("chordal_loss", lambda bad, R: tl.nn.chordal_loss(bad, R, "sum"), "R_pred"),
+    ("rotation_angle", lambda bad, R: tl.nn.rotation_angle(bad), "R"),
+])
+def test_set_checks_validates_the_rotations_of_the_nn_losses(fn_name, call, arg):
+    """The nn functions that take rotations check them as the group functions do (the direct path steps aside
+    under set_checks), float16 included; off by default."""
+    R = tl.so3.rand(3, dtype=torch.float64)
+    bad = R.clone()
+    bad[1] *= 2.0
+    call(bad, R)
+    tl.set_checks(True)
+    try:
+        for dtype in (torch.float64, torch.float32, torch.float16):
+            with pytest.raises(ValueError, match=rf"torchlie\.nn\.{fn_name}: {arg} is not a rotation matrix "
+                                                 r"\(flat batch indices \[1\]\)"):
+                call(bad.to(dtype), R.to(dtype))
+        assert torch.equal(call(R, R), call(R.clone(), R.clone()))  # valid input passes
+    finally:
+        tl.set_checks(False)
+
+
 # --------------------------------------------------------------------------------------------------
 # devices, meta tensors, constructors' dtypes, interpolate's t
 # --------------------------------------------------------------------------------------------------

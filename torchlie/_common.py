@@ -607,14 +607,20 @@ def check_shape(fn: str, x: Tensor, trailing: Tuple[int, ...], arg: str = "input
         raise ValueError(f"torchlie.{fn}: {arg} must have shape {want}, got {tuple(x.shape)}")
 
 
-def prep_matrix(fn: str, X: Tensor, shape: Tuple[int, int], arg: str, check, what: str) -> Tensor:
-    """Validate a group-element argument (shape, dtype and, under ``set_checks(True)``, membership)."""
+def check_matrix(fn: str, X: Tensor, shape: Tuple[int, int], arg: str, check, what: str) -> None:
+    """Validate a group-element argument: shape, dtype and, under ``set_checks(True)``, membership (``check``:
+    the group's, bool ``(...)``; ``what`` names the group's element in the error)."""
     check_shape(fn, X, shape, arg)
     if get_checks() and X.device.type != "meta":  # meta tensors carry no data to check
         ok = check(X)
         if not bool(ok.all()):
             bad = torch.nonzero(~ok.reshape(-1)).flatten().tolist()[:10]
             raise ValueError(f"torchlie.{fn}: {arg} is not {what} (flat batch indices {bad})")
+
+
+def prep_matrix(fn: str, X: Tensor, shape: Tuple[int, int], arg: str, check, what: str) -> Tensor:
+    """:func:`check_matrix`, then the argument upcast to float32 or float64."""
+    check_matrix(fn, X, shape, arg, check, what)
     return upcast(X)
 
 

@@ -341,6 +341,10 @@ class Group:
         """A group-element argument: shape, dtype and (under ``set_checks(True)``) membership; upcast."""
         return _c.prep_matrix(fn, X, (self.n, self.n), arg, self._membership, self.what)
 
+    def _check(self, fn: str, X: Tensor, arg: str) -> None:
+        """:meth:`_prep`'s checks alone, for functions outside the group that take its elements (the nn losses)."""
+        _c.check_matrix(fn, X, (self.n, self.n), arg, self._membership, self.what)
+
     def _marker(self, *parts: Tuple[Tensor, int]) -> Tensor:
         """1 + Σ nonfinite(part): 1 per batch element where every (tensor, event dims) part is finite, NaN
         elsewhere; shaped (batch..., 1, 1) to multiply matrices."""

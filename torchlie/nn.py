@@ -309,8 +309,8 @@ def _loss(fn: str, op: ElementOp, X: Tensor, Y: Tensor, names: Tuple[str, str], 
         out = try_direct(op.name + "_reduce", ((3, 3), (3, 3)), X, Y, reduction == "mean")
         if out is not None:
             return out
-    _c.check_shape(fn, X, (3, 3), names[0])
-    _c.check_shape(fn, Y, (3, 3), names[1])
+    so3._G._check(fn, X, names[0])  # under set_checks(True), membership too
+    so3._G._check(fn, Y, names[1])
     if X.shape != Y.shape or X.dtype != Y.dtype or X.device != Y.device:
         _c.check_pair(fn, X, Y, 2, 2)
         X, Y = torch.broadcast_tensors(X, Y)
@@ -330,8 +330,7 @@ def rotation_angle(R: Tensor) -> Tensor:
     out = try_direct("so3_angle", ((3, 3),), R)
     if out is not None:
         return out
-    _c.check_shape("nn.rotation_angle", R, (3, 3), "R")
-    return _c.cast(_angle_op(_c.upcast(R)), R.dtype)
+    return _c.cast(_angle_op(so3._G._prep("nn.rotation_angle", R, "R")), R.dtype)
 
 
 def geodesic_loss(R_pred: Tensor, R_true: Tensor, reduction: str = "mean") -> Tensor:
