@@ -119,11 +119,13 @@ def eager_ops(x) -> Optional[Dict[str, Callable]]:
     The ops check their inputs' shapes, dtypes and devices themselves and raise RuntimeError on anything else
     (``csrc/launch.cpp``), and compute float16/bfloat16 in float32 as the Python path does; a public function
     whose op raises takes its full validation, which raises the documented error. So this is the eager C++
-    table only where nothing else must happen first: not under torch.compile (the validated path is what Dynamo
-    traces), torch.func transforms or forward-mode AD, not with membership checks on (``set_checks``), and only
-    for a plain tensor on a device with kernels.
+    table only where nothing else must happen first: not under torch.func transforms or forward-mode AD, not
+    with membership checks on (``set_checks``), and only for a plain tensor on a device with kernels.
+
+    Eager only: its callers (torchlie/_group.py) ask ``is_compiling()`` first, and under torch.compile trace
+    their validated path instead, without reading this function or the state it reads (each read is a guard).
     """
-    if _is_compiling() or _CHECKS["on"] or not isinstance(x, Tensor):  # compiling first: each read is a guard
+    if _CHECKS["on"] or not isinstance(x, Tensor):
         return None
     state = _override() or _BACKEND["default"]
     if not state["cpp"] or not (x.is_cpu or (x.is_cuda and state["cuda"])):

@@ -72,9 +72,10 @@ def _one_batch_with_vector(A: Tensor, v: Tensor) -> Tuple[Tensor, Tensor]:
 
 # --------------------------------------------------------------------------------------------------
 # The direct path: a public function whose C++ op has its exact semantics calls the op on its arguments first
-# (_backend.eager_ops says where it may). The op checks them itself (csrc/launch.cpp); where it raises, the full
-# function runs and raises its own, documented error. A cheap test first sends the arguments that need
-# broadcasting, which the ops refuse, to the full function, since a raised and caught error costs ~18 µs.
+# (_backend.eager_ops says where it may, asked only outside torch.compile). The op checks them itself
+# (csrc/launch.cpp); where it raises, the full function runs and raises its own, documented error. A cheap test
+# first sends the arguments that need broadcasting, which the ops refuse, to the full function, since a raised and
+# caught error costs ~18 µs.
 # --------------------------------------------------------------------------------------------------
 _eager_ops = _backend.eager_ops
 _is_compiling = _backend.is_compiling
@@ -88,8 +89,7 @@ def try_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], *args) -> Optional[
     """The op ``op`` of ``args`` on the direct path, or None where that path is not taken (the caller then runs its
     full function): the public functions outside the group table whose op has their semantics (the quaternion
     maps, the nn losses and layers). ``shapes``: the trailing shapes of the leading tensor arguments, which the
-    traced path below tests. (Compiling is asked first, though eager_ops asks again: under torch.compile every
-    function the trace passes through is a guard.)"""
+    traced path below tests."""
     if _is_compiling():
         return _traced_direct(op, shapes, args)
     ops = _eager_ops(args[0])
@@ -130,7 +130,7 @@ def _traced_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], args) -> Option
 def _direct_one(op: str, full: Callable) -> Callable:
     """``full(x)`` of one tensor, through the op ``op``."""
     def direct(x):
-        ops = _eager_ops(x)
+        ops = None if _is_compiling() else _eager_ops(x)
         if ops is not None:
             try:
                 return ops[op](x)
@@ -144,7 +144,7 @@ def _direct_two(op: str, full: Callable, one_batch: Callable[[Tensor, Tensor], b
     """``full(A, B)`` of two tensors, through the op ``op`` where ``one_batch(A, B)`` says they have one batch shape
     (the ops do not broadcast)."""
     def direct(A, B):
-        ops = _eager_ops(A)
+        ops = None if _is_compiling() else _eager_ops(A)
         if ops is not None and isinstance(B, Tensor) and one_batch(A, B):
             try:
                 return ops[op](A, B)
