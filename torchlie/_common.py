@@ -563,7 +563,7 @@ def cast(y: Tensor, dtype: torch.dtype) -> Tensor:
 # Input validation
 # --------------------------------------------------------------------------------------------------
 _CHECKS = {"on": False}
-_ON_SET_CHECKS: List[Callable[[], None]] = []  # called after set_checks: state derived from _CHECKS (torchlie/_backend.py)
+_ON_SET_CHECKS: List[Callable[[], None]] = []  # called by set_checks: what derives from _CHECKS (_backend.py)
 
 
 def set_checks(enabled: bool) -> None:

@@ -109,7 +109,7 @@ def _traced_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], args) -> Option
     each call of the compiled function checks those guards again: the full paths install 37 to 66 global
     guards, this one 12 to 25 (tests/test_compile.py). The backend and the checks flag are read from one dict
     (_backend.TRACED_DIRECT), unless a use_backend block was open when the function was traced: 8 guards
-    fewer than reading the state they derive from, ~3 µs (1 %) of a compiled forward+backward at batch 256."""
+    fewer than reading the state they derive from (~1 % of a compiled forward+backward at batch 256, README "Speed")."""
     X, s0 = args[0], shapes[0]
     if not (isinstance(X, Tensor) and _full_dtype(X.dtype) and X.shape[-len(s0):] == s0):
         return None
