@@ -1,6 +1,7 @@
 """torchlie.nn's layers and losses, and a rotation-regression training step, against the peers' equivalents.
 
-    python benchmarks/nn_bench.py [--quick] [--no-compile] [--no-step] [--repeats N]
+    python benchmarks/nn_bench.py [--quick] [--no-compile] [--no-step] [--repeats N] [--only PIECES]
+    python benchmarks/nn_bench.py --floors [--repeats N]
 
 For every layer (SO2Exp … SO3FromSymmetricMatrix) and loss (geodesic_loss, chordal_loss, se3_loss,
 rotation_angle), at batch 256 and 10⁵, float32: the time per call of the forward and of forward+backward (the
@@ -24,6 +25,8 @@ training step — a 32→64→k MLP, the head, the geodesic loss (each library i
 eager and compiled, and the first compile of the step, each in a fresh process with an empty inductor cache. Last, the targets with the measured ratios: each piece's
 eager forward+backward ≥ 2× the fastest peer (eager or compiled), compiled never slower than the fastest compiled
 peer, the training step faster than RoMa's, eager and compiled, and its first compile no longer than RoMa's.
+
+``--floors`` (~30 s) times only what bounds the ratios that miss: :func:`bench_floors`.
 """
 
 from __future__ import annotations
@@ -323,6 +326,77 @@ def bench_steps(repeats, compile_):
 
 
 # --------------------------------------------------------------------------------------------------
+# the floors under the ratios that miss (README, "Missed")
+# --------------------------------------------------------------------------------------------------
+def _per_call(fn, between, calls=1000):
+    """Median seconds of ``fn()`` timed alone, each call after ``between()`` (or back to back)."""
+    fn()
+    ts = []
+    for _ in range(calls):
+        if between is not None:
+            between()
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts)
+
+
+def bench_floors(repeats, batch=256):
+    """What bounds a one-node loss eagerly and an extern op under compile, at ``batch``, float32 (README, "Missed").
+
+    Eager: the autograd engine's cost for a one-node graph, ``torch.autograd.grad(x.sum(), x)``, against
+    ``chordal_loss`` (one node) and its plain expression (four): no one-node loss can beat that expression by more
+    than the ratio of its time to the floor's. Compiled: the forward (no grad) of ``chordal_loss``, of its op
+    alone (``torch.ops.torchlie.so3_chordal_reduce``: the graph torchlie's function traces, without its Python and
+    guards around the call) and of the plain expression (inductor fuses it into one kernel): inductor's generated
+    code calls an extern op as Python calls any op, which is what separates the last two. Last, such calls timed
+    back to back ("hot") and after each call of a compiled forward+backward ("cold", as in a compiled training
+    loop), for torchlie's fused loss op, aten's ``sin`` through the same path (``torch.ops.aten.sin.default``) and
+    ``torch.sin`` (aten's generated binding)."""
+    torch.manual_seed(0)
+    R1, R2 = tl.so3.rand(batch), tl.so3.rand(batch)
+    leaf = R1.clone().requires_grad_()
+    x = torch.randn(batch, 3, 3)
+    eager = {
+        "grad of x.sum() (one node)": lambda: torch.autograd.grad(leaf.sum(), leaf),
+        "chordal_loss (one node)": lambda: torch.autograd.grad(tnn.chordal_loss(leaf, R2), leaf),
+        "plain expression (four nodes)": lambda: torch.autograd.grad((leaf - R2).pow(2).sum((-1, -2)).mean(), leaf),
+    }
+    out = time_interleaved(eager, repeats)
+    for name, ts in out.items():
+        print(f"  floor eager fwd+bwd {batch}, {name}: {fmt(ts, batch)}", flush=True)
+    floor, plain = med(out["grad of x.sum() (one node)"]), med(out["plain expression (four nodes)"])
+    print(f"  a one-node loss is at most {plain / floor:.2f}× the plain expression here (its time over the floor's)")
+    reduce_op = torch.ops.torchlie.so3_chordal_reduce.default
+    graphs = {  # of inputs that do not require grad
+        "chordal_loss": torch.compile(tnn.chordal_loss, fullgraph=True, dynamic=False),
+        "its op alone": torch.compile(lambda a, c: reduce_op(a, c, True), fullgraph=True, dynamic=False),
+        "plain expression": torch.compile(lambda a, c: (a - c).pow(2).sum((-1, -2)).mean(), fullgraph=True,
+                                          dynamic=False),
+    }
+    out = time_interleaved({name: (lambda f=f: f(R1, R2)) for name, f in graphs.items()}, repeats)
+    for name, ts in out.items():
+        print(f"  floor compiled fwd {batch}, {name}: {fmt(ts, batch)}", flush=True)
+    compiled = torch.compile(lambda a, c: (a * c).sum(), fullgraph=True, dynamic=False)
+    step = lambda: torch.autograd.grad(compiled(leaf, R2), leaf)  # noqa: E731
+    fused_op = torch.ops.torchlie.so3_chordal_reduce_and_grad.default
+    calls = {
+        "torchlie::so3_chordal_reduce_and_grad": lambda: fused_op(R1, R2, True),
+        "torch.ops.aten.sin.default": lambda: torch.ops.aten.sin.default(x),
+        "torch.sin": lambda: torch.sin(x),
+    }
+    step()
+    hot, cold = ({name: [] for name in calls} for _ in range(2))
+    for _ in range(repeats):  # interleaved, as time_interleaved does
+        for name, fn in calls.items():
+            hot[name].append(_per_call(fn, None))
+            cold[name].append(_per_call(fn, step))
+    for name in calls:
+        print(f"  floor call {batch}, {name}: hot {fmt(hot[name], batch)}; cold {fmt(cold[name], batch)}", flush=True)
+    torch._dynamo.reset()
+
+
+# --------------------------------------------------------------------------------------------------
 # report
 # --------------------------------------------------------------------------------------------------
 def med(ts):
@@ -386,10 +460,14 @@ def main():
     ap.add_argument("--no-step", action="store_true")
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--only", default="", help="comma-separated pieces (default: all)")
+    ap.add_argument("--floors", action="store_true", help="only the floors under the ratios that miss (~1 min)")
     args = ap.parse_args()
     repeats = 3 if args.quick else args.repeats
     compile_ = not (args.quick or args.no_compile)
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}, torchlie backend {tl.get_backend()}")
+    if args.floors:
+        bench_floors(repeats)
+        return
     results, errors = bench_pieces(repeats, compile_, set(filter(None, args.only.split(","))))
     if errors:
         print("not installed: " + ", ".join(errors))
