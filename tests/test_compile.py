@@ -196,7 +196,7 @@ def test_where_chain_pick_equals_take_along_dim():
 
 # The public functions outside the group table with a direct path: under torch.compile, plain arguments (float32 or
 # float64, one batch shape) go straight to the traced op, reading few module attributes, each of which Dynamo
-# guards on every call of the compiled function (torchlie/_group.py: _traced_direct)
+# guards on every call of the compiled function (torchlie/_group.py: try_direct)
 def _rotations(n, dtype=torch.float32):
     return tl.so3.rand(n, generator=torch.Generator().manual_seed(n), dtype=dtype)
 
@@ -236,11 +236,11 @@ def test_traced_direct_path_reads_few_module_attributes_and_falls_back(fn_name, 
     args = make(4)
     assert torch.equal(compiled(*args), fn(*args))
     if torchlie_backend == "cpp":
-        # one op call, and at most 32 global guards inside the fixture's use_backend block (18 to 31 here; the
-        # full path installs 37 to 66; outside a block 12 to 25, test_traced_direct_path_follows_the_default_state)
+        # one op call, and at most 28 global guards inside the fixture's use_backend block (16 to 27 here; the
+        # full path installs 37 to 66; outside a block 10 to 20, test_traced_direct_path_follows_the_default_state)
         targets = graphs[0]
         assert [t for t in targets if "torchlie" in t] and len(targets) == 1, targets
-        assert len(guards) <= 32, guards
+        assert len(guards) <= 28, guards
     # what the traced test sends to the full path: float16 (computed in float32), and for the losses batch shapes
     # that broadcast; the same values as eagerly
     torch._dynamo.reset()
@@ -269,7 +269,7 @@ def test_traced_direct_path_follows_the_default_state(fn_name, torchlie_backend)
     try:
         assert tl.get_backend() == "cpp"
         assert torch.equal(compiled(*args), fn(*args))
-        assert len(graphs) == 1 and any("torchlie" in t for t in graphs[0]) and len(guards) <= 26, (graphs, guards)
+        assert len(graphs) == 1 and any("torchlie" in t for t in graphs[0]) and len(guards) <= 21, (graphs, guards)
         tl.set_checks(True)  # the full path, traced again, checks membership
         with pytest.raises(ValueError, match="is not a rotation matrix"):
             compiled(*bad)

@@ -82,18 +82,41 @@ _is_compiling = _backend.is_compiling
 _traced_ops = _backend.traced_ops
 _traced_override = _backend.traced_override
 _TRACED_DIRECT = _backend.TRACED_DIRECT
-_full_dtype = _c.full_dtype
+_FULL_SET = _c._FULL_SET
 
 
 def try_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], *args) -> Optional[Tensor]:
     """The op ``op`` of ``args`` on the direct path, or None where that path is not taken (the caller then runs its
     full function): the public functions outside the group table whose op has their semantics (the quaternion
-    maps, the nn losses and layers). ``shapes``: the trailing shapes of the leading tensor arguments, which the
-    traced path below tests."""
+    maps, the nn losses and layers). ``shapes``: the trailing shapes of the leading tensor arguments (one or two;
+    non-empty), which the traced path tests.
+
+    Under torch.compile the traced op where the arguments are plain: float32 or float64 tensors of one dtype,
+    device and batch shape, with the trailing ``shapes``; else None, and the full function, traced, validates them
+    and raises its errors (and runs the membership checks of ``set_checks(True)``). Dynamo guards every global that
+    a traced function reads and every function it calls, and each call of the compiled function checks those
+    guards again: the traced path is written in this one function, reads the backend and the checks flag from one
+    dict (_backend.TRACED_DIRECT, unless a use_backend block was open when the function was traced) and asks the
+    tensor for its dtype's kind and size instead of a set of dtypes, so that it installs 10 to 20 global guards
+    outside a use_backend block, 16 to 27 inside one (tests/test_compile.py), the full paths 37 to 66 (README
+    "Speed": what they cost)."""
     if _is_compiling():
-        return _traced_direct(op, shapes, args)
+        X, s0 = args[0], shapes[0]
+        if not (isinstance(X, Tensor) and X.is_floating_point() and X.element_size() > 2
+                and X.shape[-len(s0):] == s0):
+            return None
+        if len(shapes) == 2:
+            Y, s1 = args[1], shapes[1]
+            if not (isinstance(Y, Tensor) and Y.dtype == X.dtype and Y.device == X.device
+                    and Y.shape[-len(s1):] == s1 and Y.shape[:-len(s1)] == X.shape[:-len(s0)]):
+                return None
+        if _traced_override() is None:
+            ops = _TRACED_DIRECT["cpu"] if X.is_cpu else _TRACED_DIRECT["cuda"] if X.is_cuda else None
+        else:
+            ops = None if _CHECKS["on"] else _traced_ops(X)
+        return None if ops is None else ops[op](*args)
     ops = _eager_ops(args[0])
-    if ops is not None:
+    if ops is not None and (len(shapes) == 1 or _plain_pair(args[0], args[1])):
         try:
             return ops[op](*args)
         except RuntimeError:
@@ -101,28 +124,10 @@ def try_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], *args) -> Optional[
     return None
 
 
-def _traced_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], args) -> Optional[Tensor]:
-    """Under torch.compile: the traced op of ``args`` where they are plain — float32 or float64 tensors of one
-    dtype, device and batch shape, with the trailing ``shapes`` (one or two; non-empty) — else None: the full
-    function, traced, then validates them and raises its errors (and runs the membership checks of
-    ``set_checks(True)``). Dynamo guards every module attribute and function that a traced function reads, and
-    each call of the compiled function checks those guards again: the full paths install 37 to 66 global
-    guards, this one 12 to 25 (tests/test_compile.py). The backend and the checks flag are read from one dict
-    (_backend.TRACED_DIRECT), unless a use_backend block was open when the function was traced: 8 guards
-    fewer than reading the state they derive from (~1 % of a compiled forward+backward at batch 256, README "Speed")."""
-    X, s0 = args[0], shapes[0]
-    if not (isinstance(X, Tensor) and _full_dtype(X.dtype) and X.shape[-len(s0):] == s0):
-        return None
-    if len(shapes) == 2:
-        Y, s1 = args[1], shapes[1]
-        if not (isinstance(Y, Tensor) and Y.dtype == X.dtype and Y.device == X.device and Y.shape[-len(s1):] == s1
-                and Y.shape[:-len(s1)] == X.shape[:-len(s0)]):
-            return None
-    if _traced_override() is None:
-        ops = _TRACED_DIRECT["cpu"] if X.is_cpu else _TRACED_DIRECT["cuda"] if X.is_cuda else None
-    else:
-        ops = None if _CHECKS["on"] else _traced_ops(X)
-    return None if ops is None else ops[op](*args)
+def _plain_pair(X: Tensor, Y) -> bool:
+    """Two arguments that a loss's op takes as they are: tensors of one shape, float32 or float64 (the ops do not
+    broadcast; the rest goes to the full function without the op's raised and caught error, ~18 µs)."""
+    return isinstance(Y, Tensor) and X.shape == Y.shape and X.dtype in _FULL_SET
 
 
 # The two factories below inline try_direct's body: through it (one more call and *args) so3.exp at batch 1 took

@@ -35,7 +35,6 @@ from torch import nn
 
 from . import _common as _c
 from . import se2, se3, so2, so3
-from ._backend import is_compiling as _is_compiling
 from ._group import try_direct
 from ._common import Tensor, skew3, skew3_dual
 from ._elementwise import ElementOp
@@ -293,20 +292,20 @@ def _chordal_forward(R1: Tensor, R2: Tensor) -> Tensor:
     return (_c.poison(R1, 2) - _c.poison(R2, 2)).pow(2).sum((-1, -2))
 
 
-_FULL = _c._FULL_SET
 _angle_op = ElementOp("so3_angle", ("R",), ((3, 3),), (), _angle_forward)
 _relative_angle_op = ElementOp("so3_relative_angle", ("R1", "R2"), ((3, 3), (3, 3)), (), _relative_angle_forward,
                                loss=True)
 _chordal_op = ElementOp("so3_chordal", ("R1", "R2"), ((3, 3), (3, 3)), (), _chordal_forward, loss=True, jets=True)
 
 
-def _loss(fn: str, op: ElementOp, X: Tensor, Y: Tensor, names: Tuple[str, str], reduction: str) -> Tensor:
+def _loss(fn: str, op: ElementOp, reduce_op: str, X: Tensor, Y: Tensor, names: Tuple[str, str],
+          reduction: str) -> Tensor:
     """A loss of two rotations: checked, broadcast to one batch shape, computed in float32 or float64, reduced.
-    Float32 and float64 inputs of one shape go straight to the op (the direct path, torchlie/_group.py), which
-    checks them itself."""
-    if reduction in ("mean", "sum") and (_is_compiling() or (isinstance(X, Tensor) and isinstance(Y, Tensor)
-                                                            and X.shape == Y.shape and X.dtype in _FULL)):
-        out = try_direct(op.name + "_reduce", ((3, 3), (3, 3)), X, Y, reduction == "mean")
+    Float32 and float64 inputs of one shape go straight to the op ``reduce_op`` (op's ``<name>_reduce``, spelled
+    out by the caller: under torch.compile reading ``op.name`` would be two more guards; the direct path,
+    torchlie/_group.py), which checks them itself."""
+    if reduction in ("mean", "sum"):
+        out = try_direct(reduce_op, ((3, 3), (3, 3)), X, Y, reduction == "mean")
         if out is not None:
             return out
     so3._G._check(fn, X, names[0])  # under set_checks(True), membership too
@@ -339,13 +338,15 @@ def geodesic_loss(R_pred: Tensor, R_true: Tensor, reduction: str = "mean") -> Te
     ``(...)``. With the C++ backend, a mean or sum whose inputs require grad computes their gradients in the
     same pass as the loss (the backward then only scales them): the forward costs more, the forward and backward
     together less."""
-    return _loss("nn.geodesic_loss", _relative_angle_op, R_pred, R_true, ("R_pred", "R_true"), reduction)
+    return _loss("nn.geodesic_loss", _relative_angle_op, "so3_relative_angle_reduce", R_pred, R_true,
+                 ("R_pred", "R_true"), reduction)
 
 
 def chordal_loss(R_pred: Tensor, R_true: Tensor, reduction: str = "mean") -> Tensor:
     """‖R_pred − R_true‖²_F; ``(..., 3, 3), (..., 3, 3) ->`` scalar or ``(...)``. A mean or sum whose inputs
     require grad computes their gradients in the forward pass, as :func:`geodesic_loss` does."""
-    return _loss("nn.chordal_loss", _chordal_op, R_pred, R_true, ("R_pred", "R_true"), reduction)
+    return _loss("nn.chordal_loss", _chordal_op, "so3_chordal_reduce", R_pred, R_true, ("R_pred", "R_true"),
+                 reduction)
 
 
 def se3_loss(T_pred: Tensor, T_true: Tensor, weights: Optional[Tensor] = None, reduction: str = "mean") -> Tensor:
