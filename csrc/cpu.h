@@ -137,13 +137,17 @@ TORCHLIE_INLINE void partial_rows_to_packs(const typename Real<P>::type* q, P* p
 // The partial block (the last K − whole entries of each row, fewer than L) is stored first, each row by a full
 // store of L entries that runs on into the next rows' first entries, which the later stores overwrite (the
 // whole blocks' stores, and for K < L the next rows' own); only the rows whose store would pass the end of the
-// L rows are stored entry by entry. No masked stores: AMD's (Zen 2's vmaskmovps) cost tens of cycles each.
+// L rows are stored entry by entry. No masked stores: AMD's (Zen 2's vmaskmovps) cost tens of cycles each. A partial
+// block of one entry (a 3 × 3 output) is stored lane by lane instead: L scalar stores, not a transpose of L packs
+// for one (so3_angle_backward at 10⁵ elements in float32: ~7 % less time, so3.exp ~7 %)
 template <int K, typename P>
 TORCHLIE_INLINE void packs_to_rows(const P* packs, typename Real<P>::type* o) {
   using R = Rows<P>;
   using S = typename Real<P>::type;
   constexpr int L = R::L, whole = K / L * L, n = K - whole;
-  if constexpr (n > 0) {
+  if constexpr (n == 1) {  // one entry per row: its L lanes stored one by one, not a transpose of L packs
+    for (int l = 0; l < L; ++l) o[l * K + whole] = packs[whole].x[l];
+  } else if constexpr (n > 0) {
     typename R::V r[L];
     for (int j = 0; j < L; ++j)
       r[j] = j < n ? reinterpret_cast<const typename R::V&>(packs[whole + j].x) : typename R::V{};
