@@ -283,3 +283,31 @@ def test_traced_direct_path_follows_the_default_state(fn_name, torchlie_backend)
         tl.set_backend("cpp")
         _backend._BACKEND_OVERRIDE.reset(outside)
         torch._dynamo.reset()
+
+
+_DATA_CHECKED = {  # a function whose set_checks(True) validation reads data: (fn, valid args, invalid args, message)
+    "so3.log": (tl.so3.log, lambda R: (R,), lambda R: (2 * R,), "is not a rotation matrix"),
+    "nn.geodesic_loss": (tl.nn.geodesic_loss, lambda R: (R, R.flip(0)), lambda R: (2 * R, R), "is not a rotation"),
+    "so3.mean weights": (lambda R, w: tl.so3.mean(R, weights=w), lambda R: (R, torch.ones(4)),
+                         lambda R: (R, -torch.ones(4)), "weights must be non-negative"),
+}
+
+
+@pytest.mark.parametrize("fn_name", list(_DATA_CHECKED))
+def test_set_checks_under_compile_runs_eagerly_and_fullgraph_says_why_not(fn_name, torchlie_backend):
+    """set_checks(True) under torch.compile: without fullgraph the checks run eagerly between graphs (ValueError on
+    bad input, eager results on good input); with fullgraph=True Dynamo's error names the reason and the way out
+    (set_checks(False)), not a data-dependent guard deep in torchlie."""
+    fn, good, bad, message = _DATA_CHECKED[fn_name]
+    R = tl.so3.rand(4, dtype=torch.float64)
+    tl.set_checks(True)
+    try:
+        with pytest.raises(torch._dynamo.exc.Unsupported, match=r"reading their data.*set_checks\(False\)"):
+            torch.compile(fn, fullgraph=True)(*good(R))
+        torch._dynamo.reset()
+        compiled = torch.compile(fn)
+        with pytest.raises(ValueError, match=message):
+            compiled(*bad(R))
+        assert torch.allclose(compiled(*good(R)), fn(*good(R)), atol=1e-12)
+    finally:
+        tl.set_checks(False)

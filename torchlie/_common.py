@@ -566,13 +566,52 @@ _CHECKS = {"on": False}
 _ON_SET_CHECKS: List[Callable[[], None]] = []  # called by set_checks: what derives from _CHECKS (_backend.py)
 
 
+_DATA_CHECK_REASON = (
+    "torchlie.set_checks(True) validates inputs by reading their data, which a graph cannot do: call "
+    "torchlie.set_checks(False) before compiling with fullgraph=True or exporting (without fullgraph, the checks "
+    "run eagerly between graphs)")
+
+
+def _run_data_check(check: Callable, *args):
+    return check(*args)
+
+
+# what runs a check that reads data (set_checks(True)): the plain call until checks are first turned on, then the
+# same call marked for torch.compile to run eagerly (see set_checks)
+_DATA_CHECK: Dict[str, Callable] = {"run": _run_data_check}
+
+
+def data_check(check: Callable, *args):
+    """``check(*args)``, a validation that reads data (a host sync), run eagerly under torch.compile: without
+    fullgraph between two graphs, as any data-dependent branch; with ``fullgraph=True`` (or torch.export) Dynamo
+    raises its graph-break error, which gives the reason (:data:`_DATA_CHECK_REASON`) and the way out."""
+    return _DATA_CHECK["run"](check, *args)
+
+
+def _mark_data_check_eager() -> None:
+    if _DATA_CHECK["run"] is not _run_data_check:
+        return
+    try:
+        try:
+            run = torch.compiler.disable(_run_data_check, reason=_DATA_CHECK_REASON)
+        except TypeError:  # a torch whose disable takes no reason: Dynamo's message then names the function alone
+            run = torch.compiler.disable(_run_data_check)
+    except Exception:  # noqa: BLE001 - no Dynamo on this platform: nothing compiles, so the plain call serves
+        return
+    _DATA_CHECK["run"] = run
+
+
 def set_checks(enabled: bool) -> None:
     """Turn on (``True``) or off (default) the validation of group-element inputs.
 
     When on, every function that takes a group element raises ``ValueError`` if ``check(X)`` fails
     for any batch element. This reads data (a host sync), so it is off by default and should stay off
-    in hot paths and under ``torch.compile``.
+    in hot paths. Under ``torch.compile`` the checks run eagerly between graphs (a graph break); with
+    ``fullgraph=True`` or under ``torch.export``, which allow none, Dynamo raises an error that says so. The first
+    ``set_checks(True)`` imports ``torch._dynamo`` for this (under a second; ``import torchlie`` does not).
     """
+    if enabled:
+        _mark_data_check_eager()
     _CHECKS["on"] = bool(enabled)
     for hook in _ON_SET_CHECKS:
         hook()
@@ -612,10 +651,17 @@ def check_matrix(fn: str, X: Tensor, shape: Tuple[int, int], arg: str, check, wh
     the group's, bool ``(...)``; ``what`` names the group's element in the error)."""
     check_shape(fn, X, shape, arg)
     if get_checks() and X.device.type != "meta":  # meta tensors carry no data to check
-        ok = check(X)
-        if not bool(ok.all()):
-            bad = torch.nonzero(~ok.reshape(-1)).flatten().tolist()[:10]
+        bad = data_check(_failing_indices, check, X)
+        if bad:
             raise ValueError(f"torchlie.{fn}: {arg} is not {what} (flat batch indices {bad})")
+
+
+def _failing_indices(check, X: Tensor) -> List[int]:
+    """The first 10 flat batch indices where ``check(X)`` is False."""
+    ok = check(X)
+    if bool(ok.all()):
+        return []
+    return torch.nonzero(~ok.reshape(-1)).flatten().tolist()[:10]
 
 
 def prep_matrix(fn: str, X: Tensor, shape: Tuple[int, int], arg: str, check, what: str) -> Tensor:

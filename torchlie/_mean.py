@@ -65,9 +65,13 @@ def _weights(fn: str, weights, X: Tensor, d: int) -> Optional[Tensor]:
         )
     w = weights.to(X.dtype).expand(batch)
     if _c.get_checks() and w.device.type != "meta":  # reads data: only under set_checks(True)
-        if not bool((w >= 0).all()) or not bool((w.sum(d) > 0).all()):
+        if not _c.data_check(_weights_valid, w, d):
             raise ValueError(f"torchlie.{fn}: weights must be non-negative with a positive sum along dim")
     return w / w.sum(d, keepdim=True)
+
+
+def _weights_valid(w: Tensor, d: int) -> bool:
+    return bool((w >= 0).all()) and bool((w.sum(d) > 0).all())
 
 
 def _average(X: Tensor, w: Optional[Tensor], d: int) -> Tensor:
