@@ -14,7 +14,7 @@ setup(
     python_requires=">=3.9",
     # ninja: torch.utils.cpp_extension builds with it; numpy: without it every `import torch` warns
     # "Failed to initialize NumPy" (torch's CPU wheels do not require it) and Tensor.numpy() fails
-    install_requires=["torch>=2.1", "ninja", "numpy"],
+    install_requires=["torch>=2.4", "ninja", "numpy"],
     extras_require={
         "kinematics": ["pytorch-kinematics>=0.10"],
         "examples": ["pytorch-kinematics>=0.10", "pybullet", "matplotlib", "tqdm"],
