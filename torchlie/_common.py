@@ -608,7 +608,7 @@ def set_checks(enabled: bool) -> None:
     for any batch element. This reads data (a host sync), so it is off by default and should stay off
     in hot paths. Under ``torch.compile`` the checks run eagerly between graphs (a graph break); with
     ``fullgraph=True`` or under ``torch.export``, which allow none, Dynamo raises an error that says so. The first
-    ``set_checks(True)`` imports ``torch._dynamo`` for this (under a second; ``import torchlie`` does not).
+    ``set_checks(True)`` imports ``torch._dynamo`` for this (a second or two, once; ``import torchlie`` does not).
     """
     if enabled:
         _mark_data_check_eager()
