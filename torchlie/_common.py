@@ -651,13 +651,13 @@ def check_matrix(fn: str, X: Tensor, shape: Tuple[int, int], arg: str, check, wh
     the group's, bool ``(...)``; ``what`` names the group's element in the error)."""
     check_shape(fn, X, shape, arg)
     if get_checks() and X.device.type != "meta":  # meta tensors carry no data to check
-        bad = data_check(_failing_indices, check, X)
+        bad = data_check(failing_indices, check, X)
         if bad:
             raise ValueError(f"torchlie.{fn}: {arg} is not {what} (flat batch indices {bad})")
 
 
-def _failing_indices(check, X: Tensor) -> List[int]:
-    """The first 10 flat batch indices where ``check(X)`` is False."""
+def failing_indices(check, X: Tensor) -> List[int]:
+    """The first 10 flat batch indices where ``check(X)`` (bool, X's batch shape) is False; [] where none is."""
     ok = check(X)
     if bool(ok.all()):
         return []

@@ -32,6 +32,7 @@ from typing import ClassVar, Dict, Optional, Tuple, Type, TypeVar
 import torch
 import torch.utils._pytree as _pytree
 
+from . import _common as _c
 from . import se2, se3, sim3, so2, so3
 
 Tensor = torch.Tensor
@@ -204,9 +205,8 @@ class LieGroup:
         if project:
             return cls._wrap(cls.functional.project(matrix))
         if matrix.device.type != "meta":  # meta tensors carry no data to check
-            ok = cls.functional.check(matrix)
-            if not bool(ok.all()):  # host sync
-                bad = torch.nonzero(~ok.reshape(-1)).flatten().tolist()[:10]
+            bad = _c.failing_indices(cls.functional.check, matrix)  # host sync
+            if bad:
                 raise ValueError(
                     f"torchlie.{cls.__name__}.{fn}: matrix is not a {cls.__name__} element (flat batch indices "
                     f"{bad}); from_matrix(..., project=True) projects it onto the group"
