@@ -8,11 +8,14 @@ import tempfile
 import time
 
 
-def median_time(fn, repeats):
-    """Median over ``repeats`` timed calls of ``fn()``, after one untimed warm-up call."""
+def median_time(fn, repeats, between=None):
+    """Median over ``repeats`` timed calls of ``fn()``, after one untimed warm-up call; each call after an untimed
+    ``between()`` where given (back to back otherwise)."""
     fn()
     times = []
     for _ in range(repeats):
+        if between is not None:
+            between()
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)

@@ -43,7 +43,7 @@ import warnings
 
 import torch
 
-from _timing import fresh_compile_cache
+from _timing import fresh_compile_cache, median_time
 
 import torchlie as tl
 from torchlie import nn as tnn
@@ -328,19 +328,6 @@ def bench_steps(repeats, compile_):
 # --------------------------------------------------------------------------------------------------
 # the floors under the ratios that miss (README, "Missed")
 # --------------------------------------------------------------------------------------------------
-def _per_call(fn, between, calls=1000):
-    """Median seconds of ``fn()`` timed alone, each call after ``between()`` (or back to back)."""
-    fn()
-    ts = []
-    for _ in range(calls):
-        if between is not None:
-            between()
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
-
-
 def bench_floors(repeats, batch=256):
     """What bounds a one-node loss eagerly and an extern op under compile, at ``batch``, float32 (README, "Missed").
 
@@ -389,8 +376,8 @@ def bench_floors(repeats, batch=256):
     hot, cold = ({name: [] for name in calls} for _ in range(2))
     for _ in range(repeats):  # interleaved, as time_interleaved does
         for name, fn in calls.items():
-            hot[name].append(_per_call(fn, None))
-            cold[name].append(_per_call(fn, step))
+            hot[name].append(median_time(fn, 1000))
+            cold[name].append(median_time(fn, 1000, between=step))
     for name in calls:
         print(f"  floor call {batch}, {name}: hot {fmt(hot[name], batch)}; cold {fmt(cold[name], batch)}", flush=True)
     torch._dynamo.reset()
