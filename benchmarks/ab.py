@@ -10,6 +10,10 @@ ns per element); the table gives the median over the rounds and other ÷ this. W
 batch that fits in cache (the default 10⁴) it compares the kernels' arithmetic rather than the memory
 system, whose speed on a shared machine drifts between runs.
 
+``--other-no-avx512`` builds and runs the other checkout with 256-bit SIMD packs (``TORCHLIE_NO_AVX512=1``)
+where the CPU has AVX-512: with ``OTHER`` this checkout itself, it measures what the 512-bit packs gain, e.g.
+``python benchmarks/ab.py . --other-no-avx512 --dtype float32``.
+
 ``--transforms``: each map under ``torch.func.vmap`` and ``vmap(jacrev)`` instead (ms per call), as
 ``lie_bench.py --transforms`` times them; ``--other-backend python`` runs the other checkout on its Python
 backend with ``TORCHLIE_NO_EXT=1`` (nothing built). Together they compare this checkout's C++ path under the
@@ -59,12 +63,14 @@ print(json.dumps({"file": tl.__file__, "status": tl.cpp_status(), "times": out})
 """
 
 
-def _run(root: Path, args, python_backend: bool = False) -> dict:
+def _run(root: Path, args, python_backend: bool = False, no_avx512: bool = False) -> dict:
     env = dict(os.environ, PYTHONPATH=str(root))
-    env.pop("TORCHLIE_BACKEND", None)
-    env.pop("TORCHLIE_NO_EXT", None)
+    for name in ("TORCHLIE_BACKEND", "TORCHLIE_NO_EXT", "TORCHLIE_NO_AVX512"):
+        env.pop(name, None)
     if python_backend:
         env["TORCHLIE_NO_EXT"] = "1"
+    if no_avx512:
+        env["TORCHLIE_NO_AVX512"] = "1"
     p = subprocess.run([sys.executable, "-c", CHILD, args.dtype, str(args.batch), str(args.threads),
                         str(HERE / "benchmarks"), "transforms" if args.transforms else "maps"], cwd=root,
                        env=env, capture_output=True, text=True, check=True)
@@ -84,13 +90,17 @@ def main() -> None:
     p.add_argument("--transforms", action="store_true", help="under vmap and vmap(jacrev), ms per call")
     p.add_argument("--other-backend", choices=("default", "python"), default="default",
                    help="python: the other checkout without its C++ backend (TORCHLIE_NO_EXT=1)")
+    p.add_argument("--other-no-avx512", action="store_true",
+                   help="the other checkout's C++ backend built with 256-bit packs (TORCHLIE_NO_AVX512=1)")
     args = p.parse_args()
     roots = {"this": HERE, "other": args.other.resolve()}
     samples = {k: [] for k in roots}
     status = {}
     for _ in range(args.rounds):
         for k, root in roots.items():
-            r = _run(root, args, python_backend=k == "other" and args.other_backend == "python")
+            other = k == "other"
+            r = _run(root, args, python_backend=other and args.other_backend == "python",
+                     no_avx512=other and args.other_no_avx512)
             samples[k].append(r["times"])
             status[k] = r["status"]
     for k in roots:

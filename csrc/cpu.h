@@ -1,6 +1,7 @@
 // CPU kernels: one pass over memory per op, the batch split across threads with at::parallel_for.
-// float32 runs 8 batch elements at a time through lie.h's maths instantiated on the SIMD pack F8, float64 4
-// at a time on D4 (simd.h); without SIMD (a compiler without vector extensions) one element at a time.
+// float32 runs a FloatPack of batch elements at a time (8, or 16 with AVX-512) through lie.h's maths
+// instantiated on it, float64 a DoublePack (4, or 8) (simd.h); without SIMD (a compiler without vector
+// extensions) one element at a time. Loads and stores go through 256-bit rows: an AVX-512 pack as two halves.
 // Included by the two files that register the CPU kernels (cpu.cpp: the groups' ops; cpu_element.cpp: the
 // element ops), so that the compiler builds the two halves of the op table in parallel.
 #pragma once
@@ -101,8 +102,13 @@ struct RowsD4 {
   static TORCHLIE_INLINE void transpose(V* r) { transpose4(r); }
 };
 
+// the rows of a pack's scalar type, and the pack of one such row (P itself, or half of an AVX-512 pack)
 template <typename P>
-using Rows = std::conditional_t<std::is_same_v<P, F8>, RowsF8, RowsD4>;
+using Rows = std::conditional_t<std::is_same_v<typename Real<P>::type, float>, RowsF8, RowsD4>;
+
+template <typename P>
+using RowPack = Pack<typename Real<P>::type, std::conditional_t<std::is_same_v<typename Real<P>::type, float>, int32_t,
+                                                                 int64_t>, Rows<P>::L>;
 
 // the entries [0, E) of L rows of K (E a multiple of L): the whole blocks of a load
 template <int E, int K, typename P>
@@ -170,7 +176,29 @@ TORCHLIE_INLINE void packs_to_rows(const P* packs, typename Real<P>::type* o) {
     for (int l = 0; l < L; ++l) R::store(o + l * K + k0, r[l]);
   }
 }
+
 #endif
+
+// The K entries of L contiguous rows (L = H's lanes), as K packs H
+template <int K, typename H>
+TORCHLIE_INLINE void contiguous_rows_to_packs(const typename Real<H>::type* q, H* packs) {
+  constexpr int L = kLanes<H>;
+#ifdef __AVX2__
+  // entries in whole blocks of L, transposed in registers; the rest too where there are enough of them to pay
+  // for a transpose (at least 3 of 8 floats, 2 of 4 doubles: each gathered costs L loads and inserts), else
+  // gathered
+  constexpr int whole = K / L * L;
+  if constexpr (whole > 0) rows_to_packs<whole, K, H>(q, packs);
+  if constexpr (K - whole >= (L == 8 ? 3 : 2)) {
+    partial_rows_to_packs<whole, K, H>(q, packs);
+    return;
+  }
+#else
+  constexpr int whole = 0;
+#endif
+  for (int k = whole; k < K; ++k)
+    for (int l = 0; l < L; ++l) packs[k].x[l] = q[l * K + k];
+}
 
 // lanes l < m of pack k are entry k of elements i + l (the rest repeat element i, so stay finite)
 template <int K, typename P>
@@ -181,21 +209,17 @@ TORCHLIE_INLINE void load_packs(const Arg& a, int64_t i, int m, P* packs) {
   const S* p = static_cast<const S*>(a.ptr);
   if (m == L && a.s1 == 1 && a.s0 == K) {  // contiguous
     const S* q = p + i * K;
-#ifdef __AVX2__
-    // entries in whole blocks of L, transposed in registers; the rest too where there are enough of them to pay
-    // for a transpose (at least 3 of 8 floats, 2 of 4 doubles: each gathered costs L loads and inserts), else
-    // gathered
-    constexpr int whole = K / L * L;
-    if constexpr (whole > 0) rows_to_packs<whole, K, P>(q, packs);
-    if constexpr (K - whole >= (L == 8 ? 3 : 2)) {
-      partial_rows_to_packs<whole, K, P>(q, packs);
-      return;
-    }
+#ifdef TORCHLIE_AVX512_PACKS
+    // each half of the rows as AVX2 does them, the halves joined
+    using H = RowPack<P>;
+    constexpr int LH = kLanes<H>;
+    H lo[K], hi[K];
+    contiguous_rows_to_packs<K, H>(q, lo);
+    contiguous_rows_to_packs<K, H>(q + LH * K, hi);
+    for (int k = 0; k < K; ++k) packs[k].x = join_halves(lo[k].x, hi[k].x);
 #else
-    constexpr int whole = 0;
+    contiguous_rows_to_packs<K, P>(q, packs);
 #endif
-    for (int k = whole; k < K; ++k)
-      for (int l = 0; l < L; ++l) packs[k].x[l] = q[l * K + k];
     return;
   }
   if (a.s0 == 0) {  // one element for the whole batch (an expanded gradient): its entries in every lane
@@ -215,7 +239,18 @@ TORCHLIE_INLINE void store_packs(const P* y, int m, typename Real<P>::type* o) {
   if (m == L) {
 #ifdef __AVX2__
     if constexpr (K > 1) {
+#ifdef TORCHLIE_AVX512_PACKS
+      using H = RowPack<P>;
+      H lo[K], hi[K];
+      for (int k = 0; k < K; ++k) {
+        lo[k].x = lower_half(y[k].x);
+        hi[k].x = upper_half(y[k].x);
+      }
+      packs_to_rows<K, H>(lo, o);
+      packs_to_rows<K, H>(hi, o + kLanes<H> * K);
+#else
       packs_to_rows<K, P>(y, o);
+#endif
       return;
     }
 #endif
@@ -253,9 +288,9 @@ template <typename Op>
 void cpu_kernel(int64_t n, const Arg* args, void* out, at::ScalarType dtype) {
 #ifdef TORCHLIE_HAVE_SIMD
   // both dtypes run on packs only: no scalar instantiation of the maths
-  if (dtype == at::kFloat) return cpu_loop_simd<Op, F8>(n, args, out);
+  if (dtype == at::kFloat) return cpu_loop_simd<Op, FloatPack>(n, args, out);
   TORCH_CHECK(dtype == at::kDouble, "torchlie_cpu: unsupported dtype ", dtype);
-  cpu_loop_simd<Op, D4>(n, args, out);
+  cpu_loop_simd<Op, DoublePack>(n, args, out);
 #else
   AT_DISPATCH_FLOATING_TYPES(dtype, "torchlie_cpu", [&] { cpu_loop<Op, scalar_t>(n, args, out); });
 #endif

@@ -104,7 +104,7 @@ MUTATIONS = [
     Mutation("cpp-coefficient-D", "C++ kernel: coefficients", "csrc/lie.h",
              "(T(1) - T(0.5) * theta * ch / sh) / sc", "(T(1) - T(0.5) * theta * sh / ch) / sc", CPP, "cpp"),
     Mutation("cpp-simd-sin", "C++ kernel: float32 SIMD", "csrc/simd.h",
-             "F8(8.3321608736e-3f)", "F8(8.3321608736e-2f)", CPP, "cpp"),
+             "FloatPack(8.3321608736e-3f)", "FloatPack(8.3321608736e-2f)", CPP, "cpp"),
     Mutation("cpp-nonfinite", "C++ kernel: non-finite rule", "csrc/lie.h",
              "for (int k = 1; k < K; ++k) p = p + (x[k] - x[k]);",
              "for (int k = 1; k < K - 1; ++k) p = p + (x[k] - x[k]);", NONFINITE, "cpp"),

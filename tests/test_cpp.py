@@ -391,7 +391,8 @@ _SIMD_CHECK = r"""
 #include <string.h>
 #include <vector>
 #include "simd.h"
-using torchlie::F8;
+using torchlie::FloatPack;
+constexpr int kL = torchlie::kFloatLanes;
 
 // |got − exact| in units of the float spacing at exact (the smaller one at a power of 2); a special value
 // (NaN, ±Inf, an overflow) other than libm's counts as infinitely wrong
@@ -410,11 +411,11 @@ template <typename F, typename R>
 static void run(const char* name, const std::vector<float>& xs, F f, R ref) {
   double worst = 0;
   float at = 0;
-  for (size_t i = 0; i < xs.size(); i += 8) {
-    F8 p;
-    for (int l = 0; l < 8; ++l) p.x[l] = xs[i + l < xs.size() ? i + l : i];
-    const F8 y = f(p);
-    for (size_t l = 0; l < 8 && i + l < xs.size(); ++l) {
+  for (size_t i = 0; i < xs.size(); i += kL) {
+    FloatPack p;
+    for (int l = 0; l < kL; ++l) p.x[l] = xs[i + l < xs.size() ? i + l : i];
+    const FloatPack y = f(p);
+    for (size_t l = 0; l < kL && i + l < xs.size(); ++l) {
       const double u = ulps(y.x[l], ref((double)xs[i + l]));
       if (!(u <= worst)) worst = u, at = xs[i + l];
     }
@@ -440,23 +441,40 @@ int main() {
   for (float v : {0.0f, -0.0f, INFINITY, -INFINITY, NAN, -1.0f, 1.0f, 88.72283f, 88.7228394f, 89.0f, 1000.0f,
                   -87.33655f, -103.97f, -1000.0f, 1e-45f, 1e-40f, 3.4028235e38f})
     ex.push_back(v), em.push_back(v), lg.push_back(v);
-  run("exp", ex, [](F8 x) { return torchlie::exp_(x); }, [](double x) { return exp(x); });
-  run("expm1", em, [](F8 x) { return torchlie::expm1_(x); }, [](double x) { return expm1(x); });
-  run("log", lg, [](F8 x) { return torchlie::log_(x); }, [](double x) { return log(x); });
+  printf("pack_bytes %d\n", torchlie::kPackBytes);
+  run("exp", ex, [](FloatPack x) { return torchlie::exp_(x); }, [](double x) { return exp(x); });
+  run("expm1", em, [](FloatPack x) { return torchlie::expm1_(x); }, [](double x) { return expm1(x); });
+  run("log", lg, [](FloatPack x) { return torchlie::log_(x); }, [](double x) { return log(x); });
   return 0;
 }
 """
 
 
-def _simd_check(tmp_path, source):
-    """Compiles ``source`` (a check program on csrc/simd.h) with the extension's flags and runs it: its lines
-    "name worst_ulps at..." as {name: worst_ulps}, and its output."""
+def _pack_flags(pack_bytes):
+    """The extension's compiler flags for simd.h's packs of ``pack_bytes`` (32: AVX2 or SSE, 64: AVX-512), or a
+    skip where this CPU cannot run them."""
+    monkey = pytest.MonkeyPatch()
+    with monkey.context() as m:
+        m.setenv("TORCHLIE_NO_AVX512", "1")
+        narrow = [f for f in _cpp._cflags() if f != "-fopenmp"]
+    wide = [f for f in _cpp._cflags() if f != "-fopenmp"] if not _cpp.env_flag("TORCHLIE_NO_AVX512") else None
+    if pack_bytes == 32:
+        return narrow
+    if wide is None or wide == narrow:
+        pytest.skip("this CPU has no AVX-512 (F, DQ, VL, BW), or TORCHLIE_NO_AVX512 is set")
+    return wide
+
+
+def _simd_check(tmp_path, source, pack_bytes):
+    """Compiles ``source`` (a check program on csrc/simd.h) with the extension's flags for packs of
+    ``pack_bytes`` and runs it: its lines "name worst_ulps at..." as {name: worst_ulps} (``pack_bytes``: the
+    width it was built with), and its output."""
     cxx = os.environ.get("CXX", "c++")
     if shutil.which(cxx) is None:
         pytest.skip(f"no C++ compiler ({cxx})")
+    flags = _pack_flags(pack_bytes)
     (tmp_path / "check.cpp").write_text(source)
     inc = torch.utils.cpp_extension.include_paths()[0]
-    flags = [f for f in _cpp._cflags() if f != "-fopenmp"]
     cmd = [cxx, "-std=c++17", *flags, f"-I{inc}", f"-I{REPO / 'csrc'}", str(tmp_path / "check.cpp"), "-o",
            str(tmp_path / "check")]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
@@ -465,11 +483,14 @@ def _simd_check(tmp_path, source):
     return {line.split()[0]: float(line.split()[1]) for line in out.splitlines()}, out
 
 
-def test_simd_exp_expm1_log_against_libm(tmp_path):
-    # simd.h's float32 exp, expm1 and log (Sim(3)'s kernels run them 8 lanes at a time) against libm in double,
-    # built with the extension's flags: within 2 ulp of the correctly rounded result over their whole range,
-    # and libm's special values. Measured (x86-64, AVX2): 1.0, 1.4 and 0.75 ulp.
-    worst, out = _simd_check(tmp_path, _SIMD_CHECK)
+@pytest.mark.parametrize("pack_bytes", [32, 64])
+def test_simd_exp_expm1_log_against_libm(tmp_path, pack_bytes):
+    # simd.h's float32 exp, expm1 and log (Sim(3)'s kernels run them a pack at a time) against libm in double,
+    # built with the extension's flags for both pack widths: within 2 ulp of the correctly rounded result over
+    # their whole range, and libm's special values. Measured (x86-64): 1.0, 1.4 and 0.75 ulp with AVX2 and with
+    # AVX-512.
+    worst, out = _simd_check(tmp_path, _SIMD_CHECK, pack_bytes)
+    assert worst.pop("pack_bytes") == pack_bytes, out
     assert set(worst) == {"exp", "expm1", "log"}, out
     assert all(u <= 2.0 for u in worst.values()), out
 
@@ -481,7 +502,8 @@ _SIMD_DOUBLE_CHECK = r"""
 #include <string.h>
 #include <vector>
 #include "simd.h"
-using torchlie::D4;
+using torchlie::DoublePack;
+constexpr int kL = torchlie::kDoubleLanes;
 
 // |got − exact| in units of the double spacing at exact (the smaller one at a power of 2); a special value
 // (NaN, ±Inf, an overflow) other than the exact one counts as infinitely wrong
@@ -499,15 +521,15 @@ static double ulps(double got, long double exact) {
 template <typename F, typename R>
 static void run(const char* name, const std::vector<double>& xs, const std::vector<double>& ys, F f, R ref) {
   double worst = 0, at = 0, at2 = 0;
-  for (size_t i = 0; i < xs.size(); i += 4) {
-    D4 p, q;
-    for (int l = 0; l < 4; ++l) {
+  for (size_t i = 0; i < xs.size(); i += kL) {
+    DoublePack p, q;
+    for (int l = 0; l < kL; ++l) {
       const size_t k = i + l < xs.size() ? i + l : i;
       p.x[l] = xs[k];
       q.x[l] = ys.empty() ? 0.0 : ys[k];
     }
-    const D4 y = f(p, q);
-    for (size_t l = 0; l < 4 && i + l < xs.size(); ++l) {
+    const DoublePack y = f(p, q);
+    for (size_t l = 0; l < kL && i + l < xs.size(); ++l) {
       const double u = ulps(y.x[l], ref((long double)xs[i + l], ys.empty() ? 0.0L : (long double)ys[i + l]));
       if (!(u <= worst)) worst = u, at = xs[i + l], at2 = ys.empty() ? 0.0 : ys[i + l];
     }
@@ -552,28 +574,84 @@ int main() {
   for (int i = 0; i <= 1000000; ++i) {  // the ratio over [0, 2]
     ay.push_back(2.0 * i / 1000000.0), ax.push_back(1.0);
   }
-  run("sin", trig, none, [](D4 x, D4) { return torchlie::sin_(x); }, [](long double x, long double) { return sinl(x); });
-  run("cos", trig, none, [](D4 x, D4) { return torchlie::cos_(x); }, [](long double x, long double) { return cosl(x); });
-  run("atan2", ay, ax, [](D4 y, D4 x) { return torchlie::atan2_(y, x); },
+  printf("pack_bytes %d\n", torchlie::kPackBytes);
+  run("sin", trig, none, [](DoublePack x, DoublePack) { return torchlie::sin_(x); }, [](long double x, long double) { return sinl(x); });
+  run("cos", trig, none, [](DoublePack x, DoublePack) { return torchlie::cos_(x); }, [](long double x, long double) { return cosl(x); });
+  run("atan2", ay, ax, [](DoublePack y, DoublePack x) { return torchlie::atan2_(y, x); },
       [](long double y, long double x) { return atan2l(y, x); });
-  run("exp", ex, none, [](D4 x, D4) { return torchlie::exp_(x); }, [](long double x, long double) { return expl(x); });
-  run("expm1", em, none, [](D4 x, D4) { return torchlie::expm1_(x); },
+  run("exp", ex, none, [](DoublePack x, DoublePack) { return torchlie::exp_(x); }, [](long double x, long double) { return expl(x); });
+  run("expm1", em, none, [](DoublePack x, DoublePack) { return torchlie::expm1_(x); },
       [](long double x, long double) { return expm1l(x); });
-  run("log", lg, none, [](D4 x, D4) { return torchlie::log_(x); }, [](long double x, long double) { return logl(x); });
+  run("log", lg, none, [](DoublePack x, DoublePack) { return torchlie::log_(x); }, [](long double x, long double) { return logl(x); });
   return 0;
 }
 """
 
 
-def test_simd_double_against_long_double(tmp_path):
+@pytest.mark.parametrize("pack_bytes", [32, 64])
+def test_simd_double_against_long_double(tmp_path, pack_bytes):
     # simd.h's float64 pack (every float64 CPU kernel runs on it): sin, cos, atan2, exp, expm1 and log against
     # the x87 long-double libm (64-bit significands, so the reference is exact to ~1/2000 ulp of a double),
-    # built with the extension's flags: within 2.5 ulp over their whole range (libm's own lanes included for
-    # sin/cos beyond 10⁵), and libm's special values. Measured (x86-64, AVX2): sin 1.33, cos 1.24, atan2 2.04,
-    # exp 0.99, expm1 1.71, log 0.81 ulp.
-    worst, out = _simd_check(tmp_path, _SIMD_DOUBLE_CHECK)
+    # built with the extension's flags for both pack widths: within 2.5 ulp over their whole range (libm's own
+    # lanes included for sin/cos beyond 10⁵), and libm's special values. Measured (x86-64, AVX2 and AVX-512
+    # alike): sin 1.33, cos 1.24, atan2 2.04, exp 0.99, expm1 1.71, log 0.81 ulp.
+    worst, out = _simd_check(tmp_path, _SIMD_DOUBLE_CHECK, pack_bytes)
+    assert worst.pop("pack_bytes") == pack_bytes, out
     assert set(worst) == {"sin", "cos", "atan2", "exp", "expm1", "log"}, out
     assert all(u <= 2.5 for u in worst.values()), out
+
+
+_ROWS_CHECK = r"""
+#include <stdio.h>
+#include <vector>
+#include "cpu.h"
+using namespace torchlie;
+
+// load_packs then store_packs over rows of K entries (contiguous, strided, one element for all, a short last
+// block): the entries come back where they were, and nothing past the m rows is written
+template <typename P, int K>
+static int round_trip() {
+  using S = typename Real<P>::type;
+  constexpr int L = cpu::kLanes<P>;
+  int bad = 0;
+  for (int m = 1; m <= L; ++m)
+    for (int layout = 0; layout < 3; ++layout) {  // contiguous; strided (rows of K + 3, entries 2 apart); s0 = 0
+      const int64_t s1 = layout == 1 ? 2 : 1, s0 = layout == 1 ? 2 * K + 3 : (layout == 2 ? 0 : K);
+      std::vector<S> in(3 * L * (2 * K + 3) + 1), out(2 * L * K + 7, S(-7));
+      for (size_t j = 0; j < in.size(); ++j) in[j] = S(j + 1);
+      P packs[K];
+      cpu::load_packs<K>(Arg{in.data(), s0, s1}, L, m, packs);
+      cpu::store_packs<K>(packs, m, out.data() + K);
+      for (int l = 0; l < m; ++l)
+        for (int k = 0; k < K; ++k) bad += out[K + l * K + k] != in[(L + (layout == 2 ? 0 : l)) * s0 + k * s1];
+      for (int j = 0; j < K; ++j) bad += out[j] != S(-7);
+      for (size_t j = K + m * K; j < out.size(); ++j) bad += out[j] != S(-7);
+    }
+  return bad;
+}
+
+template <typename P, int... K>
+static int all_widths(std::integer_sequence<int, K...>) {
+  return (round_trip<P, K + 1>() + ...);
+}
+
+int main() {
+  printf("pack_bytes %d\n", kPackBytes);
+  printf("float %d\n", all_widths<FloatPack>(std::make_integer_sequence<int, 40>{}));
+  printf("double %d\n", all_widths<DoublePack>(std::make_integer_sequence<int, 40>{}));
+  return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("pack_bytes", [32, 64])
+def test_cpu_rows_to_packs_and_back(tmp_path, pack_bytes):
+    # cpu.h's loads of rows into packs (8 × 8 or 4 × 4 transposes in registers, two of them per AVX-512 pack) and
+    # stores back, for rows of 1 to 40 entries, float and double, every count of elements in a short last
+    # block, contiguous, strided and broadcast (stride 0) inputs: the round trip is exact, and nothing outside
+    # the block's rows is written
+    bad, out = _simd_check(tmp_path, _ROWS_CHECK, pack_bytes)
+    assert bad == {"pack_bytes": pack_bytes, "float": 0, "double": 0}, out
 
 
 @needs_cpp

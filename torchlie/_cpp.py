@@ -366,9 +366,13 @@ def _with_cuda() -> bool:
     return CUDA_HOME is not None
 
 
+_AVX512 = ("avx512f", "avx512dq", "avx512vl", "avx512bw")
+
+
 def _cflags():
-    """Compiler flags; on x86-64 CPUs with AVX2 and FMA the float32 SIMD packs use them (the build is
-    for this machine, and the CPU's features are part of the build directory's name)."""
+    """Compiler flags. On x86-64 CPUs with AVX2 and FMA the SIMD packs use them (8 floats, 4 doubles), and
+    with AVX-512 too (F, DQ, VL, BW) 512-bit packs (16 floats, 8 doubles) unless ``TORCHLIE_NO_AVX512`` is set
+    (1/true/yes/on). The build is for this machine: the flags are part of the build directory's name."""
     flags = list(_CFLAGS)
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as f:
@@ -377,6 +381,8 @@ def _cflags():
         cpu = []
     if "avx2" in cpu and "fma" in cpu:
         flags += ["-mavx2", "-mfma"]
+        if all(feature in cpu for feature in _AVX512) and not env_flag("TORCHLIE_NO_AVX512"):
+            flags += ["-m" + feature for feature in _AVX512]
     return flags
 
 
