@@ -334,3 +334,28 @@ def test_build_command_retries_a_failed_build_and_clean_starts_over(build, tmp_p
     p = build.run(tmp_path, {"TORCHLIE_TEST_CXX": "fail"}, args=["-m", "torchlie.build", "--clean"])
     assert p.returncode == 1 and "error: this compiler is switched off" in p.stderr
     assert not list((d / "build").glob("*.o")) and not (d / "BUILT").exists()  # cleaned, then failed
+
+
+@pytest.mark.parametrize("features, no_avx512, simd", [
+    (["sse2"], "", []),
+    (["avx2"], "", []),  # AVX2 without FMA: the packs stay SSE's
+    (["avx2", "fma"], "", ["-mavx2", "-mfma"]),
+    (["avx2", "fma", "avx512f", "avx512dq", "avx512vl"], "", ["-mavx2", "-mfma"]),  # no BW: 256-bit packs
+    (["avx2", "fma", "avx512f", "avx512dq", "avx512vl", "avx512bw"], "",
+     ["-mavx2", "-mfma", "-mavx512f", "-mavx512dq", "-mavx512vl", "-mavx512bw"]),
+    (["avx2", "fma", "avx512f", "avx512dq", "avx512vl", "avx512bw"], "1", ["-mavx2", "-mfma"]),
+    (["avx2", "fma", "avx512f", "avx512dq", "avx512vl", "avx512bw"], "off",
+     ["-mavx2", "-mfma", "-mavx512f", "-mavx512dq", "-mavx512vl", "-mavx512bw"]),
+])
+def test_simd_flags_follow_the_cpu_and_name_the_build_directory(monkeypatch, features, no_avx512, simd):
+    # the packs' width is the CPU's (AVX-512 F, DQ, VL and BW all four, else AVX2 with FMA, else SSE), unless
+    # TORCHLIE_NO_AVX512 is set; the flags are hashed into the build directory's name, so a home directory
+    # shared by machines of different CPUs holds one build for each
+    monkeypatch.setattr(_cpp, "_cpu_features", lambda: features)
+    monkeypatch.setenv("TORCHLIE_NO_AVX512", no_avx512)
+    flags = _cpp._cflags()
+    assert flags[:len(_cpp._CFLAGS)] == list(_cpp._CFLAGS)
+    assert flags[len(_cpp._CFLAGS):] == simd
+    this = _cpp.build_dir(cuda=False)
+    monkeypatch.setattr(_cpp, "_cpu_features", lambda: [])
+    assert (_cpp.build_dir(cuda=False) == this) == (simd == [])

@@ -64,7 +64,7 @@ import sys
 import time
 import warnings
 from pathlib import Path
-from typing import Callable, Dict, Iterator, Optional, Tuple
+from typing import Callable, Dict, Iterator, List, Optional, Tuple
 
 import torch
 
@@ -369,16 +369,21 @@ def _with_cuda() -> bool:
 _AVX512 = ("avx512f", "avx512dq", "avx512vl", "avx512bw")
 
 
+def _cpu_features() -> List[str]:
+    """The CPU's feature flags as Linux lists them (/proc/cpuinfo's first ``flags`` line); none elsewhere."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            return next((line.split()[2:] for line in f if line.startswith("flags")), [])
+    except OSError:
+        return []
+
+
 def _cflags():
     """Compiler flags. On x86-64 CPUs with AVX2 and FMA the SIMD packs use them (8 floats, 4 doubles), and
     with AVX-512 too (F, DQ, VL, BW) 512-bit packs (16 floats, 8 doubles) unless ``TORCHLIE_NO_AVX512`` is set
     (1/true/yes/on). The build is for this machine: the flags are part of the build directory's name."""
     flags = list(_CFLAGS)
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as f:
-            cpu = next((line.split() for line in f if line.startswith("flags")), [])
-    except OSError:
-        cpu = []
+    cpu = _cpu_features()
     if "avx2" in cpu and "fma" in cpu:
         flags += ["-mavx2", "-mfma"]
         if all(feature in cpu for feature in _AVX512) and not env_flag("TORCHLIE_NO_AVX512"):
