@@ -1,7 +1,8 @@
 // CPU kernels: one pass over memory per op, the batch split across threads with at::parallel_for.
 // float32 runs a FloatPack of batch elements at a time (8, or 16 with AVX-512) through lie.h's maths
 // instantiated on it, float64 a DoublePack (4, or 8) (simd.h); without SIMD (a compiler without vector
-// extensions) one element at a time. Loads and stores go through 256-bit rows: an AVX-512 pack as two halves.
+// extensions) one element at a time. Under AVX2, a whole pack's contiguous rows load and store through 256-bit
+// register transposes (an AVX-512 pack as two halves); tails, strided and broadcast inputs go entry by entry.
 // Included by the two files that register the CPU kernels (cpu.cpp: the groups' ops; cpu_element.cpp: the
 // element ops), so that the compiler builds the two halves of the op table in parallel.
 #pragma once
@@ -205,7 +206,7 @@ template <int K, typename P>
 TORCHLIE_INLINE void load_packs(const Arg& a, int64_t i, int m, P* packs) {
   using S = typename Real<P>::type;
   constexpr int L = kLanes<P>;
-  if (K == 0) return;
+  if constexpr (K == 0) return;
   const S* p = static_cast<const S*>(a.ptr);
   if (m == L && a.s1 == 1 && a.s0 == K) {  // contiguous
     const S* q = p + i * K;
@@ -213,7 +214,7 @@ TORCHLIE_INLINE void load_packs(const Arg& a, int64_t i, int m, P* packs) {
     // each half of the rows as AVX2 does them, the halves joined
     using H = RowPack<P>;
     constexpr int LH = kLanes<H>;
-    H lo[K], hi[K];
+    H lo[K > 0 ? K : 1], hi[K > 0 ? K : 1];  // K = 0 returned above; no zero-length arrays either way
     contiguous_rows_to_packs<K, H>(q, lo);
     contiguous_rows_to_packs<K, H>(q + LH * K, hi);
     for (int k = 0; k < K; ++k) packs[k].x = join_halves(lo[k].x, hi[k].x);

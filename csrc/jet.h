@@ -1,6 +1,6 @@
 // Forward-mode derivatives of lie.h's per-element maths: a jet is a value with its derivatives along K
 // directions, x + Σ_k d_k·ε_k with ε_j·ε_k = 0. Evaluating a function written for a scalar type T (lie.h's
-// style: float, double or simd.h's F8; branch-free with select) on Jet<T, K> gives its value and its
+// style: float, double or simd.h's FloatPack/DoublePack; branch-free with select) on Jet<T, K> gives its value and its
 // K directional derivatives in one pass, by the chain rule of every operation below.
 //
 // jet_seed + the function + jet_pullback give a first-order backward pass (a vector-Jacobian product)

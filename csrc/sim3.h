@@ -1,6 +1,6 @@
 // Sim(3) (torchlie/sim3.py): the per-element maths of exp, log and their first-order backward passes, in
-// lie.h's style: inline functions of a scalar type T (float, double, or on the CPU the SIMD pack F8 of
-// simd.h), branch-free (both sides of every select are computed, and both are finite: the "safe where").
+// lie.h's style: inline functions of a scalar type T (float, double, or on the CPU simd.h's SIMD packs
+// FloatPack and DoublePack), branch-free (both sides of every select are computed, and both are finite: the "safe where").
 // lie.h includes this file before its op table, which makes the four ops of the TORCHLIE_GROUPS row of
 // sim3 (constants.h) and applies the non-finite rule; it uses lie.h's helpers (Coefs, cross, so3_*).
 //
@@ -12,7 +12,7 @@
 
 namespace torchlie {
 
-// float/double overloads of the libm functions Sim(3) adds, callable on host and device (simd.h has F8's)
+// float/double overloads of the libm functions Sim(3) adds, callable on host and device (simd.h has the packs')
 C10_HOST_DEVICE inline float exp_(float x) { return expf(x); }
 C10_HOST_DEVICE inline double exp_(double x) { return exp(x); }
 C10_HOST_DEVICE inline float expm1_(float x) { return expm1f(x); }

@@ -301,7 +301,7 @@ inline FloatPack log_(FloatPack x) {
 }
 
 // ------------------------------------------------------------------------------------------------
-// DoublePack: 4 doubles
+// DoublePack: 4 doubles, or 8 with AVX-512
 // ------------------------------------------------------------------------------------------------
 namespace simd_detail {
 typedef int64_t dbits __attribute__((vector_size(kPackBytes)));  // a DoublePack's lanes as integers

@@ -351,11 +351,28 @@ def test_simd_flags_follow_the_cpu_and_name_the_build_directory(monkeypatch, fea
     # the packs' width is the CPU's (AVX-512 F, DQ, VL and BW all four, else AVX2 with FMA, else SSE), unless
     # TORCHLIE_NO_AVX512 is set; the flags are hashed into the build directory's name, so a home directory
     # shared by machines of different CPUs holds one build for each
-    monkeypatch.setattr(_cpp, "_cpu_features", lambda: features)
     monkeypatch.setenv("TORCHLIE_NO_AVX512", no_avx512)
+    monkeypatch.setattr(_cpp, "_cpu_features", lambda: features)
     flags = _cpp._cflags()
     assert flags[:len(_cpp._CFLAGS)] == list(_cpp._CFLAGS)
     assert flags[len(_cpp._CFLAGS):] == simd
     this = _cpp.build_dir(cuda=False)
-    monkeypatch.setattr(_cpp, "_cpu_features", lambda: [])
-    assert (_cpp.build_dir(cuda=False) == this) == (simd == [])
+    dirs = {}  # the build directory of each width's CPU
+    for width, cpu in (("sse", ["sse2"]), ("avx2", ["avx2", "fma"]),
+                       ("avx512", ["avx2", "fma", "avx512f", "avx512dq", "avx512vl", "avx512bw"])):
+        monkeypatch.setattr(_cpp, "_cpu_features", lambda cpu=cpu: cpu)
+        monkeypatch.setenv("TORCHLIE_NO_AVX512", "")
+        dirs[width] = _cpp.build_dir(cuda=False)
+    assert len(set(dirs.values())) == 3
+    assert this == dirs["avx512" if "-mavx512f" in simd else "avx2" if simd else "sse"]
+
+
+def test_cpu_features_are_the_flags_line_of_proc_cpuinfo():
+    if not os.path.exists("/proc/cpuinfo"):
+        pytest.skip("no /proc/cpuinfo")
+    with open("/proc/cpuinfo", encoding="utf-8") as f:
+        line = next((line for line in f if line.startswith("flags")), None)
+    if line is None:
+        pytest.skip("/proc/cpuinfo lists no flags (not x86)")
+    features = _cpp._cpu_features()
+    assert features == line.split(":", 1)[1].split() and features and "flags" not in features and ":" not in features

@@ -603,12 +603,24 @@ def test_simd_double_against_long_double(tmp_path, pack_bytes):
 
 _ROWS_CHECK = r"""
 #include <stdio.h>
+#include <sys/mman.h>
+#include <unistd.h>
 #include <vector>
 #include "cpu.h"
 using namespace torchlie;
 
+// n entries of S that end where an unreadable, unwritable page begins: an access past them faults
+template <typename S>
+static S* before_guard(size_t n) {
+  const size_t page = sysconf(_SC_PAGESIZE), bytes = (n * sizeof(S) + page - 1) / page * page;
+  char* base = static_cast<char*>(mmap(nullptr, bytes + page, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0));
+  mprotect(base + bytes, page, PROT_NONE);
+  return reinterpret_cast<S*>(base + bytes) - n;
+}
+
 // load_packs then store_packs over rows of K entries (contiguous, strided, one element for all, a short last
-// block): the entries come back where they were, and nothing past the m rows is written
+// block): the entries come back where they were, and nothing past the m rows is written; then a whole
+// contiguous block whose rows end at a guard page, loaded and stored (no access past its last row)
 template <typename P, int K>
 static int round_trip() {
   using S = typename Real<P>::type;
@@ -627,18 +639,26 @@ static int round_trip() {
       for (int j = 0; j < K; ++j) bad += out[j] != S(-7);
       for (size_t j = K + m * K; j < out.size(); ++j) bad += out[j] != S(-7);
     }
+  S* in = before_guard<S>(L * K);
+  S* out = before_guard<S>(L * K);
+  for (int j = 0; j < L * K; ++j) in[j] = S(j + 1);
+  P packs[K];
+  cpu::load_packs<K>(Arg{in, K, 1}, 0, L, packs);
+  cpu::store_packs<K>(packs, L, out);
+  for (int j = 0; j < L * K; ++j) bad += out[j] != in[j];
   return bad;
 }
 
+// every remainder of K modulo 16, 8 and 4 with up to three whole blocks of entries, and the ops' widest rows (49)
 template <typename P, int... K>
 static int all_widths(std::integer_sequence<int, K...>) {
-  return (round_trip<P, K + 1>() + ...);
+  return (round_trip<P, K + 1>() + ...) + round_trip<P, 49>();
 }
 
 int main() {
   printf("pack_bytes %d\n", kPackBytes);
-  printf("float %d\n", all_widths<FloatPack>(std::make_integer_sequence<int, 40>{}));
-  printf("double %d\n", all_widths<DoublePack>(std::make_integer_sequence<int, 40>{}));
+  printf("float %d\n", all_widths<FloatPack>(std::make_integer_sequence<int, 33>{}));
+  printf("double %d\n", all_widths<DoublePack>(std::make_integer_sequence<int, 33>{}));
   return 0;
 }
 """
@@ -647,9 +667,10 @@ int main() {
 @pytest.mark.parametrize("pack_bytes", [32, 64])
 def test_cpu_rows_to_packs_and_back(tmp_path, pack_bytes):
     # cpu.h's loads of rows into packs (8 × 8 or 4 × 4 transposes in registers, two of them per AVX-512 pack) and
-    # stores back, for rows of 1 to 40 entries, float and double, every count of elements in a short last
-    # block, contiguous, strided and broadcast (stride 0) inputs: the round trip is exact, and nothing outside
-    # the block's rows is written
+    # stores back, for rows of 1 to 33 and of 49 entries (every remainder modulo 16, 8 and 4; the ops' widest), float and double, every count of elements in
+    # a short last block, contiguous, strided and broadcast (stride 0) inputs: the round trip is exact, nothing
+    # outside the block's rows is written, and a block that ends at a guard page is read and written without a
+    # fault (a read or write past its last row would kill the check program)
     bad, out = _simd_check(tmp_path, _ROWS_CHECK, pack_bytes)
     assert bad == {"pack_bytes": pack_bytes, "float": 0, "double": 0}, out
 
