@@ -148,7 +148,7 @@ TORCHLIE_INLINE void partial_rows_to_packs(const typename Real<P>::type* q, P* p
 // block of one entry (a 3 × 3 output) is stored lane by lane instead: L scalar stores, not a transpose of L packs
 // for one (so3_angle_backward at 10⁵ elements in float32: ~7 % less time, so3.exp ~7 %)
 template <int K, typename P>
-TORCHLIE_INLINE void packs_to_rows(const P* packs, typename Real<P>::type* o) {
+TORCHLIE_INLINE void partial_packs_to_rows(const P* packs, typename Real<P>::type* o) {
   using R = Rows<P>;
   using S = typename Real<P>::type;
   constexpr int L = R::L, whole = K / L * L, n = K - whole;
@@ -170,6 +170,13 @@ TORCHLIE_INLINE void packs_to_rows(const P* packs, typename Real<P>::type* o) {
       }
     }
   }
+}
+
+template <int K, typename P>
+TORCHLIE_INLINE void packs_to_rows(const P* packs, typename Real<P>::type* o) {
+  using R = Rows<P>;
+  constexpr int L = R::L, whole = K / L * L;
+  partial_packs_to_rows<K, P>(packs, o);
   for (int k0 = 0; k0 < whole; k0 += L) {
     typename R::V r[L];
     for (int j = 0; j < L; ++j) r[j] = reinterpret_cast<const typename R::V&>(packs[k0 + j].x);
@@ -178,18 +185,66 @@ TORCHLIE_INLINE void packs_to_rows(const P* packs, typename Real<P>::type* o) {
   }
 }
 
+#ifdef TORCHLIE_AVX512_PACKS
+// 16 rows' whole blocks of 8 floats at once: register l holds rows l and l + 8 of a block, one per 256-bit half,
+// and transpose8's steps run in both halves together (in-lane unpacks and shuffles, then one two-source permute
+// for the step across 128-bit lanes), so that register j comes out as entry j of the 16 rows: a FloatPack
+TORCHLIE_INLINE void transpose8_halves(__m512* r) {
+  __m512 t[8], u[8];
+  for (int j = 0; j < 8; j += 2) {
+    t[j] = _mm512_unpacklo_ps(r[j], r[j + 1]);
+    t[j + 1] = _mm512_unpackhi_ps(r[j], r[j + 1]);
+  }
+  for (int j = 0; j < 8; j += 4) {
+    u[j] = _mm512_shuffle_ps(t[j], t[j + 2], _MM_SHUFFLE(1, 0, 1, 0));
+    u[j + 1] = _mm512_shuffle_ps(t[j], t[j + 2], _MM_SHUFFLE(3, 2, 3, 2));
+    u[j + 2] = _mm512_shuffle_ps(t[j + 1], t[j + 3], _MM_SHUFFLE(1, 0, 1, 0));
+    u[j + 3] = _mm512_shuffle_ps(t[j + 1], t[j + 3], _MM_SHUFFLE(3, 2, 3, 2));
+  }
+  const __m512i lo = _mm512_setr_epi32(0, 1, 2, 3, 16, 17, 18, 19, 8, 9, 10, 11, 24, 25, 26, 27);
+  const __m512i hi = _mm512_setr_epi32(4, 5, 6, 7, 20, 21, 22, 23, 12, 13, 14, 15, 28, 29, 30, 31);
+  for (int j = 0; j < 4; ++j) {
+    r[j] = _mm512_permutex2var_ps(u[j], lo, u[j + 4]);
+    r[j + 4] = _mm512_permutex2var_ps(u[j], hi, u[j + 4]);
+  }
+}
+
+template <int E, int K>
+TORCHLIE_INLINE void wide_rows_to_packs(const float* q, FloatPack* packs) {
+  for (int k0 = 0; k0 < E; k0 += 8) {
+    __m512 r[8];
+    for (int l = 0; l < 8; ++l)
+      r[l] = _mm512_insertf32x8(_mm512_castps256_ps512(_mm256_loadu_ps(q + l * K + k0)),
+                                _mm256_loadu_ps(q + (l + 8) * K + k0), 1);
+    transpose8_halves(r);
+    for (int j = 0; j < 8; ++j) packs[k0 + j].x = reinterpret_cast<FloatPack::v&>(r[j]);
+  }
+}
+
+template <int E, int K>
+TORCHLIE_INLINE void wide_packs_to_rows(const FloatPack* packs, float* o) {
+  for (int k0 = 0; k0 < E; k0 += 8) {
+    __m512 r[8];
+    for (int j = 0; j < 8; ++j) r[j] = reinterpret_cast<const __m512&>(packs[k0 + j].x);
+    transpose8_halves(r);
+    for (int l = 0; l < 8; ++l) {
+      _mm256_storeu_ps(o + l * K + k0, _mm512_castps512_ps256(r[l]));
+      _mm256_storeu_ps(o + (l + 8) * K + k0, _mm512_extractf32x8_ps(r[l], 1));
+    }
+  }
+}
 #endif
 
-// The K entries of L contiguous rows (L = H's lanes), as K packs H
+#endif
+
+// The entries past the whole blocks of L contiguous rows of K (L = H's lanes), as packs H: transposed in
+// registers where there are enough of them to pay for a transpose (at least 3 of 8 floats, 2 of 4 doubles: each
+// gathered costs L loads and inserts), else gathered
 template <int K, typename H>
-TORCHLIE_INLINE void contiguous_rows_to_packs(const typename Real<H>::type* q, H* packs) {
+TORCHLIE_INLINE void contiguous_tail_to_packs(const typename Real<H>::type* q, H* packs) {
   constexpr int L = kLanes<H>;
 #ifdef __AVX2__
-  // entries in whole blocks of L, transposed in registers; the rest too where there are enough of them to pay
-  // for a transpose (at least 3 of 8 floats, 2 of 4 doubles: each gathered costs L loads and inserts), else
-  // gathered
   constexpr int whole = K / L * L;
-  if constexpr (whole > 0) rows_to_packs<whole, K, H>(q, packs);
   if constexpr (K - whole >= (L == 8 ? 3 : 2)) {
     partial_rows_to_packs<whole, K, H>(q, packs);
     return;
@@ -199,6 +254,17 @@ TORCHLIE_INLINE void contiguous_rows_to_packs(const typename Real<H>::type* q, H
 #endif
   for (int k = whole; k < K; ++k)
     for (int l = 0; l < L; ++l) packs[k].x[l] = q[l * K + k];
+}
+
+// The K entries of L contiguous rows (L = H's lanes), as K packs H: whole blocks of L by register transposes, then
+// the tail
+template <int K, typename H>
+TORCHLIE_INLINE void contiguous_rows_to_packs(const typename Real<H>::type* q, H* packs) {
+#ifdef __AVX2__
+  constexpr int whole = K / kLanes<H> * kLanes<H>;
+  if constexpr (whole > 0) rows_to_packs<whole, K, H>(q, packs);
+#endif
+  contiguous_tail_to_packs<K, H>(q, packs);
 }
 
 // lanes l < m of pack k are entry k of elements i + l (the rest repeat element i, so stay finite)
@@ -211,13 +277,20 @@ TORCHLIE_INLINE void load_packs(const Arg& a, int64_t i, int m, P* packs) {
   if (m == L && a.s1 == 1 && a.s0 == K) {  // contiguous
     const S* q = p + i * K;
 #ifdef TORCHLIE_AVX512_PACKS
-    // each half of the rows as AVX2 does them, the halves joined
+    // float: whole blocks of 8 entries of the 16 rows at once (wide_rows_to_packs); the rest (double: every
+    // entry) per half of the rows as AVX2 does them, the halves joined
     using H = RowPack<P>;
-    constexpr int LH = kLanes<H>;
+    constexpr int LH = kLanes<H>, wide = std::is_same_v<S, float> ? K / LH * LH : 0;
     H lo[K > 0 ? K : 1], hi[K > 0 ? K : 1];  // K = 0 returned above; no zero-length arrays either way
-    contiguous_rows_to_packs<K, H>(q, lo);
-    contiguous_rows_to_packs<K, H>(q + LH * K, hi);
-    for (int k = 0; k < K; ++k) packs[k].x = join_halves(lo[k].x, hi[k].x);
+    if constexpr (wide > 0) {
+      wide_rows_to_packs<wide, K>(q, packs);
+      contiguous_tail_to_packs<K, H>(q, lo);
+      contiguous_tail_to_packs<K, H>(q + LH * K, hi);
+    } else {
+      contiguous_rows_to_packs<K, H>(q, lo);
+      contiguous_rows_to_packs<K, H>(q + LH * K, hi);
+    }
+    for (int k = wide; k < K; ++k) packs[k].x = join_halves(lo[k].x, hi[k].x);
 #else
     contiguous_rows_to_packs<K, P>(q, packs);
 #endif
@@ -241,14 +314,23 @@ TORCHLIE_INLINE void store_packs(const P* y, int m, typename Real<P>::type* o) {
 #ifdef __AVX2__
     if constexpr (K > 1) {
 #ifdef TORCHLIE_AVX512_PACKS
+      // as load_packs: the tail (double: every entry) per half first, then float's whole blocks at once
       using H = RowPack<P>;
+      using S = typename Real<P>::type;
+      constexpr int LH = kLanes<H>, wide = std::is_same_v<S, float> ? K / LH * LH : 0;
       H lo[K], hi[K];
-      for (int k = 0; k < K; ++k) {
+      for (int k = wide; k < K; ++k) {
         lo[k].x = lower_half(y[k].x);
         hi[k].x = upper_half(y[k].x);
       }
-      packs_to_rows<K, H>(lo, o);
-      packs_to_rows<K, H>(hi, o + kLanes<H> * K);
+      if constexpr (wide > 0) {
+        partial_packs_to_rows<K, H>(lo, o);
+        partial_packs_to_rows<K, H>(hi, o + LH * K);
+        wide_packs_to_rows<wide, K>(reinterpret_cast<const FloatPack*>(y), reinterpret_cast<float*>(o));
+      } else {
+        packs_to_rows<K, H>(lo, o);
+        packs_to_rows<K, H>(hi, o + LH * K);
+      }
 #else
       packs_to_rows<K, P>(y, o);
 #endif
