@@ -1,8 +1,9 @@
 // CPU kernels: one pass over memory per op, the batch split across threads with at::parallel_for.
 // float32 runs a FloatPack of batch elements at a time (8, or 16 with AVX-512) through lie.h's maths
 // instantiated on it, float64 a DoublePack (4, or 8) (simd.h); without SIMD (a compiler without vector
-// extensions) one element at a time. Under AVX2, a whole pack's contiguous rows load and store through 256-bit
-// register transposes (an AVX-512 pack as two halves); tails, strided and broadcast inputs go entry by entry.
+// extensions) one element at a time. Under AVX2, a whole pack's contiguous rows load and store through register
+// transposes: 8 × 8 floats or 4 × 4 doubles; on 512-bit packs, a float pack's whole blocks by one transpose of
+// its 16 rows and the rest per 256-bit half. Tails, strided and broadcast inputs go entry by entry.
 // Included by the two files that register the CPU kernels (cpu.cpp: the groups' ops; cpu_element.cpp: the
 // element ops), so that the compiler builds the two halves of the op table in parallel.
 #pragma once
