@@ -210,6 +210,10 @@ TORCHLIE_INLINE void transpose8_halves(__m512* r) {
   }
 }
 
+// the entries of rows of K that a P's loads and stores move as whole blocks of 8 floats of 16 rows at once
+template <typename P, int K>
+constexpr int kWideEntries = std::is_same_v<typename Real<P>::type, float> ? K / 8 * 8 : 0;
+
 template <int E, int K>
 TORCHLIE_INLINE void wide_rows_to_packs(const float* q, FloatPack* packs) {
   for (int k0 = 0; k0 < E; k0 += 8) {
@@ -281,7 +285,7 @@ TORCHLIE_INLINE void load_packs(const Arg& a, int64_t i, int m, P* packs) {
     // float: whole blocks of 8 entries of the 16 rows at once (wide_rows_to_packs); the rest (double: every
     // entry) per half of the rows as AVX2 does them, the halves joined
     using H = RowPack<P>;
-    constexpr int LH = kLanes<H>, wide = std::is_same_v<S, float> ? K / LH * LH : 0;
+    constexpr int LH = kLanes<H>, wide = kWideEntries<P, K>;
     H lo[K > 0 ? K : 1], hi[K > 0 ? K : 1];  // K = 0 returned above; no zero-length arrays either way
     if constexpr (wide > 0) {
       wide_rows_to_packs<wide, K>(q, packs);
@@ -317,8 +321,7 @@ TORCHLIE_INLINE void store_packs(const P* y, int m, typename Real<P>::type* o) {
 #ifdef TORCHLIE_AVX512_PACKS
       // as load_packs: the tail (double: every entry) per half first, then float's whole blocks at once
       using H = RowPack<P>;
-      using S = typename Real<P>::type;
-      constexpr int LH = kLanes<H>, wide = std::is_same_v<S, float> ? K / LH * LH : 0;
+      constexpr int LH = kLanes<H>, wide = kWideEntries<P, K>;
       H lo[K], hi[K];
       for (int k = wide; k < K; ++k) {
         lo[k].x = lower_half(y[k].x);
@@ -327,7 +330,7 @@ TORCHLIE_INLINE void store_packs(const P* y, int m, typename Real<P>::type* o) {
       if constexpr (wide > 0) {
         partial_packs_to_rows<K, H>(lo, o);
         partial_packs_to_rows<K, H>(hi, o + LH * K);
-        wide_packs_to_rows<wide, K>(reinterpret_cast<const FloatPack*>(y), reinterpret_cast<float*>(o));
+        wide_packs_to_rows<wide, K>(y, o);
       } else {
         packs_to_rows<K, H>(lo, o);
         packs_to_rows<K, H>(hi, o + LH * K);

@@ -105,7 +105,7 @@ using DoublePack = Pack<double, int64_t, kDoubleLanes>;
 using DoubleMask = Mask<int64_t, kDoubleLanes>;
 
 // a pack's lanes in two halves, and a pack from its halves: sin/cos's float reduction widens each half to
-// double; cpu.h loads and stores a 512-bit pack as two 256-bit rows
+// double; cpu.h loads and stores a 512-bit pack's partial blocks (a double pack's every block) as two 256-bit halves
 typedef float FloatHalf __attribute__((vector_size(kPackBytes / 2)));
 typedef double DoubleHalf __attribute__((vector_size(kPackBytes / 2)));
 

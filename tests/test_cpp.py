@@ -453,14 +453,13 @@ int main() {
 def _pack_flags(pack_bytes):
     """The extension's compiler flags for simd.h's packs of ``pack_bytes`` (32: AVX2 or SSE, 64: AVX-512), or a
     skip where this CPU cannot run them."""
-    monkey = pytest.MonkeyPatch()
-    with monkey.context() as m:
+    with pytest.MonkeyPatch.context() as m:
         m.setenv("TORCHLIE_NO_AVX512", "1")
         narrow = [f for f in _cpp._cflags() if f != "-fopenmp"]
-    wide = [f for f in _cpp._cflags() if f != "-fopenmp"] if not _cpp.env_flag("TORCHLIE_NO_AVX512") else None
     if pack_bytes == 32:
         return narrow
-    if wide is None or wide == narrow:
+    wide = [f for f in _cpp._cflags() if f != "-fopenmp"]  # the narrow flags where TORCHLIE_NO_AVX512 is set
+    if wide == narrow:
         pytest.skip("this CPU has no AVX-512 (F, DQ, VL, BW), or TORCHLIE_NO_AVX512 is set")
     return wide
 

@@ -373,7 +373,7 @@ def _cpu_features() -> List[str]:
     """The CPU's feature flags as Linux lists them (/proc/cpuinfo's first ``flags`` line); none elsewhere."""
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as f:
-            return next((line.split()[2:] for line in f if line.startswith("flags")), [])
+            return next((line.split(":", 1)[1].split() for line in f if line.startswith("flags")), [])
     except OSError:
         return []
 
