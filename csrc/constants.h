@@ -604,6 +604,10 @@ struct So3ChordalShapes {
   X(so3_relative_angle, So3RelativeAngle, __VA_ARGS__) \
   X(so3_chordal, So3Chordal, __VA_ARGS__)
 
+// The ops of one input and one value per element, which also have <name>_value_and_grad
+#define TORCHLIE_VALUE_OPS(X, ...) \
+  X(so3_angle, So3Angle, __VA_ARGS__)
+
 // Their schemas: the op's, its backward's and that one's vjp (and a loss's reduction)
 #define TORCHLIE_SCHEMA_so2_compose "(Tensor R1, Tensor R2) -> Tensor"
 #define TORCHLIE_SCHEMA_so2_compose_backward "(Tensor grad, Tensor R1, Tensor R2) -> Tensor"
@@ -821,6 +825,7 @@ struct So3ChordalShapes {
 #define TORCHLIE_SCHEMA_so3_angle "(Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_angle_backward "(Tensor grad, Tensor R) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_angle_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R) -> (Tensor, Tensor)"
+#define TORCHLIE_SCHEMA_so3_angle_value_and_grad "(Tensor R) -> (Tensor, Tensor)"
 #define TORCHLIE_SCHEMA_so3_relative_angle "(Tensor R1, Tensor R2) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_relative_angle_backward "(Tensor grad, Tensor R1, Tensor R2) -> Tensor"
 #define TORCHLIE_SCHEMA_so3_relative_angle_backward_vjp "(Tensor grad_out, Tensor grad, Tensor R1, Tensor R2) -> (Tensor, Tensor, Tensor)"

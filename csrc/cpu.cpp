@@ -4,6 +4,8 @@
 
 #include <cstring>
 #include <limits>
+#include <type_traits>
+#include <utility>
 
 #include "cpu.h"
 #include "simd.h"
@@ -186,7 +188,62 @@ void chordal_flat(const T* a, const T* b, T* g1, T* g2, T scale, int64_t N, bool
   *value = static_cast<T>(r);
 }
 
+#if TORCHLIE_HAVE_SIMD
+// Lane l of pack j of a block of L elements' K entries belongs to element (j·L + l)/K: its multiplier from the
+// block's L multipliers g
+template <int K, int J, typename V, int... l>
+inline V spread(V g, std::integer_sequence<int, l...>) {
+  return __builtin_shufflevector(g, g, ((J * static_cast<int>(sizeof...(l)) + l) / K)...);
+}
+
+// the K packs of L elements' K entries at out, each times its element's multiplier in g
+template <int K, typename T, typename V, int... j>
+inline void scale_block(T* out, V g, std::integer_sequence<int, j...>) {
+  constexpr int L = sizeof(V) / sizeof(T);
+  const auto one = [&](auto pack) {
+    constexpr int J = decltype(pack)::value;
+    V x;
+    std::memcpy(&x, out + J * L, sizeof x);
+    x *= spread<K, J>(g, std::make_integer_sequence<int, L>{});
+    std::memcpy(out + J * L, &x, sizeof x);
+  };
+  (one(std::integral_constant<int, j>{}), ...);
+}
+#endif
+
+// out (N, K) scaled in place, row i by by[i]: L rows at a time as K packs times their rows' multipliers spread
+// across the lanes (no gathers), the rest row by row
+template <int K, typename T>
+void scale_rows(T* out, const T* by, int64_t N) {
+  at::parallel_for(0, N, 4096, [&](int64_t begin, int64_t end) {
+    int64_t i = begin;
+#if TORCHLIE_HAVE_SIMD
+    using V = typename std::conditional_t<std::is_same_v<T, float>, FloatPack, DoublePack>::v;
+    constexpr int L = sizeof(V) / sizeof(T);
+    for (; i + L <= end; i += L) {
+      V g;
+      std::memcpy(&g, by + i, sizeof g);
+      scale_block<K>(out + i * K, g, std::make_integer_sequence<int, K>{});
+    }
+#endif
+    for (; i < end; ++i)
+      for (int k = 0; k < K; ++k) out[i * K + k] *= by[i];
+  });
+}
+
 }  // namespace
+
+bool scale_per_element(at::Tensor& grad, const at::Tensor& g, int64_t K) {
+  const auto dtype = grad.scalar_type();
+  if (!(K == 9 && grad.is_cpu() && g.is_cpu() && (dtype == at::kFloat || dtype == at::kDouble) &&
+        g.scalar_type() == dtype && grad.is_contiguous() && grad.numel() == K * g.numel()))
+    return false;
+  const at::Tensor by = g.contiguous();
+  AT_DISPATCH_FLOATING_TYPES(dtype, "scale_per_element", [&] {
+    scale_rows<9>(grad.data_ptr<scalar_t>(), by.const_data_ptr<scalar_t>(), by.numel());
+  });
+  return true;
+}
 
 bool flat_loss(const char* name, const at::Tensor& X, const at::Tensor& Y, bool mean, int grads,
                std::array<at::Tensor, 3>& out) {

@@ -9,6 +9,7 @@ namespace torchlie {
 TORCH_LIBRARY_IMPL(torchlie, CPU, m) {
   TORCHLIE_ELEMENT_OPS1(TORCHLIE_IMPL_ELEMENT1, m, cpu::cpu_kernel)
   TORCHLIE_ELEMENT_OPS2(TORCHLIE_IMPL_ELEMENT2, m, cpu::cpu_kernel)
+  TORCHLIE_VALUE_OPS(TORCHLIE_IMPL_VALUE, m, cpu::cpu_kernel)
   TORCHLIE_JVP_OPS1(TORCHLIE_IMPL_JVP1, m, cpu::cpu_kernel)
   TORCHLIE_JVP_OPS2(TORCHLIE_IMPL_JVP2, m, cpu::cpu_kernel)
 }

@@ -154,6 +154,14 @@ std::array<at::Tensor, 3> reduce_loss(const char* name, const at::Tensor& X, con
   return out;
 }
 
+std::array<at::Tensor, 2> value_and_grad(const char* name, const at::Tensor& X, const Trailing* in,
+                                         const Trailing* with_unit_in, Trailing value, Kernel kernel) {
+  check_inputs(name, &X, 1, in);  // X's errors as the op's input 0, not the cotangent's input 1
+  const at::Tensor unit = unit_cotangent(X, in[0], false);
+  const auto out = launch_outputs(name, {unit, X}, with_unit_in, {in[0], value}, kernel);
+  return {out[1], out[0]};
+}
+
 at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inputs, const Trailing* in,
                          Trailing out, Kernel kernel) {
   return launch_outputs(name, inputs, in, {out}, kernel)[0];

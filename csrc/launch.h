@@ -90,6 +90,11 @@ double sum_losses(const T* per, int64_t N, bool mean);
 std::array<at::Tensor, 3> reduce_loss(const char* name, const at::Tensor& X, const at::Tensor& Y, bool mean,
                                       int grads, const Trailing* in, const Trailing* with_unit_in, Trailing value,
                                       Kernel kernel);
+// An op of one input and one value per element, its <op>_value_and_grad (`kernel` the op computing the gradient for
+// the cotangent g and the element's value from g and X, trailing shapes with_unit_in): {the values, the gradient of
+// each element's value}, for a cotangent of ones (unit_cotangent)
+std::array<at::Tensor, 2> value_and_grad(const char* name, const at::Tensor& X, const Trailing* in,
+                                         const Trailing* with_unit_in, Trailing value, Kernel kernel);
 // A loss computed over its inputs' entries instead of their elements, where the loss allows it (csrc/cpu.cpp: the
 // chordal loss of contiguous float32/float64 CPU inputs of one shape): {the mean or sum, the gradients of the first
 // `grads` inputs (0 to 2) for the unit cotangent}, the same values as the element kernels and reduce_losses give
@@ -97,6 +102,11 @@ std::array<at::Tensor, 3> reduce_loss(const char* name, const at::Tensor& X, con
 // kernel or the inputs do not qualify.
 bool flat_loss(const char* name, const at::Tensor& X, const at::Tensor& Y, bool mean, int grads,
                std::array<at::Tensor, 3>& out);
+// grad (batch..., K entries, contiguous) scaled in place on the CPU, element i's K entries by g[i] (g (batch...), of
+// grad's dtype, float or double; csrc/cpu.cpp, for K = 9): the backward of an op with one value per element whose
+// forward computed each value's gradient (csrc/ops.cpp: scaled_per_element). False (grad untouched) where they do not
+// qualify.
+bool scale_per_element(at::Tensor& grad, const at::Tensor& g, int64_t K);
 // The cotangent of each element's loss when the loss is the mean (mean) or the sum over X's batch: 1/N or 1, one
 // 0-dim value in X's dtype expanded to X's batch shape (X's trailing shape: in)
 at::Tensor unit_cotangent(const at::Tensor& X, Trailing in, bool mean);
@@ -238,12 +248,21 @@ C10_HOST_DEVICE inline void apply_element(const T* x0, const T* x1, const T* x2,
     return std::make_tuple(out[0], out[1], out[2]);                                                      \
   });
 
+// m.impl of the values fused with their gradient, of an op of one input and one value per element
+#define TORCHLIE_IMPL_VALUE(op, Name, m, KERNEL)                                                           \
+  m.impl(#op "_value_and_grad", [](const at::Tensor& a) {                                                \
+    const auto out = value_and_grad(#op "_value_and_grad", a, Name##Shapes::in, Name##Shapes::backward_in, \
+                                    Name##Shapes::out, &KERNEL<Name##ValueAndGradOp>);                   \
+    return std::make_tuple(out[0], out[1]);                                                              \
+  });
+
 // the ops of every group (csrc/constants.h: TORCHLIE_GROUPS) and every element op, for one device
 #define TORCHLIE_IMPL_ALL(m, KERNEL)                     \
   TORCHLIE_GROUPS(TORCHLIE_IMPL_GROUP, m, KERNEL)        \
   TORCHLIE_ELEMENT_OPS1(TORCHLIE_IMPL_ELEMENT1, m, KERNEL) \
   TORCHLIE_ELEMENT_OPS2(TORCHLIE_IMPL_ELEMENT2, m, KERNEL) \
   TORCHLIE_LOSS_OPS(TORCHLIE_IMPL_LOSS, m, KERNEL)        \
+  TORCHLIE_VALUE_OPS(TORCHLIE_IMPL_VALUE, m, KERNEL)      \
   TORCHLIE_JVP_OPS1(TORCHLIE_IMPL_JVP1, m, KERNEL)        \
   TORCHLIE_JVP_OPS2(TORCHLIE_IMPL_JVP2, m, KERNEL)
 

@@ -17,6 +17,9 @@
 #include <torch/library.h>
 
 #include "constants.h"
+#include "launch.h"
+
+#include <algorithm>
 
 namespace torchlie {
 namespace {
@@ -236,6 +239,42 @@ inline at::Tensor per_element(const at::Tensor& g, c10::SymIntArrayRef batch, bo
   return divided(g, count).expand_symint(batch);
 }
 
+// Whether the forward's gradient `grad` (saved, computed for a unit cotangent) may be handed over or scaled in place
+// by the incoming gradient g: both plain CPU float or double tensors of one dtype, g not differentiated, and the graph
+// freed after this backward (so nothing else sees the saved tensor again)
+inline bool reusable(const at::Tensor& grad, const at::Tensor& g) {
+  const auto dtype = g.scalar_type();
+  return g.is_cpu() && grad.is_cpu() && !g.requires_grad() && !at::isTensorSubclassLike(g) &&
+         !at::isTensorSubclassLike(grad) && dtype == grad.scalar_type() && (dtype == at::kFloat || dtype == at::kDouble) &&
+         !torch::autograd::get_current_graph_task_keep_graph();
+}
+
+// The forward's gradient for a unit cotangent times the incoming scalar g: the saved tensor itself when g is a plain
+// CPU 1, scaled in place when g is another plain CPU scalar (both where reusable), else a new product
+inline at::Tensor scaled(at::Tensor grad, const at::Tensor& g) {
+  if (g.dim() != 0 || !reusable(grad, g)) return grad.mul(g);
+  const double v = g.scalar_type() == at::kFloat ? *g.const_data_ptr<float>() : *g.const_data_ptr<double>();
+  if (v == 1.0) return grad;
+  return grad.mul_(g);
+}
+
+// The same for the gradients of K entries per element of an op with one value per element, `grad` (batch..., trailing)
+// and g (batch...): g one value for every element (zero strides: a sum's or a mean's cotangent, expanded) as in
+// scaled; else, where reusable, each element's K entries scaled in place by its g (scale_per_element on the CPU:
+// aten's broadcasting mul takes ~3× as long for K = 9), else a new product
+template <int K>
+at::Tensor scaled_per_element(at::Tensor grad, const at::Tensor& g) {
+  if (!at::isTensorSubclassLike(g) && g.numel() > 0) {  // (a vmapped or traced g: strides not its own)
+    const auto strides = g.strides();
+    if (std::all_of(strides.begin(), strides.end(), [](int64_t s) { return s == 0; }))
+      return scaled(std::move(grad), g.as_strided({}, {}));
+  }
+  if (reusable(grad, g) && scale_per_element(grad, g, K)) return grad;
+  c10::SmallVector<int64_t, 8> shape(g.sizes().begin(), g.sizes().end());
+  shape.append(grad.dim() - g.dim(), 1);
+  return grad.mul(g.reshape(shape));
+}
+
 // A loss's <op>_reduce(X, Y, mean): the mean or sum over the batch, one graph node. Its forward also computes
 // the gradients of the inputs that require grad, in the same pass over the inputs (<op>_reduce_and_grad for one: X's,
 // else Y's, the loss being symmetric; <op>_reduce_and_grads for both), so that its backward only scales them by the
@@ -307,19 +346,6 @@ struct ReduceFunction : public torch::autograd::Function<ReduceFunction<Names>> 
     return out;
   }
 
-  // the forward's gradient for a unit cotangent times the incoming scalar g: the saved tensor itself when g is a
-  // plain CPU 1, scaled in place when g is another plain CPU scalar (both only where the graph is freed after this
-  // backward, so nothing else sees the saved tensor again), else a new product
-  static at::Tensor scaled(at::Tensor grad, const at::Tensor& g) {
-    const auto dtype = g.scalar_type();
-    const bool plain = g.dim() == 0 && g.is_cpu() && grad.is_cpu() && !g.requires_grad() &&
-                       !at::isTensorSubclassLike(g) && !at::isTensorSubclassLike(grad) && dtype == grad.scalar_type() &&
-                       (dtype == at::kFloat || dtype == at::kDouble) && !torch::autograd::get_current_graph_task_keep_graph();
-    if (!plain) return grad.mul(g);
-    const double v = dtype == at::kFloat ? *g.const_data_ptr<float>() : *g.const_data_ptr<double>();
-    if (v == 1.0) return grad;
-    return grad.mul_(g);
-  }
 };
 
 // A loss's <op>_reduce_and_grad(X, Y, mean) called directly (the reduction's forward calls it below autograd):
@@ -352,6 +378,45 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> reduce_and_grads_kernel(const at:
   }, X, Y, mean);
 }
 
+// An op of one input and one value per element (csrc/constants.h: TORCHLIE_VALUE_OPS): where X requires grad, the
+// forward computes the values and their gradient in one pass (<op>_value_and_grad) and the backward only scales that
+// gradient by the incoming one (scaled_per_element). Under tracing (torch.compile), and with create_graph, as
+// ElementFunction: the forward op alone, and the backward op (its derivatives of every order).
+template <typename Names>
+struct ValueFunction : public torch::autograd::Function<ValueFunction<Names>> {
+  static at::Tensor forward(AutogradContext* ctx, const at::Tensor& X) {
+    static auto op = find(Names::forward).template typed<at::Tensor(const at::Tensor&)>();
+    static auto fused = find(Names::value_and_grad)
+                            .template typed<std::tuple<at::Tensor, at::Tensor>(const at::Tensor&)>();
+    at::AutoDispatchBelowADInplaceOrView guard;
+    if (at::isTensorSubclassLike(X)) {
+      ctx->save_for_backward({X});
+      return op.call(X);
+    }
+    auto [value, grad] = fused.call(X);
+    ctx->save_for_backward({X, grad});
+    return value;
+  }
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    static auto op = find(Names::backward).template typed<at::Tensor(const at::Tensor&, const at::Tensor&)>();
+    auto saved = ctx->get_saved_variables();
+    if (saved.size() == 1 || at::GradMode::is_enabled()) return {op.call(grads[0], saved[0])};
+    return {scaled_per_element<Names::entries>(std::move(saved[1]), grads[0])};
+  }
+};
+
+// A scalar op's <op>_value_and_grad(X) called directly: where a gradient is needed, the two ops it fuses, each with
+// its own derivatives: the op, and its backward for a cotangent of ones
+template <typename Names>
+std::tuple<at::Tensor, at::Tensor> value_and_grad_kernel(const at::Tensor& X) {
+  return unless_recorded<std::tuple<at::Tensor, at::Tensor>>(Names::value_and_grad, [&] {
+    static auto op = find(Names::forward).template typed<at::Tensor(const at::Tensor&)>();
+    static auto backward = find(Names::backward).template typed<at::Tensor(const at::Tensor&, const at::Tensor&)>();
+    at::Tensor value = op.call(X);
+    return std::make_tuple(value, backward.call(at::ones({}, X.options()).expand_symint(value.sym_sizes()), X));
+  }, X);
+}
+
 // A loss's <op>_backward_first(grad, X, Y), the gradient of X alone; its derivative is that of the stacked
 // backward op with a zero cotangent for Y's gradient (the _backward_vjp op)
 template <typename Names>
@@ -375,6 +440,12 @@ struct BackwardFirstFunction : public torch::autograd::Function<BackwardFirstFun
   }
 };
 
+constexpr int entries_of(const Trailing& t) {
+  int k = 1;
+  for (int r = 0; r < t.rank; ++r) k *= static_cast<int>(t.d[r]);
+  return k;
+}
+
 #define TORCHLIE_ELEMENT_NAMES(op, Name, ...)                                            \
   struct Name##Names {                                                                   \
     static constexpr const char* forward = "torchlie::" #op;                           \
@@ -384,7 +455,10 @@ struct BackwardFirstFunction : public torch::autograd::Function<BackwardFirstFun
     static constexpr const char* backward_first = "torchlie::" #op "_backward_first";  \
     static constexpr const char* reduce_and_grad = "torchlie::" #op "_reduce_and_grad"; \
     static constexpr const char* reduce_and_grads = "torchlie::" #op "_reduce_and_grads"; \
+    static constexpr const char* value_and_grad = "torchlie::" #op "_value_and_grad";   \
     static constexpr int rank = Name##Shapes::in[0].rank;                                \
+    static constexpr int entries = entries_of(Name##Shapes::in[0]);                      \
+    static constexpr bool scalar = Name##Shapes::out.rank == 0;                          \
     using Shapes = Name##Shapes;                                                         \
   };
 TORCHLIE_ELEMENT_OPS1(TORCHLIE_ELEMENT_NAMES, _)
@@ -413,6 +487,7 @@ TORCHLIE_ELEMENT_OPS2(TORCHLIE_ELEMENT_NAMES, _)
   m.def(#op "_backward_first" TORCHLIE_SCHEMA_##op##_backward_first); \
   m.def(#op "_reduce_and_grad" TORCHLIE_SCHEMA_##op##_reduce_and_grad); \
   m.def(#op "_reduce_and_grads" TORCHLIE_SCHEMA_##op##_reduce_and_grads);
+#define TORCHLIE_DEF_VALUE(op, Name, m) m.def(#op "_value_and_grad" TORCHLIE_SCHEMA_##op##_value_and_grad);
 // an element op's forward-mode derivative: no C++ autograd kernel (its derivatives are the Python reference's,
 // torchlie/_transforms.py)
 #define TORCHLIE_DEF_JVP(op, Name, m) m.def(#op "_jvp" TORCHLIE_SCHEMA_##op##_jvp);
@@ -422,6 +497,7 @@ TORCH_LIBRARY(torchlie, m) {
   TORCHLIE_ELEMENT_OPS1(TORCHLIE_DEF_ELEMENT, m)
   TORCHLIE_ELEMENT_OPS2(TORCHLIE_DEF_ELEMENT, m)
   TORCHLIE_LOSS_OPS(TORCHLIE_DEF_LOSS, m)
+  TORCHLIE_VALUE_OPS(TORCHLIE_DEF_VALUE, m)
   TORCHLIE_JVP_OPS1(TORCHLIE_DEF_JVP, m)
   TORCHLIE_JVP_OPS2(TORCHLIE_DEF_JVP, m)
 }
@@ -442,7 +518,10 @@ TORCH_LIBRARY(torchlie, m) {
 
 using T_ = at::Tensor;
 #define TORCHLIE_AUTOGRAD_ELEMENT1(op, Name, m)                                                             \
-  m.impl(#op, [](const T_& a) { return autograd_kernel<ElementFunction<Name##Names, T_>>(Name##Names::forward, a); }); \
+  m.impl(#op, [](const T_& a) {                                                                           \
+    using Fn = std::conditional_t<Name##Names::scalar, ValueFunction<Name##Names>, ElementFunction<Name##Names, T_>>; \
+    return autograd_kernel<Fn>(Name##Names::forward, a);                                                  \
+  });                                                                                                     \
   m.impl(#op "_backward", [](const T_& g, const T_& a) {                                                  \
     return autograd_kernel<ElementBackwardFunction<Name##Names, T_>>(Name##Names::backward, g, a);            \
   });
@@ -469,11 +548,15 @@ using T_ = at::Tensor;
     return reduce_and_grads_kernel<Name##Names>(a, b, mean);                                 \
   });
 
+#define TORCHLIE_AUTOGRAD_VALUE(op, Name, m) \
+  m.impl(#op "_value_and_grad", [](const T_& a) { return value_and_grad_kernel<Name##Names>(a); });
+
 TORCH_LIBRARY_IMPL(torchlie, Autograd, m) {
   TORCHLIE_GROUPS(TORCHLIE_AUTOGRAD_GROUP, m)
   TORCHLIE_ELEMENT_OPS1(TORCHLIE_AUTOGRAD_ELEMENT1, m)
   TORCHLIE_ELEMENT_OPS2(TORCHLIE_AUTOGRAD_ELEMENT2, m)
   TORCHLIE_LOSS_OPS(TORCHLIE_AUTOGRAD_LOSS, m)
+  TORCHLIE_VALUE_OPS(TORCHLIE_AUTOGRAD_VALUE, m)
 }
 
 }  // namespace torchlie

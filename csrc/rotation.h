@@ -77,6 +77,14 @@ C10_HOST_DEVICE inline void so3_angle_backward(const T* g, const T* R, T* GR) {
   angle_cotangent(g[0], R, GR);
 }
 
+// R̄ for the cotangent g, then θ (so3_angle_value_and_grad with g = 1: out = [R̄, θ]), the forward's value and the
+// backward's entries bit for bit
+template <typename T>
+C10_HOST_DEVICE inline void so3_angle_value_and_grad(const T* g, const T* R, T* out) {
+  angle_cotangent(g[0], R, out);
+  so3_angle(R, out + 9);
+}
+
 // θ(R1ᵀR2): with M̄ the cotangent at M = R1ᵀR2, R̄1 = R2·M̄ᵀ and R̄2 = R1·M̄ (out: R̄1 then R̄2)
 template <typename T>
 C10_HOST_DEVICE inline void relative_angle_cotangent(T g, const T* R1, const T* R2, T* GM) {
@@ -515,7 +523,21 @@ C10_HOST_DEVICE inline void so3_chordal_value_and_grads(const T* g, const T* R1,
     }                                                                                                    \
   };
 
+// An op of one input and one value per element, its <op>_value_and_grad kernel: FN writes the K-entry gradient of
+// the value for the cotangent g, then the value, in one pass over the input; marked as the op and its backward mark
+// theirs
+#define TORCHLIE_EOP_VALUE_AND_GRAD(NAME, FN, K)                                 \
+  struct NAME {                                                                 \
+    static constexpr int nin = 2, k0 = 1, k1 = K, k2 = 0, kfirst = K, ksecond = 1, kout = K + 1; \
+    template <typename T>                                                       \
+    C10_HOST_DEVICE static void apply(const T* g, const T* a, const T*, T* out) { \
+      FN(g, a, out);                                                            \
+      mark<K + 1>(out, nonfinite<K>(a));                                        \
+    }                                                                           \
+  };
+
 TORCHLIE_EOP1(So3AngleOp, so3_angle, 9, 1)
+TORCHLIE_EOP_VALUE_AND_GRAD(So3AngleValueAndGradOp, so3_angle_value_and_grad, 9)
 TORCHLIE_EOP2(So3AngleBackwardOp, so3_angle_backward, 1, 9, 9, nonfinite<9>(b))
 TORCHLIE_EOP2(So3RelativeAngleOp, so3_relative_angle, 9, 9, 1, nonfinite<9>(a) + nonfinite<9>(b))
 TORCHLIE_EOP3(So3RelativeAngleBackwardOp, so3_relative_angle_backward, 1, 9, 9, 18)

@@ -251,6 +251,9 @@ def _element_op_calls(dtype):
             yield op.name + "_reduce_and_grad", getattr(ops, op.name + "_reduce_and_grad").default, (*inputs, False), 1
             for k in (1, 2):
                 yield op.name + "_reduce_and_grads", getattr(ops, op.name + "_reduce_and_grads").default, (*inputs, False), k
+        if op.scalar:  # the values and their gradients
+            for k in (0, 1):
+                yield op.name + "_value_and_grad", getattr(ops, op.name + "_value_and_grad").default, inputs, k
 
 
 @needs_cpp

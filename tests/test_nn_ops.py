@@ -233,6 +233,8 @@ def test_opcheck_every_element_op(name, batch, requires_grad):
         calls.append(("_backward_first", (grad, *inputs)))
         for fused in ("_reduce_and_grad", "_reduce_and_grads"):
             calls += [(fused, (*inputs, False))] + ([(fused, (*inputs, True))] if 0 not in batch else [])
+    if e.scalar:
+        calls.append(("_value_and_grad", inputs))
     for kind, args in calls:
         args = tuple(a.detach().clone().requires_grad_(requires_grad) if isinstance(a, torch.Tensor) else a
                      for a in args)
@@ -311,6 +313,72 @@ def test_reduced_loss_computes_each_gradient_it_needs_once(name, needs, torchlie
         f = (lambda z: fn(tl.so3.plus(R, z), other)) if needs == "first" else (
             lambda z: fn(other, tl.so3.plus(R, z)))
         assert gradgradcheck(f, (z,))
+
+
+SCALAR_OPS = [name for name, e in OPS.items() if e.scalar]
+
+
+@pytest.mark.both_backends
+@pytest.mark.parametrize("name", SCALAR_OPS)
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("cotangent", ["sum", "mean", "per_element", "strided", "retain_graph", "create_graph"])
+def test_scalar_op_forward_computes_the_gradient_the_backward_scales(name, dtype, cotangent, torchlie_backend):
+    # an op of one value per element whose input requires grad: the forward computes the values and their gradient
+    # in one pass (<op>_value_and_grad) and the backward scales it by the incoming gradient (a sum's or a mean's
+    # expanded one, per-element, strided; twice with retain_graph) without the backward op, which runs only with
+    # create_graph; all equal to the Python reference's gradients, and to the gradients of <op>_backward
+    e, fn = OPS[name], PUBLIC[name]
+    (X,) = _inputs(name, dtype)
+    w = torch.rand(2 * X.shape[0], dtype=dtype, generator=torch.Generator().manual_seed(5))[::2]
+    reduce = {"sum": lambda t: t.sum(), "mean": lambda t: t.mean(), "per_element": lambda t: (t * w.contiguous()).sum(),
+              "strided": lambda t: (t * w).sum(), "retain_graph": lambda t: t.pow(2).sum(),
+              "create_graph": lambda t: t.pow(2).sum()}[cotangent]
+    x = X.clone().requires_grad_()
+    with torch.profiler.profile() as prof:
+        out = reduce(fn(x))
+        (got,) = torch.autograd.grad(out, x, retain_graph=cotangent == "retain_graph",
+                                     create_graph=cotangent == "create_graph")
+        if cotangent == "retain_graph":
+            (again,) = torch.autograd.grad(out, x)
+            assert torch.equal(again, got)
+    names = {ev.name for ev in prof.events()}
+    if tl.cpp_available() and torchlie_backend == "cpp":
+        assert f"torchlie::{name}_value_and_grad" in names
+        assert (f"torchlie::{name}_backward" in names) == (cotangent == "create_graph")
+    with tl.use_backend("python"):
+        (want,) = torch.autograd.grad(reduce(fn(x)), x)
+    tol = 1e-14 if dtype == torch.float64 else 2e-6
+    torch.testing.assert_close(got, want, rtol=tol, atol=tol)
+    # the direct call: the values and the gradient of each, the backward op's for a cotangent of ones
+    ops = torch.ops.torchlie
+    value, grad = getattr(ops, name + "_value_and_grad")(X)
+    assert torch.equal(value, getattr(ops, name)(X))
+    ones = torch.ones((), dtype=dtype).expand(value.shape)
+    assert torch.equal(grad, getattr(ops, name + "_backward")(ones, X))
+    # its derivatives: the values' and the gradient's, against the reference's second derivatives
+    if dtype == torch.float64:
+        R = X[2:5]
+        z = (0.1 * torch.randn(3, 3, dtype=dtype)).requires_grad_()
+        op = getattr(ops, name + "_value_and_grad")
+        assert gradcheck(lambda z: op(tl.so3.plus(R, z)), (z,))
+
+
+@pytest.mark.parametrize("name", SCALAR_OPS)
+def test_scalar_op_gradient_under_batched_cotangents_and_transforms(name):
+    # the saved gradient scaled by cotangents that are not plain tensors: vmapped over (the vectorized Jacobian,
+    # is_grads_batched) and traced (torch.compile), and torch.func.grad, against the Python reference
+    fn = PUBLIC[name]
+    (X,) = (x[:9] for x in _inputs(name))
+    x = X.clone().requires_grad_()
+    J = torch.autograd.functional.jacobian(fn, x, vectorize=True)
+    with tl.use_backend("python"):
+        want = torch.autograd.functional.jacobian(fn, x)
+    torch.testing.assert_close(J, want, rtol=1e-14, atol=1e-14)
+    torch.testing.assert_close(torch.autograd.functional.jacobian(fn, x, vectorize=False), J, rtol=0, atol=0)
+    torch.testing.assert_close(torch.func.grad(lambda y: fn(y).sum())(X), J.sum(0), rtol=1e-14, atol=1e-14)
+    compiled = torch.compile(lambda y: fn(y).pow(2).sum(), fullgraph=True, dynamic=True)
+    (got,) = torch.autograd.grad(compiled(x), x)
+    torch.testing.assert_close(got, (2 * fn(X)[:, None, None] * J.sum(0)), rtol=1e-13, atol=1e-14)
 
 
 @pytest.mark.both_backends

@@ -297,6 +297,10 @@ def _element_ops_header():
     out += ["", "// The losses among them (two inputs, one value per element), which also have <name>_reduce",
             "#define TORCHLIE_LOSS_OPS(X, ...)" + (" \\" if rows else "")]
     out += [row + " \\" for row in rows[:-1]] + rows[-1:]
+    rows = [f"  X({op.name}, {_camel(op.name)}, __VA_ARGS__)" for op in ops if op.scalar]
+    out += ["", "// The ops of one input and one value per element, which also have <name>_value_and_grad",
+            "#define TORCHLIE_VALUE_OPS(X, ...)" + (" \\" if rows else "")]
+    out += [row + " \\" for row in rows[:-1]] + rows[-1:]
     out += ["", "// Their schemas: the op's, its backward's and that one's vjp (and a loss's reduction)"]
     for op in ops:
         out += [f'#define TORCHLIE_SCHEMA_{op.name}{kind} "{op.schema(kind)}"' for kind in op.kinds]
@@ -802,6 +806,13 @@ def _register() -> Dict[str, Callable]:
             _register_fake(f"{e.name}_backward_first", ((),) + e.shapes, e.shapes[0])
             for kind in _elementwise.LOSS_KINDS:
                 ops[e.name + kind] = getattr(torch.ops.torchlie, e.name + kind).default
+        if e.scalar:
+            def value_and_grad_fake(X, e=e):
+                return _launch_fake(f"{e.name}_value_and_grad", (X,), e.shapes, ()), X.new_empty(X.shape)
+
+            torch.library.register_fake(f"torchlie::{e.name}_value_and_grad", value_and_grad_fake)
+            for kind in _elementwise.VALUE_KINDS:
+                ops[e.name + kind] = getattr(torch.ops.torchlie, e.name + kind).default
         torch.library.impl(f"torchlie::{e.name}_backward_vjp", "CompositeImplicitAutograd")(
             _transforms.reference_vjp(e.backward_reference))
         ops[e.name] = getattr(torch.ops.torchlie, e.name).default
@@ -835,6 +846,27 @@ def _register_reduce_and_grad_autograd(e) -> None:
 
     torch.library.register_autograd(f"torchlie::{e.name}_reduce_and_grad", backward, setup_context=save)
     torch.library.register_autograd(f"torchlie::{e.name}_reduce_and_grads", backward, setup_context=save)
+
+
+def _register_value_and_grad_autograd(e) -> None:
+    """The derivatives of a scalar op's ``<name>_value_and_grad`` defined from Python (the C++ library's autograd
+    kernel calls the two ops it fuses instead, csrc/ops.cpp: value_and_grad_kernel): the values' gradient, and the
+    vjp of the gradient for the cotangent of ones."""
+    ops = torch.ops.torchlie
+    bwd = getattr(ops, f"{e.name}_backward").default
+    vjp = getattr(ops, f"{e.name}_backward_vjp").default
+
+    def save(ctx, inputs, output):
+        ctx.save_for_backward(inputs[0], output[0])
+
+    def backward(ctx, g_value, g_grad):
+        X, value = ctx.saved_tensors
+        out = torch.zeros_like(X) if g_value is None else bwd(g_value, X)
+        if g_grad is not None:
+            out = out + vjp(g_grad, torch.ones((), dtype=X.dtype, device=X.device).expand(value.shape), X)[1]
+        return out
+
+    torch.library.register_autograd(f"torchlie::{e.name}_value_and_grad", backward, setup_context=save)
 
 
 def _register_kinematics() -> None:
@@ -934,6 +966,16 @@ def _in_dtype_reduce_and_grad(fn: Callable) -> Callable:
     return kernel
 
 
+def _in_dtype_value_and_grad(fn: Callable) -> Callable:
+    """:func:`_in_dtype` for a scalar op's ``<name>_value_and_grad``: the values and the contiguous gradient."""
+
+    def kernel(X):
+        value, grad = fn(_c.upcast(X))
+        return value.to(X.dtype).contiguous(), grad.to(X.dtype).contiguous()
+
+    return kernel
+
+
 _PY_LIBRARY = []  # the torch.library.Library of the Python-defined ops (its registrations live as long as it)
 
 
@@ -961,6 +1003,9 @@ def _define_python_ops() -> None:
                      "CompositeExplicitAutograd")
             lib.impl(f"{e.name}_reduce_and_grads", _in_dtype_reduce_and_grad(e.reduce_and_grads_reference),
                      "CompositeExplicitAutograd")
+        if e.scalar:
+            lib.impl(f"{e.name}_value_and_grad", _in_dtype_value_and_grad(e.value_and_grad_reference),
+                     "CompositeExplicitAutograd")
         if e.jets:
             lib.impl(f"{e.name}_jvp", _in_dtype(e.jvp_reference), "CompositeExplicitAutograd")
     _define_kinematics_ops(lib)
@@ -971,6 +1016,8 @@ def _define_python_ops() -> None:
         _register_element_autograd(e)
         if e.loss:
             _register_reduce_and_grad_autograd(e)
+        if e.scalar:
+            _register_value_and_grad_autograd(e)
     _STATE["python_ops"] = True
 
 

@@ -57,10 +57,16 @@ class ElementOp:
                              "value per element")
         self.name, self.args, self.shapes, self.out_shape, self.forward = name, args, shapes, out_shape, forward
         self.loss, self.jets = loss, jets
-        self.kinds = KINDS + (LOSS_KINDS if loss else ()) + (("_jvp",) if jets else ())
+        self.kinds = (KINDS + (LOSS_KINDS if loss else ()) + (VALUE_KINDS if self.scalar else ())
+                      + (("_jvp",) if jets else ()))
         if name in ELEMENT_OPS:
             raise RuntimeError(f"torchlie: element op {name} defined twice")
         ELEMENT_OPS[name] = self
+
+    @property
+    def scalar(self) -> bool:
+        """Whether the op has one input and one value per element (``<name>_value_and_grad``)."""
+        return len(self.args) == 1 and self.out_shape == ()
 
     @property
     def stacked(self) -> bool:
@@ -107,6 +113,8 @@ class ElementOp:
             return f"({inputs}, bool mean) -> (Tensor, Tensor)"
         if kind == "_reduce_and_grads":
             return f"({inputs}, bool mean) -> (Tensor, Tensor, Tensor)"
+        if kind == "_value_and_grad":
+            return f"({inputs}) -> (Tensor, Tensor)"
         if kind == "_jvp":
             return f"({inputs}, Tensor tangent) -> Tensor"
         outs = ", ".join(["Tensor"] * (len(self.args) + 1))
@@ -149,6 +157,12 @@ class ElementOp:
         grads = self.split(self.backward_reference(self.unit_cotangent(X, mean), X, Y))
         return (self.reduce_reference(X, Y, mean),) + grads
 
+    def value_and_grad_reference(self, X: Tensor) -> Tuple[Tensor, Tensor]:
+        """A scalar op's ``<name>_value_and_grad`` from the Python reference: the values, and the gradient of each
+        element's value (the backward for a cotangent of ones)."""
+        value = self.forward(X)
+        return value, self.backward_reference(torch.ones((), dtype=X.dtype, device=X.device).expand(value.shape), X)
+
     def jvp_reference(self, *args: Tensor) -> Tensor:
         """The jvp op from the Python reference: the output's tangent, the inputs' tangents in one (the backward
         op's layout, :meth:`join`) after the inputs."""
@@ -173,3 +187,4 @@ class ElementOp:
 ELEMENT_OPS: Dict[str, ElementOp] = {}  # by name, in definition order (csrc/constants.h lists them)
 KINDS = ("", "_backward", "_backward_vjp")  # the three ops of each element op
 LOSS_KINDS = ("_reduce", "_backward_first", "_reduce_and_grad", "_reduce_and_grads")  # and those of a loss
+VALUE_KINDS = ("_value_and_grad",)  # and that of an op of one input and one value per element
