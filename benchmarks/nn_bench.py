@@ -336,7 +336,10 @@ def bench_floors(repeats, batch=256):
     than the ratio of its time to the floor's. Compiled: the forward (no grad) of ``chordal_loss``, of its op
     alone (``torch.ops.torchlie.so3_chordal_reduce``: the graph torchlie's function traces, without its Python and
     guards around the call) and of the plain expression (inductor fuses it into one kernel): inductor's generated
-    code calls an extern op as Python calls any op, which is what separates the last two. Last, such calls timed
+    code calls an extern op as Python calls any op, which is what separates the last two. Then the compiled
+    forward+backward of the cheapest graph, ``(a * c).sum()`` (one generated kernel each way: what any compiled
+    function's forward+backward costs before its maths), against the two losses and the plain chordal expression
+    (with grad, the plain expression's forward and backward are one generated kernel each). Last, such calls timed
     back to back ("hot") and after each call of a compiled forward+backward ("cold", as in a compiled training
     loop), for torchlie's fused loss op, aten's ``sin`` through the same path (``torch.ops.aten.sin.default``) and
     ``torch.sin`` (aten's generated binding)."""
@@ -364,6 +367,17 @@ def bench_floors(repeats, batch=256):
     out = time_interleaved({name: (lambda f=f: f(R1, R2)) for name, f in graphs.items()}, repeats)
     for name, ts in out.items():
         print(f"  floor compiled fwd {batch}, {name}: {fmt(ts, batch)}", flush=True)
+    graphs = {  # forward+backward, the first input requiring grad
+        "(a * c).sum() (one generated kernel each way)": torch.compile(lambda a, c: (a * c).sum(), fullgraph=True,
+                                                                         dynamic=False),
+        "chordal_loss": torch.compile(tnn.chordal_loss, fullgraph=True, dynamic=False),
+        "plain chordal expression": graphs["plain expression"],
+        "geodesic_loss": torch.compile(tnn.geodesic_loss, fullgraph=True, dynamic=False),
+    }
+    out = time_interleaved({name: (lambda f=f: torch.autograd.grad(f(leaf, R2), leaf)) for name, f in graphs.items()},
+                           repeats)
+    for name, ts in out.items():
+        print(f"  floor compiled fwd+bwd {batch}, {name}: {fmt(ts, batch)}", flush=True)
     compiled = torch.compile(lambda a, c: (a * c).sum(), fullgraph=True, dynamic=False)
     step = lambda: torch.autograd.grad(compiled(leaf, R2), leaf)  # noqa: E731
     fused_op = torch.ops.torchlie.so3_chordal_reduce_and_grad.default
