@@ -156,10 +156,23 @@ std::array<at::Tensor, 3> reduce_loss(const char* name, const at::Tensor& X, con
 
 std::array<at::Tensor, 2> value_and_grad(const char* name, const at::Tensor& X, const Trailing* in,
                                          const Trailing* with_unit_in, Trailing value, Kernel kernel) {
-  check_inputs(name, &X, 1, in);  // X's errors as the op's input 0, not the cotangent's input 1
-  const at::Tensor unit = unit_cotangent(X, in[0], false);
-  const auto out = launch_outputs(name, {unit, X}, with_unit_in, {in[0], value}, kernel);
-  return {out[1], out[0]};
+  const Checked c = check_inputs(name, &X, 1, in);  // X's errors as the op's input 0, not the cotangent's input 1
+  if (!(X.is_cpu() && !c.half)) {
+    const at::Tensor unit = unit_cotangent(X, in[0], false);
+    const auto out = launch_outputs(name, {unit, X}, with_unit_in, {in[0], value}, kernel);
+    return {out[1], out[0]};
+  }
+  // a float or double CPU batch: the cotangent of ones a zero-stride Arg instead of a tensor, as in reduce_loss
+  std::array<at::Tensor, 2> out = {batch_output(c, X, value), batch_output(c, X, in[0])};
+  if (c.N == 0) return out;
+  const double one = 1.0;
+  const float one_float = 1.0f;
+  at::Tensor keep;
+  const Arg args[3] = {{c.dtype == at::kFloat ? static_cast<const void*>(&one_float) : &one, 0, 0},
+                       as_arg(X, c.N, in[0], keep), {nullptr, 0, 0}};
+  void* ptrs[3] = {out[1].data_ptr(), out[0].data_ptr(), nullptr};
+  kernel(c.N, args, static_cast<void*>(ptrs), c.dtype);
+  return out;
 }
 
 at::Tensor launch_shapes(const char* name, std::initializer_list<at::Tensor> inputs, const Trailing* in,

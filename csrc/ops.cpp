@@ -19,8 +19,6 @@
 #include "constants.h"
 #include "launch.h"
 
-#include <algorithm>
-
 namespace torchlie {
 namespace {
 
@@ -259,15 +257,14 @@ inline at::Tensor scaled(at::Tensor grad, const at::Tensor& g) {
 }
 
 // The same for the gradients of K entries per element of an op with one value per element, `grad` (batch..., trailing)
-// and g (batch...): g one value for every element (zero strides: a sum's or a mean's cotangent, expanded) as in
-// scaled; else, where reusable, each element's K entries scaled in place by its g (scale_per_element on the CPU:
+// and g (batch...): g one value for every element (zero strides: a sum's cotangent, expanded) as in scaled; else, where reusable, each element's K entries scaled in place by its g (scale_per_element on the CPU:
 // aten's broadcasting mul takes ~3× as long for K = 9), else a new product
 template <int K>
 at::Tensor scaled_per_element(at::Tensor grad, const at::Tensor& g) {
   if (!at::isTensorSubclassLike(g) && g.numel() > 0) {  // (a vmapped or traced g: strides not its own)
-    const auto strides = g.strides();
-    if (std::all_of(strides.begin(), strides.end(), [](int64_t s) { return s == 0; }))
-      return scaled(std::move(grad), g.as_strided({}, {}));
+    bool one = true;  // every element the same entry: zero strides but along dims of size 1
+    for (int64_t d = 0; d < g.dim(); ++d) one = one && (g.stride(d) == 0 || g.size(d) == 1);
+    if (one) return scaled(std::move(grad), g.as_strided({}, {}));
   }
   if (reusable(grad, g) && scale_per_element(grad, g, K)) return grad;
   c10::SmallVector<int64_t, 8> shape(g.sizes().begin(), g.sizes().end());

@@ -77,8 +77,8 @@ C10_HOST_DEVICE inline void so3_angle_backward(const T* g, const T* R, T* GR) {
   angle_cotangent(g[0], R, GR);
 }
 
-// R̄ for the cotangent g, then θ (so3_angle_value_and_grad with g = 1: out = [R̄, θ]), the forward's value and the
-// backward's entries bit for bit
+// R̄ for the cotangent g, then θ (so3_angle_value_and_grad with g = 1: out = [R̄, θ]): the forward's value and the
+// backward's entries for the same g, bit for bit
 template <typename T>
 C10_HOST_DEVICE inline void so3_angle_value_and_grad(const T* g, const T* R, T* out) {
   angle_cotangent(g[0], R, out);

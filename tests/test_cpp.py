@@ -963,6 +963,14 @@ _FALLBACK_OPS = textwrap.dedent("""
         args = tuple(a.clone().requires_grad_() if isinstance(a, torch.Tensor) else a for a in args)
         result = opcheck(getattr(torch.ops.torchlie, op).default, args)
         assert all(v == "SUCCESS" for v in result.values()), (op, result)
+    # a scalar op's value_and_grad (its reference differentiates with torch.func, which opcheck's schema check cannot
+    # run under its mode): the op and its backward for ones, and its Python-registered derivatives
+    ops = torch.ops.torchlie
+    value, grad = ops.so3_angle_value_and_grad(X)
+    assert torch.equal(value, ops.so3_angle(X))
+    assert torch.allclose(grad, ops.so3_angle_backward(torch.ones(4, dtype=torch.float64), X), rtol=0, atol=1e-15)
+    z = torch.zeros(4, 3, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda z: ops.so3_angle_value_and_grad(tl.so3.plus(X, z)), (z,))
     # the kinematics ops, on a revolute joint about z and a prismatic one along x below it, then a fixed frame
     S = torch.eye(4, dtype=torch.float64).repeat(3, 1, 1)
     S[:, :3, 3] = torch.tensor([0.1, 0.2, 0.3], dtype=torch.float64)

@@ -318,35 +318,55 @@ def test_reduced_loss_computes_each_gradient_it_needs_once(name, needs, torchlie
 SCALAR_OPS = [name for name, e in OPS.items() if e.scalar]
 
 
+# the incoming gradient of a scalar op's values: ones expanded (a sum's), another value expanded, per element (a mean's
+# is g/N written out), per element with strides; then the sum's ones again, with the graph kept and with create_graph
+COTANGENTS = ["ones", "scalar", "mean", "per_element", "strided", "retain_graph", "create_graph"]
+
+
+def _cotangent(kind, value, dtype):
+    n = value.shape[0]
+    if kind in ("ones", "retain_graph", "create_graph"):
+        return torch.ones((), dtype=dtype).expand(n)
+    if kind == "scalar":
+        return torch.full((), 2.5, dtype=dtype).expand(n)
+    if kind == "mean":
+        return torch.ones((), dtype=dtype).expand(n) / n
+    w = torch.rand(2 * n, dtype=dtype, generator=torch.Generator().manual_seed(5))
+    return w[::2] if kind == "strided" else w[:n].contiguous()
+
+
 @pytest.mark.both_backends
 @pytest.mark.parametrize("name", SCALAR_OPS)
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
-@pytest.mark.parametrize("cotangent", ["sum", "mean", "per_element", "strided", "retain_graph", "create_graph"])
+@pytest.mark.parametrize("cotangent", COTANGENTS)
 def test_scalar_op_forward_computes_the_gradient_the_backward_scales(name, dtype, cotangent, torchlie_backend):
     # an op of one value per element whose input requires grad: the forward computes the values and their gradient
-    # in one pass (<op>_value_and_grad) and the backward scales it by the incoming gradient (a sum's or a mean's
-    # expanded one, per-element, strided; twice with retain_graph) without the backward op, which runs only with
-    # create_graph; all equal to the Python reference's gradients, and to the gradients of <op>_backward
+    # in one pass (<op>_value_and_grad), which the backward hands over (ones) or scales in place by the incoming
+    # gradient, without the backward op; with the graph kept, a new product; with create_graph, the backward op. The
+    # saved tensors, seen through saved-tensor hooks, say which: the gradient returned is the saved one exactly where
+    # it was handed over or scaled in place. All equal the Python reference's gradients.
     e, fn = OPS[name], PUBLIC[name]
     (X,) = _inputs(name, dtype)
-    w = torch.rand(2 * X.shape[0], dtype=dtype, generator=torch.Generator().manual_seed(5))[::2]
-    reduce = {"sum": lambda t: t.sum(), "mean": lambda t: t.mean(), "per_element": lambda t: (t * w.contiguous()).sum(),
-              "strided": lambda t: (t * w).sum(), "retain_graph": lambda t: t.pow(2).sum(),
-              "create_graph": lambda t: t.pow(2).sum()}[cotangent]
     x = X.clone().requires_grad_()
-    with torch.profiler.profile() as prof:
-        out = reduce(fn(x))
-        (got,) = torch.autograd.grad(out, x, retain_graph=cotangent == "retain_graph",
+    saved = []
+    with torch.profiler.profile() as prof, torch.autograd.graph.saved_tensors_hooks(
+            lambda t: saved.append(t) or t, lambda t: t):
+        value = fn(x)
+        g = _cotangent(cotangent, value, dtype)
+        (got,) = torch.autograd.grad(value, x, g, retain_graph=cotangent == "retain_graph",
                                      create_graph=cotangent == "create_graph")
         if cotangent == "retain_graph":
-            (again,) = torch.autograd.grad(out, x)
+            (again,) = torch.autograd.grad(value, x, g)
             assert torch.equal(again, got)
     names = {ev.name for ev in prof.events()}
-    if tl.cpp_available() and torchlie_backend == "cpp":
-        assert f"torchlie::{name}_value_and_grad" in names
+    fused = tl.cpp_available() and torchlie_backend == "cpp"
+    assert (f"torchlie::{name}_value_and_grad" in names) == fused
+    if fused:
         assert (f"torchlie::{name}_backward" in names) == (cotangent == "create_graph")
+        reused = cotangent not in ("retain_graph", "create_graph")
+        assert any(t.data_ptr() == got.data_ptr() for t in saved) == reused, saved
     with tl.use_backend("python"):
-        (want,) = torch.autograd.grad(reduce(fn(x)), x)
+        (want,) = torch.autograd.grad(fn(x), x, g)
     tol = 1e-14 if dtype == torch.float64 else 2e-6
     torch.testing.assert_close(got, want, rtol=tol, atol=tol)
     # the direct call: the values and the gradient of each, the backward op's for a cotangent of ones
@@ -356,11 +376,33 @@ def test_scalar_op_forward_computes_the_gradient_the_backward_scales(name, dtype
     ones = torch.ones((), dtype=dtype).expand(value.shape)
     assert torch.equal(grad, getattr(ops, name + "_backward")(ones, X))
     # its derivatives: the values' and the gradient's, against the reference's second derivatives
-    if dtype == torch.float64:
+    if dtype == torch.float64 and cotangent == "ones":
         R = X[2:5]
         z = (0.1 * torch.randn(3, 3, dtype=dtype)).requires_grad_()
         op = getattr(ops, name + "_value_and_grad")
         assert gradcheck(lambda z: op(tl.so3.plus(R, z)), (z,))
+
+
+@needs_cpp
+@pytest.mark.parametrize("name", SCALAR_OPS)
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_scalar_op_backward_scales_a_batch_split_across_threads(name, dtype):
+    # a batch in two at::parallel_for chunks whose boundary falls inside a SIMD pack of the in-place scaling
+    # (csrc/cpu.cpp: scale_rows), per-element and strided cotangents: the backward op's gradients but for the
+    # rounding of one product (the saved gradient for a cotangent of ones, times g)
+    e, fn = OPS[name], PUBLIC[name]
+    n = 2 * 4096 + 19
+    gen = torch.Generator().manual_seed(6)
+    X = tl.so3.rand(n, dtype=dtype, generator=gen)
+    backward = getattr(torch.ops.torchlie, name + "_backward")
+    with torch_threads(2):
+        for kind in ("per_element", "strided"):
+            x = X.clone().requires_grad_()
+            value = fn(x)
+            g = _cotangent(kind, value, dtype)
+            (got,) = torch.autograd.grad(value, x, g)
+            tol = 4 * torch.finfo(dtype).eps
+            torch.testing.assert_close(got, backward(g, X), rtol=tol, atol=tol)
 
 
 @pytest.mark.parametrize("name", SCALAR_OPS)
