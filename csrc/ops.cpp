@@ -267,9 +267,10 @@ at::Tensor scaled_per_element(at::Tensor grad, const at::Tensor& g) {
     if (one) return scaled(std::move(grad), g.as_strided({}, {}));
   }
   if (reusable(grad, g) && scale_per_element(grad, g, K)) return grad;
-  c10::SmallVector<int64_t, 8> shape(g.sizes().begin(), g.sizes().end());
+  // (symbolic sizes: under torch.compile(dynamic=True) plain sizes() would specialise the graph)
+  c10::SmallVector<c10::SymInt, 8> shape(g.sym_sizes().begin(), g.sym_sizes().end());
   shape.append(grad.dim() - g.dim(), 1);
-  return grad.mul(g.reshape(shape));
+  return grad.mul(g.reshape_symint(shape));
 }
 
 // A loss's <op>_reduce(X, Y, mean): the mean or sum over the batch, one graph node. Its forward also computes
@@ -377,19 +378,14 @@ std::tuple<at::Tensor, at::Tensor, at::Tensor> reduce_and_grads_kernel(const at:
 
 // An op of one input and one value per element (csrc/constants.h: TORCHLIE_VALUE_OPS): where X requires grad, the
 // forward computes the values and their gradient in one pass (<op>_value_and_grad) and the backward only scales that
-// gradient by the incoming one (scaled_per_element). Under tracing (torch.compile), and with create_graph, as
-// ElementFunction: the forward op alone, and the backward op (its derivatives of every order).
+// gradient by the incoming one (scaled_per_element; traced by torch.compile, a multiply that inductor generates).
+// With create_graph, the backward op (its derivatives of every order).
 template <typename Names>
 struct ValueFunction : public torch::autograd::Function<ValueFunction<Names>> {
   static at::Tensor forward(AutogradContext* ctx, const at::Tensor& X) {
-    static auto op = find(Names::forward).template typed<at::Tensor(const at::Tensor&)>();
     static auto fused = find(Names::value_and_grad)
                             .template typed<std::tuple<at::Tensor, at::Tensor>(const at::Tensor&)>();
     at::AutoDispatchBelowADInplaceOrView guard;
-    if (at::isTensorSubclassLike(X)) {
-      ctx->save_for_backward({X});
-      return op.call(X);
-    }
     auto [value, grad] = fused.call(X);
     ctx->save_for_backward({X, grad});
     return value;
@@ -397,7 +393,7 @@ struct ValueFunction : public torch::autograd::Function<ValueFunction<Names>> {
   static variable_list backward(AutogradContext* ctx, variable_list grads) {
     static auto op = find(Names::backward).template typed<at::Tensor(const at::Tensor&, const at::Tensor&)>();
     auto saved = ctx->get_saved_variables();
-    if (saved.size() == 1 || at::GradMode::is_enabled()) return {op.call(grads[0], saved[0])};
+    if (at::GradMode::is_enabled()) return {op.call(grads[0], saved[0])};
     return {scaled_per_element<Names::entries>(std::move(saved[1]), grads[0])};
   }
 };

@@ -326,9 +326,9 @@ def rotation_angle(R: Tensor) -> Tensor:
     skew3_dual(R) (docs/theory.md eq. 9), and the log's derivative: ½·n·skew3_dual(Rᵀ·dR) with n the unit axis
     (from the symmetric part near π, eq. 11; at π exactly, the log's choice of sign), 0 at the identity (the
     subgradient). A batch element with a non-finite entry gives NaN. With the C++ backend, where R requires grad
-    (outside torch.compile), the forward computes each angle's gradient in the same pass as the angles (the op
-    ``so3_angle_value_and_grad``) and keeps it for the backward, which only scales it by the incoming gradient:
-    the forward costs more, the forward and backward together less."""
+    (eagerly and under torch.compile), the forward computes each angle's gradient in the same pass as the angles
+    (the op ``so3_angle_value_and_grad``) and keeps it for the backward, which only scales it by the incoming
+    gradient: the forward costs more, the forward and backward together less."""
     out = try_direct("so3_angle", ((3, 3),), R)
     if out is not None:
         return out
