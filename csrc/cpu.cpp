@@ -233,10 +233,10 @@ void scale_rows(T* out, const T* by, int64_t N) {
 
 }  // namespace
 
-bool scale_per_element(at::Tensor& grad, const at::Tensor& g, int64_t K) {
+bool scale_per_element(at::Tensor& grad, const at::Tensor& g) {
   const auto dtype = grad.scalar_type();
-  if (!(K == 9 && grad.is_cpu() && g.is_cpu() && (dtype == at::kFloat || dtype == at::kDouble) &&
-        g.scalar_type() == dtype && grad.is_contiguous() && grad.numel() == K * g.numel()))
+  if (!(grad.is_cpu() && g.is_cpu() && (dtype == at::kFloat || dtype == at::kDouble) && g.scalar_type() == dtype &&
+        grad.is_contiguous() && grad.numel() == 9 * g.numel()))
     return false;
   const at::Tensor by = g.contiguous();
   AT_DISPATCH_FLOATING_TYPES(dtype, "scale_per_element", [&] {

@@ -102,11 +102,10 @@ std::array<at::Tensor, 2> value_and_grad(const char* name, const at::Tensor& X, 
 // kernel or the inputs do not qualify.
 bool flat_loss(const char* name, const at::Tensor& X, const at::Tensor& Y, bool mean, int grads,
                std::array<at::Tensor, 3>& out);
-// grad (batch..., K entries, contiguous) scaled in place on the CPU, element i's K entries by g[i] (g (batch...), of
-// grad's dtype, float or double; csrc/cpu.cpp, for K = 9): the backward of an op with one value per element whose
-// forward computed each value's gradient (csrc/ops.cpp: scaled_per_element). False (grad untouched) where they do not
-// qualify.
-bool scale_per_element(at::Tensor& grad, const at::Tensor& g, int64_t K);
+// grad (batch..., 9 entries, contiguous) scaled in place on the CPU, element i's entries by g[i] (g (batch...), of
+// grad's dtype, float or double; csrc/cpu.cpp): the backward of an op with one value per element whose forward computed
+// each value's gradient (csrc/ops.cpp: scaled_per_element). False (grad untouched) where they do not qualify.
+bool scale_per_element(at::Tensor& grad, const at::Tensor& g);
 // The cotangent of each element's loss when the loss is the mean (mean) or the sum over X's batch: 1/N or 1, one
 // 0-dim value in X's dtype expanded to X's batch shape (X's trailing shape: in)
 at::Tensor unit_cotangent(const at::Tensor& X, Trailing in, bool mean);

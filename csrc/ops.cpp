@@ -243,8 +243,8 @@ inline at::Tensor per_element(const at::Tensor& g, c10::SymIntArrayRef batch, bo
 inline bool reusable(const at::Tensor& grad, const at::Tensor& g) {
   const auto dtype = g.scalar_type();
   return g.is_cpu() && grad.is_cpu() && !g.requires_grad() && !at::isTensorSubclassLike(g) &&
-         !at::isTensorSubclassLike(grad) && dtype == grad.scalar_type() && (dtype == at::kFloat || dtype == at::kDouble) &&
-         !torch::autograd::get_current_graph_task_keep_graph();
+         !at::isTensorSubclassLike(grad) && dtype == grad.scalar_type() &&
+         (dtype == at::kFloat || dtype == at::kDouble) && !torch::autograd::get_current_graph_task_keep_graph();
 }
 
 // The forward's gradient for a unit cotangent times the incoming scalar g: the saved tensor itself when g is a plain
@@ -256,17 +256,17 @@ inline at::Tensor scaled(at::Tensor grad, const at::Tensor& g) {
   return grad.mul_(g);
 }
 
-// The same for the gradients of K entries per element of an op with one value per element, `grad` (batch..., trailing)
-// and g (batch...): g one value for every element (zero strides: a sum's cotangent, expanded) as in scaled; else, where reusable, each element's K entries scaled in place by its g (scale_per_element on the CPU:
-// aten's broadcasting mul takes ~3× as long for K = 9), else a new product
-template <int K>
-at::Tensor scaled_per_element(at::Tensor grad, const at::Tensor& g) {
+// The same for the gradients (batch..., trailing) of an op with one value per element, and g (batch...): g one
+// value for every element (zero strides: a sum's cotangent, expanded) as in scaled; else, where reusable, each
+// element's entries scaled in place by its g (scale_per_element on the CPU: aten's broadcasting mul takes ~3× as
+// long for 9 entries), else a new product
+inline at::Tensor scaled_per_element(at::Tensor grad, const at::Tensor& g) {
   if (!at::isTensorSubclassLike(g) && g.numel() > 0) {  // (a vmapped or traced g: strides not its own)
     bool one = true;  // every element the same entry: zero strides but along dims of size 1
     for (int64_t d = 0; d < g.dim(); ++d) one = one && (g.stride(d) == 0 || g.size(d) == 1);
     if (one) return scaled(std::move(grad), g.as_strided({}, {}));
   }
-  if (reusable(grad, g) && scale_per_element(grad, g, K)) return grad;
+  if (reusable(grad, g) && scale_per_element(grad, g)) return grad;
   // (symbolic sizes: under torch.compile(dynamic=True) plain sizes() would specialise the graph)
   c10::SmallVector<c10::SymInt, 8> shape(g.sym_sizes().begin(), g.sym_sizes().end());
   shape.append(grad.dim() - g.dim(), 1);
@@ -394,7 +394,7 @@ struct ValueFunction : public torch::autograd::Function<ValueFunction<Names>> {
     static auto op = find(Names::backward).template typed<at::Tensor(const at::Tensor&, const at::Tensor&)>();
     auto saved = ctx->get_saved_variables();
     if (at::GradMode::is_enabled()) return {op.call(grads[0], saved[0])};
-    return {scaled_per_element<Names::entries>(std::move(saved[1]), grads[0])};
+    return {scaled_per_element(std::move(saved[1]), grads[0])};
   }
 };
 
@@ -405,8 +405,9 @@ std::tuple<at::Tensor, at::Tensor> value_and_grad_kernel(const at::Tensor& X) {
   return unless_recorded<std::tuple<at::Tensor, at::Tensor>>(Names::value_and_grad, [&] {
     static auto op = find(Names::forward).template typed<at::Tensor(const at::Tensor&)>();
     static auto backward = find(Names::backward).template typed<at::Tensor(const at::Tensor&, const at::Tensor&)>();
-    at::Tensor value = op.call(X);
-    return std::make_tuple(value, backward.call(at::ones({}, X.options()).expand_symint(value.sym_sizes()), X));
+    const at::Tensor unit =
+        per_element(at::ones({}, X.options()), X.sym_sizes().slice(0, X.dim() - Names::rank), false);
+    return std::make_tuple(op.call(X), backward.call(unit, X));
   }, X);
 }
 
@@ -433,12 +434,6 @@ struct BackwardFirstFunction : public torch::autograd::Function<BackwardFirstFun
   }
 };
 
-constexpr int entries_of(const Trailing& t) {
-  int k = 1;
-  for (int r = 0; r < t.rank; ++r) k *= static_cast<int>(t.d[r]);
-  return k;
-}
-
 #define TORCHLIE_ELEMENT_NAMES(op, Name, ...)                                            \
   struct Name##Names {                                                                   \
     static constexpr const char* forward = "torchlie::" #op;                           \
@@ -450,7 +445,6 @@ constexpr int entries_of(const Trailing& t) {
     static constexpr const char* reduce_and_grads = "torchlie::" #op "_reduce_and_grads"; \
     static constexpr const char* value_and_grad = "torchlie::" #op "_value_and_grad";   \
     static constexpr int rank = Name##Shapes::in[0].rank;                                \
-    static constexpr int entries = entries_of(Name##Shapes::in[0]);                      \
     static constexpr bool scalar = Name##Shapes::out.rank == 0;                          \
     using Shapes = Name##Shapes;                                                         \
   };

@@ -345,7 +345,7 @@ def test_scalar_op_forward_computes_the_gradient_the_backward_scales(name, dtype
     # gradient, without the backward op; with the graph kept, a new product; with create_graph, the backward op. The
     # saved tensors, seen through saved-tensor hooks, say which: the gradient returned is the saved one exactly where
     # it was handed over or scaled in place. All equal the Python reference's gradients.
-    e, fn = OPS[name], PUBLIC[name]
+    fn = PUBLIC[name]
     (X,) = _inputs(name, dtype)
     x = X.clone().requires_grad_()
     saved = []
@@ -390,7 +390,7 @@ def test_scalar_op_backward_scales_a_batch_split_across_threads(name, dtype):
     # a batch in two at::parallel_for chunks whose boundary falls inside a SIMD pack of the in-place scaling
     # (csrc/cpu.cpp: scale_rows), per-element and strided cotangents: the backward op's gradients but for the
     # rounding of one product (the saved gradient for a cotangent of ones, times g)
-    e, fn = OPS[name], PUBLIC[name]
+    fn = PUBLIC[name]
     n = 2 * 4096 + 19
     gen = torch.Generator().manual_seed(6)
     X = tl.so3.rand(n, dtype=dtype, generator=gen)

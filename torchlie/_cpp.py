@@ -857,14 +857,11 @@ def _register_value_and_grad_autograd(e) -> None:
     vjp = getattr(ops, f"{e.name}_backward_vjp").default
 
     def save(ctx, inputs, output):
-        ctx.save_for_backward(inputs[0], output[0])
+        ctx.save_for_backward(inputs[0])
 
-    def backward(ctx, g_value, g_grad):
-        X, value = ctx.saved_tensors
-        out = torch.zeros_like(X) if g_value is None else bwd(g_value, X)
-        if g_grad is not None:
-            out = out + vjp(g_grad, torch.ones((), dtype=X.dtype, device=X.device).expand(value.shape), X)[1]
-        return out
+    def backward(ctx, g_value, g_grad):  # (an unused output's cotangent comes as zeros)
+        (X,) = ctx.saved_tensors
+        return bwd(g_value, X) + vjp(g_grad, e.unit_cotangent(X, False), X)[1]
 
     torch.library.register_autograd(f"torchlie::{e.name}_value_and_grad", backward, setup_context=save)
 

@@ -160,8 +160,7 @@ class ElementOp:
     def value_and_grad_reference(self, X: Tensor) -> Tuple[Tensor, Tensor]:
         """A scalar op's ``<name>_value_and_grad`` from the Python reference: the values, and the gradient of each
         element's value (the backward for a cotangent of ones)."""
-        value = self.forward(X)
-        return value, self.backward_reference(torch.ones((), dtype=X.dtype, device=X.device).expand(value.shape), X)
+        return self.forward(X), self.backward_reference(self.unit_cotangent(X, False), X)
 
     def jvp_reference(self, *args: Tensor) -> Tensor:
         """The jvp op from the Python reference: the output's tangent, the inputs' tangents in one (the backward
