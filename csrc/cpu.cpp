@@ -254,8 +254,8 @@ bool flat_loss(const char* name, const at::Tensor& X, const at::Tensor& Y, bool 
         Y.is_contiguous() && X.numel() > 0))
     return false;
   const int64_t N = X.numel() / 9;
-  out[0] = at::empty({}, X.options());
-  for (int k = 0; k < grads; ++k) out[1 + k] = at::empty(X.sizes(), X.options());
+  out[0] = new_tensor({}, X, dtype);
+  for (int k = 0; k < grads; ++k) out[1 + k] = new_tensor(X.sizes(), X, dtype);
   AT_DISPATCH_FLOATING_TYPES(dtype, "so3_chordal_flat", [&] {
     // g2 = 2·g with g the unit cotangent's value
     const auto unit = static_cast<scalar_t>(unit_cotangent_value(N, dtype, mean));

@@ -108,9 +108,9 @@ IkTermsCall ik_terms_outputs(const at::Tensor& q, const at::Tensor& terms, const
   se.push_back(6);
   sH.append({c.n, c.n});
   sg.push_back(c.n);
-  out.e = at::empty(se, q.options());
-  out.H = at::empty(sH, q.options());
-  out.g = at::empty(sg, q.options());
+  out.e = new_tensor(se, q, q.scalar_type());
+  out.H = new_tensor(sH, q, q.scalar_type());
+  out.g = new_tensor(sg, q, q.scalar_type());
   return out;
 }
 
@@ -143,7 +143,7 @@ at::Tensor fk_cpu(const at::Tensor& q, const at::Tensor& terms, const at::Tensor
   const ChainCall c = check_fk("fk", q, terms, screws, tree);
   auto shape = c.batch;
   shape.append({c.F, 4, 4});
-  at::Tensor out = at::empty(shape, q.options());
+  at::Tensor out = new_tensor(shape, q, q.scalar_type());
   if (c.N == 0) return out;
   const at::Tensor qc = q.contiguous(), tc = terms.contiguous();
   const int64_t* t = tree.data();
@@ -162,7 +162,7 @@ at::Tensor fk_backward_cpu(const at::Tensor& grad, const at::Tensor& T, const at
   const ChainCall c = check_fk_backward(grad, T, screws, tree);
   auto shape = c.batch;
   shape.push_back(c.n);
-  at::Tensor out = at::empty(shape, T.options());
+  at::Tensor out = new_tensor(shape, T, T.scalar_type());
   if (c.N == 0) return out;
   // grad as (N, 16F), a view where possible: the expanded gradient of a sum stays unmaterialised (at 10⁵
   // elements, materialising it took as long as the backward itself)
@@ -195,7 +195,7 @@ at::Tensor fk_jacobian_cpu(const at::Tensor& q, const at::Tensor& terms, const a
   check_jacobian_args(c, frame, kind);
   auto shape = c.batch;
   shape.append({6, c.n});
-  at::Tensor out = at::empty(shape, q.options());
+  at::Tensor out = new_tensor(shape, q, q.scalar_type());
   if (c.N == 0) return out;
   const at::Tensor qc = q.contiguous(), tc = terms.contiguous(), sc = screws.contiguous();
   const int64_t* t = tree.data();

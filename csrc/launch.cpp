@@ -63,7 +63,7 @@ Checked check_inputs(const char* name, const at::Tensor* ins, size_t count, cons
 at::Tensor batch_output(const Checked& c, const at::Tensor& first, Trailing o) {
   c10::SmallVector<int64_t, 8> shape(c.batch.begin(), c.batch.end());
   shape.append(o.d, o.d + o.rank);
-  return at::empty(shape, first.options().dtype(c.compute));
+  return new_tensor(shape, first, c.compute);
 }
 
 // Input t (the compute dtype, trailing shape in) as an (N, K) Arg, K its trailing entries: its data where
@@ -134,7 +134,7 @@ std::array<at::Tensor, 3> reduce_loss(const char* name, const at::Tensor& X, con
   // a small float or double CPU batch: the unit cotangent a zero-stride Arg and the per-element values a buffer
   // here instead of tensors, summed as reduce_losses sums them (the aten calls cost as much as the loss at 256)
   std::array<at::Tensor, 3> out;
-  out[0] = at::empty({}, X.options());
+  out[0] = new_tensor({}, X, X.scalar_type());
   for (int k = 0; k < grads; ++k) out[1 + k] = batch_output(c, inputs[k], in[k]);
   const double unit = unit_cotangent_value(c.N, c.dtype, mean);
   const float unit_float = static_cast<float>(unit);
@@ -208,7 +208,7 @@ at::Tensor reduce_losses(const at::Tensor& per, bool mean) {
   const int64_t N = per.numel();
   if (!per.is_cpu() || N > kSummedHere || !per.is_contiguous() || (dtype != at::kFloat && dtype != at::kDouble))
     return mean ? per.mean() : per.sum();
-  at::Tensor out = at::empty({}, per.options());
+  at::Tensor out = new_tensor({}, per, dtype);
   AT_DISPATCH_FLOATING_TYPES(dtype, "reduce_losses", [&] {
     *out.data_ptr<scalar_t>() = static_cast<scalar_t>(sum_losses(per.const_data_ptr<scalar_t>(), N, mean));
   });

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <ATen/ATen.h>
+#include <ATen/EmptyTensor.h>
 
 #include "constants.h"
 
@@ -21,6 +22,14 @@ struct Arg {
   const void* ptr;
   int64_t s0, s1;
 };
+
+// An uninitialised contiguous tensor of `shape` and `dtype` on like's device. On the CPU straight from the
+// allocator, as aten's own CPU kernels make their outputs: at::empty dispatches once more, a tenth of the call of an op
+// at batch 1.
+inline at::Tensor new_tensor(at::IntArrayRef shape, const at::Tensor& like, at::ScalarType dtype) {
+  if (like.is_cpu()) return at::detail::empty_cpu(shape, dtype, /*pin_memory=*/false, std::nullopt);
+  return at::empty(shape, like.options().dtype(dtype));
+}
 
 // Loops Op::apply over N batch elements of dtype float or double; out is (N, Op::kout) contiguous, or for an op
 // with two or three outputs (Op::kfirst and Op::ksecond: Outputs below) an array of their data pointers, each output

@@ -218,7 +218,7 @@ inline at::Tensor divided(const at::Tensor& g, const c10::SymInt& count) {
   const auto dtype = g.scalar_type();
   if (n && g.dim() == 0 && g.is_cpu() && !g.requires_grad() && !at::isTensorSubclassLike(g) &&
       (dtype == at::kFloat || dtype == at::kDouble)) {
-    at::Tensor out = at::empty({}, g.options());
+    at::Tensor out = new_tensor({}, g, dtype);
     AT_DISPATCH_FLOATING_TYPES(dtype, "divided", [&] {
       *out.data_ptr<scalar_t>() = *g.const_data_ptr<scalar_t>() / static_cast<scalar_t>(*n);
     });
