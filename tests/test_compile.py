@@ -209,6 +209,13 @@ _TRACED_DIRECT = {
     "nn.rotation_angle": (lambda R: tl.nn.rotation_angle(R), lambda n: (_rotations(n),)),
     "nn.geodesic_loss": (lambda A, B: tl.nn.geodesic_loss(A, B), lambda n: (_rotations(n), _rotations(n + 1)[1:])),
     "nn.chordal_loss": (lambda A, B: tl.nn.chordal_loss(A, B, "sum"), lambda n: (_rotations(n), _rotations(n + 1)[1:])),
+    # the group functions with an op (_group.Group._direct), one of each kind of arguments
+    "so3.exp": (lambda x: tl.so3.exp(x), lambda n: (torch.randn(n, 3),)),
+    "se3.log": (lambda T: tl.se3.log(T), lambda n: (tl.se3.rand(n, generator=torch.Generator().manual_seed(n)),)),
+    "so3.jac_right": (lambda x: tl.so3.jac_right(x), lambda n: (torch.randn(n, 3),)),
+    "so3.compose": (lambda A, B: tl.so3.compose(A, B), lambda n: (_rotations(n), _rotations(n + 1)[1:])),
+    "se3.act": (lambda T, p: tl.se3.act(T, p), lambda n: (tl.se3.rand(n), torch.randn(n, 3))),
+    "se2.plus": (lambda X, d: tl.se2.plus(X, d), lambda n: (tl.se2.rand(n), torch.randn(n, 3))),
 }
 
 
@@ -311,3 +318,57 @@ def test_set_checks_under_compile_runs_eagerly_and_fullgraph_says_why_not(fn_nam
         assert torch.allclose(compiled(*good(R)), fn(*good(R)), atol=1e-12)
     finally:
         tl.set_checks(False)
+
+
+# torch.func transforms that differentiate, and forward-mode AD, inside a compiled function: the traced paths would
+# be differentiated through what Dynamo sees of the ops and Functions, not through their derivative rules (wrong or
+# missing derivatives), so torchlie refuses there (_common.AUTODIFF_UNDER_COMPILE): fullgraph=True raises naming
+# torchlie, and without fullgraph Dynamo runs the transform eagerly, with eager results. vmap alone compiles.
+_R2 = tl.so3.rand(5, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+_DIFFERENTIATED = {
+    "so3.exp": (tl.so3.exp, lambda: torch.randn(5, 3, generator=torch.Generator().manual_seed(2), dtype=torch.float64)),
+    "so3.log": (tl.so3.log, lambda: tl.so3.rand(5, generator=torch.Generator().manual_seed(3), dtype=torch.float64)),
+    "se3.act": (lambda T: tl.se3.act(T, _R2[:, 0]), lambda: tl.se3.rand(5, generator=torch.Generator().manual_seed(4),
+                                                                         dtype=torch.float64)),
+    "nn.geodesic_loss": (lambda R: tl.nn.geodesic_loss(R, _R2, reduction="none"),
+                         lambda: tl.so3.rand(5, generator=torch.Generator().manual_seed(5), dtype=torch.float64)),
+    "linalg.expm": (tl.linalg.expm, lambda: 0.3 * torch.randn(5, 3, 3, generator=torch.Generator().manual_seed(6),
+                                                             dtype=torch.float64)),
+}
+_TRANSFORMS = {
+    "jacrev": lambda f: torch.func.vmap(torch.func.jacrev(f)),
+    "jacfwd": lambda f: torch.func.vmap(torch.func.jacfwd(f)),
+    "grad": lambda f: torch.func.grad(lambda a: f(a).square().sum()),
+}
+
+
+@pytest.mark.parametrize("transform", list(_TRANSFORMS))
+@pytest.mark.parametrize("fn_name", list(_DIFFERENTIATED))
+def test_differentiating_transforms_inside_compile_raise_with_fullgraph_and_run_eagerly_without(
+        fn_name, transform, torchlie_backend):
+    fn, make = _DIFFERENTIATED[fn_name]
+    g, x = _TRANSFORMS[transform](fn), make()
+    expected = g(x)
+    with pytest.raises(Exception, match="torchlie: a torch.func transform that differentiates"):
+        torch.compile(g, fullgraph=True)(x)
+    torch._dynamo.reset()
+    assert torch.allclose(torch.compile(g)(x), expected, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("fn_name", ["so3.exp", "nn.geodesic_loss"])
+def test_vmap_alone_compiles_with_fullgraph(fn_name, torchlie_backend):
+    fn, make = _DIFFERENTIATED[fn_name]
+    x = make()
+    assert torch.allclose(torch.compile(torch.func.vmap(fn), fullgraph=True)(x), torch.func.vmap(fn)(x),
+                          rtol=1e-12, atol=1e-12)
+
+
+def test_forward_ad_inside_compile_raises_with_fullgraph(torchlie_backend):
+    from torch.autograd import forward_ad
+
+    def tangent(x):
+        with forward_ad.dual_level():
+            return forward_ad.unpack_dual(tl.so3.exp(forward_ad.make_dual(x, torch.ones_like(x)))).tangent
+
+    with pytest.raises(Exception, match="torchlie: a torch.func transform that differentiates"):
+        torch.compile(tangent, fullgraph=True)(torch.randn(4, 3, dtype=torch.float64))

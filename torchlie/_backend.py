@@ -20,7 +20,7 @@ from typing import Callable, Dict, Iterator, Optional
 import torch
 from torch.autograd import forward_ad as _forward_ad
 
-from ._common import _CHECKS, _ON_SET_CHECKS, Tensor, constant_result
+from ._common import AUTODIFF_UNDER_COMPILE, _CHECKS, _ON_SET_CHECKS, Tensor, constant_result, traced_under_autodiff
 
 BACKEND_PYTHON = {"cpp": False, "cuda": False}
 BACKEND_CPP = {"cpp": True, "cuda": False}  # "cuda": whether the loaded library has CUDA kernels
@@ -77,15 +77,23 @@ def backend_state() -> Dict[str, bool]:
 @constant_result
 def traced_override():
     """Under torch.compile: use_backend's override when the function is traced (None, True for "cpp",
-    False for "python")."""
+    False for "python"), or ``"autodiff"`` where it is traced inside a differentiating torch.func transform or a
+    forward-mode AD level (_common.traced_under_autodiff: the traced paths raise there). One constant-result
+    function for both, and a literal for the callers to compare with, so that the traced paths pay one guard for
+    them."""
+    if traced_under_autodiff():
+        return "autodiff"
     state = _BACKEND_OVERRIDE.get()
     return None if state is None else state["cpp"]
+
 
 
 def traced_ops(x: Tensor) -> Optional[Dict[str, Callable]]:
     """:func:`cpp_ops` under torch.compile: :data:`CPP_OPS` (the ``OpOverload``s, which Dynamo traces) where the
     backend read when the function is traced is "cpp" and ``x``'s device has kernels, else None."""
     cpp = traced_override()
+    if cpp == "autodiff":
+        raise NotImplementedError(AUTODIFF_UNDER_COMPILE)
     state = _BACKEND["default"] if cpp is None else BACKEND_CPP if cpp else BACKEND_PYTHON
     if state["cpp"] and (x.is_cpu or (x.is_cuda and state["cuda"])):
         return CPP_OPS

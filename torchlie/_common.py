@@ -70,6 +70,33 @@ def threshold(dtype: torch.dtype, key: str) -> float:
     return THRESHOLDS[dtype][key]
 
 
+@constant_result
+def traced_under_autodiff() -> bool:
+    """Under torch.compile, when a function is traced: whether a torch.func transform that differentiates (``grad``,
+    ``vjp``, ``jacrev``, ``jacfwd``, ``jvp``, ``hessian``; ``vmap`` alone does not) or a forward-mode AD level
+    (``torch.autograd.forward_ad.dual_level``) is active. Traced there, the C++ ops and the Python Functions would
+    be differentiated through what Dynamo sees of them, not through their derivative rules, and give wrong or no
+    derivatives, so the traced paths refuse (:data:`AUTODIFF_UNDER_COMPILE`)."""
+    from torch._C._functorch import TransformType
+    from torch._functorch.pyfunctorch import retrieve_all_functorch_interpreters
+
+    if torch.autograd.forward_ad._current_level >= 0:
+        return True
+    return any(i.key() in (TransformType.Grad, TransformType.Jvp) for i in retrieve_all_functorch_interpreters())
+
+
+AUTODIFF_UNDER_COMPILE = (
+    "torchlie: a torch.func transform that differentiates (grad, vjp, jacrev, jacfwd, jvp, hessian) or a forward-mode "
+    "AD level inside torch.compile is not supported, since the derivative rules of torchlie's ops cannot be traced "
+    "there; without fullgraph=True the transform runs eagerly. Apply the transform outside the compiled function, or "
+    "differentiate with torch.autograd (vmap alone compiles).")
+"""What the traced paths raise (NotImplementedError) where :func:`traced_under_autodiff`: the ops'
+``_backend.traced_ops``, ``_group.try_direct`` and the Functions' twins (here and in linalg). Dynamo meets the raise
+while tracing: with ``fullgraph=True`` its error carries this message; without, it runs the transform eagerly, where
+torchlie takes its eager transform path (``torchlie/_transforms.py``). Each site reads the one constant-result
+function (a guard on every call of the compiled function) and this text only where it raises."""
+
+
 # --------------------------------------------------------------------------------------------------
 # Coefficient functions of s = θ² (θ ≥ 0), each with its Taylor series and its closed form
 # (docs/theory.md eq. 4):
@@ -419,6 +446,8 @@ def make_function(name: str, forward, setup_context, backward, jvp) -> Callable[
     # function's closure (a Function used inside another's backward) has no such source.
     def apply(*args):
         if torch.compiler.is_compiling():
+            if traced_under_autodiff():
+                raise NotImplementedError(AUTODIFF_UNDER_COMPILE)
             return _FUNCTIONS[name][1].apply(*args)
         return _FUNCTIONS[name][0].apply(*args)
 

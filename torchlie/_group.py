@@ -87,8 +87,8 @@ _FULL_SET = _c._FULL_SET
 
 def try_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], *args) -> Optional[Tensor]:
     """The op ``op`` of ``args`` on the direct path, or None where that path is not taken (the caller then runs its
-    full function): the public functions outside the group table whose op has their semantics (the quaternion
-    maps, the nn losses and layers). ``shapes``: the trailing shapes of the leading tensor arguments (one or two;
+    full function): the public functions whose op has their semantics (the quaternion maps, the nn losses and
+    layers; under torch.compile also the group functions with an op, whose eager path is _direct_one/_direct_two). ``shapes``: the trailing shapes of the leading tensor arguments (one or two;
     non-empty), which the traced path tests.
 
     Under torch.compile the traced op where the arguments are plain: float32 or float64 tensors of one dtype,
@@ -101,6 +101,9 @@ def try_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], *args) -> Optional[
     outside a use_backend block, 16 to 27 inside one (tests/test_compile.py), the full paths 37 to 66 (README
     "Speed": what they cost)."""
     if _is_compiling():
+        override = _traced_override()
+        if override == "autodiff":  # _backend.traced_override
+            raise NotImplementedError(_c.AUTODIFF_UNDER_COMPILE)
         X, s0 = args[0], shapes[0]
         if not (isinstance(X, Tensor) and X.is_floating_point() and X.element_size() > 2
                 and X.shape[-len(s0):] == s0):
@@ -110,7 +113,7 @@ def try_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], *args) -> Optional[
             if not (isinstance(Y, Tensor) and Y.dtype == X.dtype and Y.device == X.device
                     and Y.shape[-len(s1):] == s1 and Y.shape[:-len(s1)] == X.shape[:-len(s0)]):
                 return None
-        if _traced_override() is None:
+        if override is None:
             ops = _TRACED_DIRECT["cpu"] if X.is_cpu else _TRACED_DIRECT["cuda"] if X.is_cuda else None
         else:
             ops = None if _CHECKS["on"] else _traced_ops(X)
@@ -132,10 +135,14 @@ def _plain_pair(X: Tensor, Y) -> bool:
 
 # The two factories below inline try_direct's body: through it (one more call and *args) so3.exp at batch 1 took
 # ~0.1 µs more, 1.60 against 1.49–1.55 µs (interleaved timeit, best of 5 × 20000 calls, the quiet rounds)
-def _direct_one(op: str, full: Callable) -> Callable:
-    """``full(x)`` of one tensor, through the op ``op``."""
+def _direct_one(op: str, full: Callable, shape: Tuple[int, ...]) -> Callable:
+    """``full(x)`` of one tensor of trailing shape ``shape``, through the op ``op`` (under torch.compile, the traced
+    op where try_direct takes it)."""
     def direct(x):
-        ops = None if _is_compiling() else _eager_ops(x)
+        if _is_compiling():
+            out = try_direct(op, (shape,), x)
+            return full(x) if out is None else out
+        ops = _eager_ops(x)
         if ops is not None:
             try:
                 return ops[op](x)
@@ -145,11 +152,16 @@ def _direct_one(op: str, full: Callable) -> Callable:
     return direct
 
 
-def _direct_two(op: str, full: Callable, one_batch: Callable[[Tensor, Tensor], bool]) -> Callable:
-    """``full(A, B)`` of two tensors, through the op ``op`` where ``one_batch(A, B)`` says they have one batch shape
-    (the ops do not broadcast)."""
+def _direct_two(op: str, full: Callable, one_batch: Callable[[Tensor, Tensor], bool], n: int, k: int) -> Callable:
+    """``full(A, B)`` of an (n, n) matrix and, for k = 0, another, else a k-vector, through the op ``op`` where
+    ``one_batch(A, B)`` says they have one batch shape (the ops do not broadcast; under torch.compile, the traced op
+    where try_direct takes it: n and k, not the shapes, are the closure's, since Dynamo guards each entry of a
+    closure's tuple on every call)."""
     def direct(A, B):
-        ops = None if _is_compiling() else _eager_ops(A)
+        if _is_compiling():
+            out = try_direct(op, ((n, n), (n, n) if k == 0 else (k,)), A, B)
+            return full(A, B) if out is None else out
+        ops = _eager_ops(A)
         if ops is not None and isinstance(B, Tensor) and one_batch(A, B):
             try:
                 return ops[op](A, B)
@@ -506,11 +518,12 @@ class Group:
         for key, op in self._direct.items():
             full = fns[key]
             if key in ("compose", "minus"):
-                direct = _direct_two(op, full, _one_shape)
+                direct = _direct_two(op, full, _one_shape, n, 0)
             elif key in vectors:
-                direct = _direct_two(op, full, _matrix_and_vector(n, vectors[key]))
+                direct = _direct_two(op, full, _matrix_and_vector(n, vectors[key]), n, vectors[key])
             else:
-                direct = _direct_one(op, full)
+                of_tangent = key == "exp" or key.startswith("jac_")
+                direct = _direct_one(op, full, tangent_shape if of_tangent else matrix_shape)
             fns[key] = _named(direct, *full.__code__.co_varnames[: full.__code__.co_argcount])
         module = f"torchlie.{name}"
         for key, fn in fns.items():

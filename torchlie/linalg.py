@@ -36,6 +36,8 @@ import torch
 from . import _common as _c
 from ._common import Tensor
 
+_traced_under_autodiff = _c.traced_under_autodiff
+
 __all__ = ["expm", "logm", "logm_series"]
 
 # Under torch.compile: Denman–Beavers iterations for each of the (at most 8) square roots. The first
@@ -211,7 +213,11 @@ def _make(name, impl):
     traced = type(name + "Traced", (torch.autograd.Function,), attrs)
 
     def apply(A):
-        return (traced if torch.compiler.is_compiling() else eager).apply(A)
+        if torch.compiler.is_compiling():
+            if _traced_under_autodiff():
+                raise NotImplementedError(_c.AUTODIFF_UNDER_COMPILE)
+            return traced.apply(A)
+        return eager.apply(A)
 
     return apply
 
