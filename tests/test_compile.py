@@ -2,6 +2,7 @@
 dynamic=True one graph serves every batch size; ``import torchlie`` leaves torch._dynamo unimported."""
 
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -322,8 +323,9 @@ def test_set_checks_under_compile_runs_eagerly_and_fullgraph_says_why_not(fn_nam
 
 # torch.func transforms that differentiate, and forward-mode AD, inside a compiled function: the traced paths would
 # be differentiated through what Dynamo sees of the ops and Functions, not through their derivative rules (wrong or
-# missing derivatives), so torchlie refuses there (_common.AUTODIFF_UNDER_COMPILE): fullgraph=True raises naming
-# torchlie, and without fullgraph Dynamo runs the transform eagerly, with eager results. vmap alone compiles.
+# missing derivatives), so torchlie's traced paths refuse there (_backend.refuse_traced_autodiff): fullgraph=True
+# raises naming torchlie, and without fullgraph Dynamo runs the transform eagerly, with eager results. Never a wrong
+# result. vmap alone compiles.
 _R2 = tl.so3.rand(5, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
 _DIFFERENTIATED = {
     "so3.exp": (tl.so3.exp, lambda: torch.randn(5, 3, generator=torch.Generator().manual_seed(2), dtype=torch.float64)),
@@ -339,17 +341,20 @@ _TRANSFORMS = {
     "jacrev": lambda f: torch.func.vmap(torch.func.jacrev(f)),
     "jacfwd": lambda f: torch.func.vmap(torch.func.jacfwd(f)),
     "grad": lambda f: torch.func.grad(lambda a: f(a).square().sum()),
+    "jvp": lambda f: (lambda a: torch.func.jvp(f, (a,), (torch.ones_like(a),))[1]),
+    "hessian": lambda f: torch.func.hessian(lambda a: f(a).square().sum()),
 }
+_REFUSED = r"NotImplementedError.*torchlie: a torch.func transform that differentiates"
 
 
 @pytest.mark.parametrize("transform", list(_TRANSFORMS))
 @pytest.mark.parametrize("fn_name", list(_DIFFERENTIATED))
-def test_differentiating_transforms_inside_compile_raise_with_fullgraph_and_run_eagerly_without(
-        fn_name, transform, torchlie_backend):
+def test_differentiating_transforms_inside_compile_are_refused_or_right(fn_name, transform, torchlie_backend):
+    """With fullgraph=True torchlie's refusal, on both backends; without fullgraph the eager result."""
     fn, make = _DIFFERENTIATED[fn_name]
     g, x = _TRANSFORMS[transform](fn), make()
     expected = g(x)
-    with pytest.raises(Exception, match="torchlie: a torch.func transform that differentiates"):
+    with pytest.raises(Exception, match=_REFUSED):  # Dynamo wraps the refusal in its own error
         torch.compile(g, fullgraph=True)(x)
     torch._dynamo.reset()
     assert torch.allclose(torch.compile(g)(x), expected, rtol=1e-10, atol=1e-12)
@@ -363,12 +368,15 @@ def test_vmap_alone_compiles_with_fullgraph(fn_name, torchlie_backend):
                           rtol=1e-12, atol=1e-12)
 
 
-def test_forward_ad_inside_compile_raises_with_fullgraph(torchlie_backend):
+@pytest.mark.parametrize("fn_name", ["so3.exp", "so3.log", "linalg.expm"])
+def test_forward_ad_inside_compile_raises_with_fullgraph(fn_name, torchlie_backend):
     from torch.autograd import forward_ad
+
+    fn, make = _DIFFERENTIATED[fn_name]
 
     def tangent(x):
         with forward_ad.dual_level():
-            return forward_ad.unpack_dual(tl.so3.exp(forward_ad.make_dual(x, torch.ones_like(x)))).tangent
+            return forward_ad.unpack_dual(fn(forward_ad.make_dual(x, torch.ones_like(x)))).tangent
 
-    with pytest.raises(Exception, match="torchlie: a torch.func transform that differentiates"):
-        torch.compile(tangent, fullgraph=True)(torch.randn(4, 3, dtype=torch.float64))
+    with pytest.raises(Exception, match=_REFUSED):
+        torch.compile(tangent, fullgraph=True)(make())

@@ -76,24 +76,35 @@ def backend_state() -> Dict[str, bool]:
 
 @constant_result
 def traced_override():
-    """Under torch.compile: use_backend's override when the function is traced (None, True for "cpp",
-    False for "python"), or ``"autodiff"`` where it is traced inside a differentiating torch.func transform or a
-    forward-mode AD level (_common.traced_under_autodiff: the traced paths raise there). One constant-result
-    function for both, and a literal for the callers to compare with, so that the traced paths pay one guard for
-    them."""
-    if traced_under_autodiff():
-        return "autodiff"
+    """Under torch.compile, when the function is traced: (use_backend's override: None, True for "cpp", False for
+    "python"; whether it is traced inside a differentiating torch.func transform or a forward-mode AD level,
+    _common.traced_under_autodiff), one constant-result function for both, so that the traced paths pay one guard
+    for them."""
     state = _BACKEND_OVERRIDE.get()
-    return None if state is None else state["cpp"]
+    return (None if state is None else state["cpp"]), traced_under_autodiff()
 
+
+_is_dynamo_compiling = torch.compiler.is_dynamo_compiling
+
+
+def refuse_traced_autodiff() -> None:
+    """Raise NotImplementedError (_common.AUTODIFF_UNDER_COMPILE) where Dynamo traces: called by the traced paths
+    inside a differentiating transform (traced_override's second value) and only there, so that the common path
+    reads neither this function nor Dynamo's flag. Under a non-strict torch.export (torch.compiler.is_compiling
+    without Dynamo) the paths run as they did before the refusal."""
+    if _is_dynamo_compiling():
+        raise NotImplementedError(AUTODIFF_UNDER_COMPILE)
 
 
 def traced_ops(x: Tensor) -> Optional[Dict[str, Callable]]:
     """:func:`cpp_ops` under torch.compile: :data:`CPP_OPS` (the ``OpOverload``s, which Dynamo traces) where the
-    backend read when the function is traced is "cpp" and ``x``'s device has kernels, else None."""
-    cpp = traced_override()
-    if cpp == "autodiff":
-        raise NotImplementedError(AUTODIFF_UNDER_COMPILE)
+    backend read when the function is traced is "cpp" and ``x``'s device has kernels, else None; inside a
+    differentiating torch.func transform or a forward-mode AD level it raises instead (:func:`refuse_traced_autodiff`),
+    as the Functions' twins do: Dynamo then runs the transform eagerly (the Python backend's plain torch code, traced
+    there, met PyTorch's own internal asserts under jacfwd and left the process's autograd state broken)."""
+    cpp, autodiff = traced_override()
+    if autodiff:
+        refuse_traced_autodiff()
     state = _BACKEND["default"] if cpp is None else BACKEND_CPP if cpp else BACKEND_PYTHON
     if state["cpp"] and (x.is_cpu or (x.is_cuda and state["cuda"])):
         return CPP_OPS
@@ -130,8 +141,9 @@ def eager_ops(x) -> Optional[Dict[str, Callable]]:
     table only where nothing else must happen first: not under torch.func transforms or forward-mode AD, not
     with membership checks on (``set_checks``), and only for a plain tensor on a device with kernels.
 
-    Eager only: its callers (torchlie/_group.py) ask ``is_compiling()`` first, and under torch.compile trace
-    their validated path instead, without reading this function or the state it reads (each read is a guard).
+    Eager only: its callers (torchlie/_group.py) ask ``is_compiling()`` first, and under torch.compile take
+    ``try_direct``'s traced path instead, without reading this function or the state it reads (each read is a
+    guard).
     """
     if _CHECKS["on"] or not isinstance(x, Tensor):
         return None

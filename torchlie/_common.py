@@ -446,7 +446,7 @@ def make_function(name: str, forward, setup_context, backward, jvp) -> Callable[
     # function's closure (a Function used inside another's backward) has no such source.
     def apply(*args):
         if torch.compiler.is_compiling():
-            if traced_under_autodiff():
+            if traced_under_autodiff() and torch.compiler.is_dynamo_compiling():
                 raise NotImplementedError(AUTODIFF_UNDER_COMPILE)
             return _FUNCTIONS[name][1].apply(*args)
         return _FUNCTIONS[name][0].apply(*args)

@@ -98,12 +98,14 @@ def try_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], *args) -> Optional[
     guards again: the traced path is written in this one function, reads the backend and the checks flag from one
     dict (_backend.TRACED_DIRECT, unless a use_backend block was open when the function was traced) and asks the
     tensor for its dtype's kind and size instead of a set of dtypes, so that it installs 10 to 20 global guards
-    outside a use_backend block, 16 to 27 inside one (tests/test_compile.py), the full paths 37 to 66 (README
-    "Speed": what they cost)."""
+    outside a use_backend block, 16 to 27 inside one (tests/test_compile.py; the group functions' 34 to 51 on their
+    full paths, the nn functions' 37 to 66; README "Speed": what they cost). Inside a differentiating torch.func
+    transform or a forward-mode AD level it raises, whichever path the arguments would take
+    (_backend.refuse_traced_autodiff)."""
     if _is_compiling():
-        override = _traced_override()
-        if override == "autodiff":  # _backend.traced_override
-            raise NotImplementedError(_c.AUTODIFF_UNDER_COMPILE)
+        override, autodiff = _traced_override()
+        if autodiff:  # inside a differentiating transform: the derivative rules would not be traced
+            _backend.refuse_traced_autodiff()
         X, s0 = args[0], shapes[0]
         if not (isinstance(X, Tensor) and X.is_floating_point() and X.element_size() > 2
                 and X.shape[-len(s0):] == s0):
@@ -133,14 +135,15 @@ def _plain_pair(X: Tensor, Y) -> bool:
     return isinstance(Y, Tensor) and X.shape == Y.shape and X.dtype in _FULL_SET
 
 
-# The two factories below inline try_direct's body: through it (one more call and *args) so3.exp at batch 1 took
-# ~0.1 µs more, 1.60 against 1.49–1.55 µs (interleaved timeit, best of 5 × 20000 calls, the quiet rounds)
-def _direct_one(op: str, full: Callable, shape: Tuple[int, ...]) -> Callable:
-    """``full(x)`` of one tensor of trailing shape ``shape``, through the op ``op`` (under torch.compile, the traced
-    op where try_direct takes it)."""
+# The two factories below inline try_direct's eager body: through it (one more call and *args) so3.exp at batch 1
+# took ~0.1 µs more, 1.60 against 1.49–1.55 µs (interleaved timeit, best of 5 × 20000 calls, the quiet rounds);
+# under torch.compile they call it (what it costs is paid once, when the function is traced)
+def _direct_one(op: str, full: Callable, n: int, k: int) -> Callable:
+    """``full(x)`` of an (n, n) matrix for k = 0, else a k-vector, through the op ``op`` (under torch.compile, the
+    traced op where try_direct takes it; n and k as in _direct_two)."""
     def direct(x):
         if _is_compiling():
-            out = try_direct(op, (shape,), x)
+            out = try_direct(op, ((n, n) if k == 0 else (k,),), x)
             return full(x) if out is None else out
         ops = _eager_ops(x)
         if ops is not None:
@@ -523,7 +526,7 @@ class Group:
                 direct = _direct_two(op, full, _matrix_and_vector(n, vectors[key]), n, vectors[key])
             else:
                 of_tangent = key == "exp" or key.startswith("jac_")
-                direct = _direct_one(op, full, tangent_shape if of_tangent else matrix_shape)
+                direct = _direct_one(op, full, n, dof if of_tangent else 0)
             fns[key] = _named(direct, *full.__code__.co_varnames[: full.__code__.co_argcount])
         module = f"torchlie.{name}"
         for key, fn in fns.items():

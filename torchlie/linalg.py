@@ -214,7 +214,7 @@ def _make(name, impl):
 
     def apply(A):
         if torch.compiler.is_compiling():
-            if _traced_under_autodiff():
+            if _traced_under_autodiff() and torch.compiler.is_dynamo_compiling():
                 raise NotImplementedError(_c.AUTODIFF_UNDER_COMPILE)
             return traced.apply(A)
         return eager.apply(A)
