@@ -323,7 +323,7 @@ def test_set_checks_under_compile_runs_eagerly_and_fullgraph_says_why_not(fn_nam
 
 # torch.func transforms that differentiate, and forward-mode AD, inside a compiled function: the traced paths would
 # be differentiated through what Dynamo sees of the ops and Functions, not through their derivative rules (wrong or
-# missing derivatives), so torchlie's traced paths refuse there (_backend.refuse_traced_autodiff): fullgraph=True
+# missing derivatives), so torchlie's traced paths refuse there (_common.refuse_traced_autodiff): fullgraph=True
 # raises naming torchlie, and without fullgraph Dynamo runs the transform eagerly, with eager results. Never a wrong
 # result. vmap alone compiles.
 _R2 = tl.so3.rand(5, generator=torch.Generator().manual_seed(1), dtype=torch.float64)

@@ -20,7 +20,8 @@ from typing import Callable, Dict, Iterator, Optional
 import torch
 from torch.autograd import forward_ad as _forward_ad
 
-from ._common import AUTODIFF_UNDER_COMPILE, _CHECKS, _ON_SET_CHECKS, Tensor, constant_result, traced_under_autodiff
+from ._common import (_CHECKS, _ON_SET_CHECKS, Tensor, constant_result, refuse_traced_autodiff,
+                      traced_under_autodiff)
 
 BACKEND_PYTHON = {"cpp": False, "cuda": False}
 BACKEND_CPP = {"cpp": True, "cuda": False}  # "cuda": whether the loaded library has CUDA kernels
@@ -84,22 +85,10 @@ def traced_override():
     return (None if state is None else state["cpp"]), traced_under_autodiff()
 
 
-_is_dynamo_compiling = torch.compiler.is_dynamo_compiling
-
-
-def refuse_traced_autodiff() -> None:
-    """Raise NotImplementedError (_common.AUTODIFF_UNDER_COMPILE) where Dynamo traces: called by the traced paths
-    inside a differentiating transform (traced_override's second value) and only there, so that the common path
-    reads neither this function nor Dynamo's flag. Under a non-strict torch.export (torch.compiler.is_compiling
-    without Dynamo) the paths run as they did before the refusal."""
-    if _is_dynamo_compiling():
-        raise NotImplementedError(AUTODIFF_UNDER_COMPILE)
-
-
 def traced_ops(x: Tensor) -> Optional[Dict[str, Callable]]:
     """:func:`cpp_ops` under torch.compile: :data:`CPP_OPS` (the ``OpOverload``s, which Dynamo traces) where the
     backend read when the function is traced is "cpp" and ``x``'s device has kernels, else None; inside a
-    differentiating torch.func transform or a forward-mode AD level it raises instead (:func:`refuse_traced_autodiff`),
+    differentiating torch.func transform or a forward-mode AD level it raises instead (_common.refuse_traced_autodiff),
     as the Functions' twins do: Dynamo then runs the transform eagerly (the Python backend's plain torch code, traced
     there, met PyTorch's own internal asserts under jacfwd and left the process's autograd state broken)."""
     cpp, autodiff = traced_override()

@@ -97,6 +97,15 @@ torchlie takes its eager transform path (``torchlie/_transforms.py``). Each site
 function (a guard on every call of the compiled function) and this text only where it raises."""
 
 
+def refuse_traced_autodiff() -> None:
+    """Raise NotImplementedError (:data:`AUTODIFF_UNDER_COMPILE`) where Dynamo traces: called by the traced paths
+    inside a differentiating transform (:func:`traced_under_autodiff`) and only there, so that the common path reads
+    neither this function nor Dynamo's flag. Under a non-strict torch.export (torch.compiler.is_compiling without
+    Dynamo) the paths run as they did before the refusal."""
+    if torch.compiler.is_dynamo_compiling():
+        raise NotImplementedError(AUTODIFF_UNDER_COMPILE)
+
+
 # --------------------------------------------------------------------------------------------------
 # Coefficient functions of s = θ² (θ ≥ 0), each with its Taylor series and its closed form
 # (docs/theory.md eq. 4):
@@ -446,8 +455,8 @@ def make_function(name: str, forward, setup_context, backward, jvp) -> Callable[
     # function's closure (a Function used inside another's backward) has no such source.
     def apply(*args):
         if torch.compiler.is_compiling():
-            if traced_under_autodiff() and torch.compiler.is_dynamo_compiling():
-                raise NotImplementedError(AUTODIFF_UNDER_COMPILE)
+            if traced_under_autodiff():
+                refuse_traced_autodiff()
             return _FUNCTIONS[name][1].apply(*args)
         return _FUNCTIONS[name][0].apply(*args)
 

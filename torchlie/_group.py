@@ -88,8 +88,9 @@ _FULL_SET = _c._FULL_SET
 def try_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], *args) -> Optional[Tensor]:
     """The op ``op`` of ``args`` on the direct path, or None where that path is not taken (the caller then runs its
     full function): the public functions whose op has their semantics (the quaternion maps, the nn losses and
-    layers; under torch.compile also the group functions with an op, whose eager path is _direct_one/_direct_two). ``shapes``: the trailing shapes of the leading tensor arguments (one or two;
-    non-empty), which the traced path tests.
+    layers; under torch.compile also the group functions with an op, whose eager path is _direct_one/_direct_two).
+    ``shapes``: the trailing shapes of the leading tensor arguments (one or two; non-empty), which the traced path
+    tests.
 
     Under torch.compile the traced op where the arguments are plain: float32 or float64 tensors of one dtype,
     device and batch shape, with the trailing ``shapes``; else None, and the full function, traced, validates them
@@ -101,11 +102,11 @@ def try_direct(op: str, shapes: Tuple[Tuple[int, ...], ...], *args) -> Optional[
     outside a use_backend block, 16 to 27 inside one (tests/test_compile.py; the group functions' 34 to 51 on their
     full paths, the nn functions' 37 to 66; README "Speed": what they cost). Inside a differentiating torch.func
     transform or a forward-mode AD level it raises, whichever path the arguments would take
-    (_backend.refuse_traced_autodiff)."""
+    (_common.refuse_traced_autodiff)."""
     if _is_compiling():
         override, autodiff = _traced_override()
         if autodiff:  # inside a differentiating transform: the derivative rules would not be traced
-            _backend.refuse_traced_autodiff()
+            _c.refuse_traced_autodiff()
         X, s0 = args[0], shapes[0]
         if not (isinstance(X, Tensor) and X.is_floating_point() and X.element_size() > 2
                 and X.shape[-len(s0):] == s0):

@@ -214,8 +214,8 @@ def _make(name, impl):
 
     def apply(A):
         if torch.compiler.is_compiling():
-            if _traced_under_autodiff() and torch.compiler.is_dynamo_compiling():
-                raise NotImplementedError(_c.AUTODIFF_UNDER_COMPILE)
+            if _traced_under_autodiff():
+                _c.refuse_traced_autodiff()
             return traced.apply(A)
         return eager.apply(A)
 
